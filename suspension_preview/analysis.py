@@ -1,0 +1,164 @@
+"""Closed-loop statistics of eq. 52, the delay-mismatch case and the passive baseline.
+
+The plant is modelled with its true delay ``l_t`` and the controller with the delay ``l_d`` it
+was designed for; stacking ``p = [xt; xh]`` gives ``p(k+1) = Aq p(k) + wq(k)``. Steady-state
+covariances come from Smith's doubling, ``P = sum_k Aq^k Wq Aq'^k``, which sums positive terms only
+and needs ``log2`` of the settling time in steps. Stability is judged from ``||Aq^(2^j)||^(1/2^j)``
+for ``2^20`` powers, an upper bound of the spectral radius. The nilpotent shift blocks cannot
+push it above 1: in floating point a length-m shift looks like radius ``eps^(1/m)`` (~0.7), which
+is also where ``eig`` scatters its zero eigenvalues, so neither raw eigenvalues nor this bound
+mean anything below that floor; the closed loops here sit at ~0.98, well above it.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .design import system_for
+from .errors import steps_of
+from .scenario import Scenario
+
+SIGNALS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force")
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Steady-state closed loop of a design on a plant (SI units).
+
+    Attributes
+    ----------
+    stable : bool
+    spectral_radius : float       upper bound of the spectral radius of Aq (tight to ~1e-5 above ~0.7)
+    rms : dict                    RMS at the sampling instants of ``SIGNALS`` (m/s^2, m, m, N);
+                                  inf when unstable
+    performance_index : float     the true cost of eq. 42 per unit time, from the covariance
+    design_delay_steps, plant_delay_steps : int
+    covariance : (2n, 2n) array or None    steady-state covariance of ``[xt; xh]``
+    """
+
+    stable: bool
+    spectral_radius: float
+    rms: dict
+    performance_index: float
+    design_delay_steps: int
+    plant_delay_steps: int
+    covariance: np.ndarray = None
+
+
+def analyze(design, plant_delay=None):
+    """Closed loop of ``design`` on a plant whose actuator delay is ``plant_delay`` (s).
+
+    ``plant_delay`` defaults to the scenario's true delay (``plant.delay``, itself defaulting
+    to the design's delay).
+    """
+    sc = design.scenario
+    ts = design.sample_time
+    plant_delay = sc.true_delay if plant_delay is None else plant_delay
+    lt = steps_of("plant.delay", plant_delay, ts)
+    truth = design.system if lt == design.delay_steps else system_for(sc, lt, design.disc)
+    ctrl = design.system
+    Kc, Ke = design.Kc, design.Ke
+    nt = truth.dimension
+
+    Aq = np.block([
+        [truth.Fa, -np.outer(truth.Ga, Kc)],
+        [Ke @ truth.Ca, ctrl.Fa - np.outer(ctrl.Ga, Kc) - Ke @ (ctrl.Ca + np.outer(truth.Dy - ctrl.Dy, Kc))],
+    ])
+    Wq = np.zeros_like(Aq)
+    Wq[nt - 1, nt - 1] = truth.Wa
+    Wq[nt:, nt:] = Ke @ ctrl.Va @ Ke.T
+
+    # Rows over p of the signals at t_k; u(k) = -Kc xh.
+    command = np.concatenate([np.zeros(nt), -Kc])
+    force = np.concatenate([truth.force_row, np.zeros(ctrl.dimension)]) + truth.force_direct * command
+    car = sc.vehicle
+    rows = {
+        "body_acceleration": _pad(car.body_acceleration_row, Aq.shape[0]) + force / car.sprung_mass,
+        "suspension_travel": _unit(0, Aq.shape[0]),
+        "tire_deflection": _unit(1, Aq.shape[0]),
+        "control_force": force,
+    }
+
+    radius = spectral_radius_bound(Aq)
+    try:
+        P = steady_covariance(Aq, Wq) if radius < 1.0 else None
+    except ArithmeticError:  # marginal: the bound is just below 1 but the sum does not settle
+        P = None
+    if P is None:
+        return ClosedLoop(False, radius, {s: math.inf for s in SIGNALS}, math.inf, design.delay_steps, lt)
+    rms = {name: math.sqrt(max(float(r @ P @ r), 0.0)) for name, r in rows.items()}
+    # True cost in the plant's own coordinates (eq. 42): E[xt'Qa xt + 2 xt'Na u + Ra u^2] / Ts.
+    Pxx = P[:nt, :nt]
+    Pxu = P[:nt] @ command
+    Puu = float(command @ P @ command)
+    cost = (np.sum(truth.Qa * Pxx) + 2.0 * truth.Na @ Pxu + truth.Ra * Puu) / ts
+    return ClosedLoop(True, radius, rms, float(cost), design.delay_steps, lt, P)
+
+
+def passive(scenario=None):
+    """Steady-state RMS of the passive car (u = 0) on the same discrete road model.
+
+    Returns a dict of ``body_acceleration`` (m/s^2), ``suspension_travel`` and
+    ``tire_deflection`` (m); inf for an undamped car, whose response grows without bound.
+    """
+    from .design import design
+
+    d = design(Scenario() if scenario is None else scenario)
+    F, H = d.disc.F, d.disc.H
+    if max(abs(np.linalg.eigvals(F))) >= 1.0 - 1e-12:  # an undamped car: no steady state
+        return {name: math.inf for name in SIGNALS[:3]}
+    P = steady_covariance(F, np.outer(H, H) * d.system.Wa)
+    ca = d.scenario.vehicle.body_acceleration_row
+    return {
+        "body_acceleration": math.sqrt(float(ca @ P @ ca)),
+        "suspension_travel": math.sqrt(P[0, 0]),
+        "tire_deflection": math.sqrt(P[1, 1]),
+    }
+
+
+def spectral_radius_bound(A, squarings=20):
+    """``||A^(2^j)||_2^(1/2^j)`` by repeated normalized squaring: an upper bound of rho(A).
+
+    With ``2^20`` powers a transient amplification ``c`` inflates the bound by ``c^(1e-6)``.
+    """
+    B = np.asarray(A, dtype=float)
+    log_norm = 0.0
+    for j in range(squarings):
+        scale = np.linalg.norm(B, 2)
+        if scale == 0.0:
+            return 0.0
+        B = B / scale
+        log_norm = 2.0 * (log_norm + math.log(scale))
+        B = B @ B
+    scale = np.linalg.norm(B, 2)
+    if scale == 0.0:
+        return 0.0
+    return math.exp((log_norm + math.log(scale)) / 2.0**squarings)
+
+
+def steady_covariance(A, W, max_doublings=64):
+    """Solve ``P = A P A' + W`` for a stable A by Smith's doubling (P symmetric, PSD).
+
+    Raises ``ArithmeticError`` if the doubling has not converged after ``max_doublings``.
+    """
+    P = np.array(W, dtype=float)
+    Ak = np.array(A, dtype=float)
+    for _ in range(max_doublings):
+        P = P + Ak @ P @ Ak.T
+        Ak = Ak @ Ak
+        if np.abs(Ak).max() < 1e-17:
+            return 0.5 * (P + P.T)
+    raise ArithmeticError(f"covariance did not converge in {max_doublings} doublings (marginally stable?)")
+
+
+def _unit(i, n):
+    e = np.zeros(n)
+    e[i] = 1.0
+    return e
+
+
+def _pad(row, n):
+    out = np.zeros(n)
+    out[: len(row)] = row
+    return out

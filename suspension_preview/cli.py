@@ -1,0 +1,114 @@
+"""Command line: ``suspension-preview design|...``.
+
+User errors (bad parameters, bad scenario files) print one line to stderr and exit 2.
+"""
+
+import argparse
+import json
+import math
+import sys
+
+from .errors import SuspensionPreviewError
+
+EXIT_USAGE = 2
+
+
+def main(argv=None):
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return args.handler(args)
+    except SuspensionPreviewError as exc:
+        print(f"suspension-preview {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _parser():
+    parser = argparse.ArgumentParser(
+        prog="suspension-preview",
+        description="Delay-aware stochastic optimal preview control of an active quarter-car suspension.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("design", help="design the controller and print its performance index and RMS",
+                       description="Design the LQG preview controller of a scenario (default: the paper's "
+                                   "values) and print its performance index (eq. 51) and steady-state RMS.")
+    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's values)")
+    p.add_argument("--delay", type=float, metavar="S", help="delay the design assumes (s)")
+    p.add_argument("--preview", type=float, metavar="S", help="preview time Tp (s)")
+    p.add_argument("--plant-delay", type=float, metavar="S",
+                   help="true actuator delay of the plant (s); default: the design's delay")
+    p.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
+    p.set_defaults(handler=_design)
+    return parser
+
+
+def _load(args):
+    from .scenario import Scenario, load_scenario
+
+    return load_scenario(args.scenario) if args.scenario else Scenario()
+
+
+def _design(args):
+    from .analysis import analyze, passive
+    from .design import design
+
+    scenario = _load(args)
+    changes = {}
+    if args.delay is not None:
+        changes["controller__delay"] = args.delay
+    if args.preview is not None:
+        changes["controller__preview"] = args.preview
+    if args.plant_delay is not None:
+        changes["plant_delay"] = args.plant_delay
+    scenario = scenario.replace(**changes) if changes else scenario
+    d = design(scenario)
+    loop = analyze(d)
+    base = passive(scenario)
+    result = {
+        "performance_index": d.performance_index,
+        "augmented_state_dimension": d.system.dimension,
+        "stable": loop.stable,
+        "spectral_radius": loop.spectral_radius,
+        "delay": scenario.controller.delay,
+        "preview": scenario.controller.preview,
+        "plant_delay": scenario.true_delay,
+        "closed_loop_performance_index": loop.performance_index,
+        "rms": loop.rms,
+        "passive_rms": base,
+    }
+    if args.json:
+        json.dump(_finite_or_null(result), sys.stdout, indent=2)
+        print()
+        return 0
+    print(f"design for delay {scenario.controller.delay:g} s, preview {scenario.controller.preview:g} s, "
+          f"plant delay {scenario.true_delay:g} s "
+          f"(augmented state dimension {d.system.dimension})")
+    print(f"performance index J (eq. 51): {d.performance_index:.6g}")
+    print(f"closed loop: {'stable' if loop.stable else 'UNSTABLE'} "
+          f"(spectral radius {loop.spectral_radius:.6f})")
+    units = {"body_acceleration": "m/s^2", "suspension_travel": "m", "tire_deflection": "m",
+             "control_force": "N"}
+    print(f"{'steady-state RMS':<26}{'active':>12}{'passive':>12}{'change':>10}")
+    for name, unit in units.items():
+        active = loop.rms[name]
+        ref = base.get(name)
+        change = f"{100.0 * (active / ref - 1.0):+.1f}%" if ref and math.isfinite(ref * active) else ""
+        ref_text = f"{ref:.5g}" if ref is not None else "-"
+        print(f"{name + ' (' + unit + ')':<26}{active:>12.5g}{ref_text:>12}{change:>10}")
+    return 0
+
+
+def _finite_or_null(value):
+    """JSON has no infinity: an unbounded RMS (unstable loop) is written as null."""
+    if isinstance(value, dict):
+        return {k: _finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+if __name__ == "__main__":
+    sys.exit(main())

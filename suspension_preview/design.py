@@ -1,0 +1,143 @@
+"""Delay-aware stochastic optimal preview LQG design (eqs. 43-51).
+
+``u(k) = -Kc xh(k)`` with the one-step Kalman predictor
+``xh(k+1) = Fa xh + Ga u + Ke (ya - Ca xh - Dy u)``, ``xh(0) = 0``.
+"""
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .augment import AugmentedSystem, augment
+from .discretize import Discretization, discretize
+from .road import road_rate_intensity
+from .scenario import Scenario
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """A designed controller and what it was designed for.
+
+    Attributes
+    ----------
+    scenario : Scenario           the inputs (only the design-relevant parts are used)
+    disc : Discretization         sampled plant and cost
+    system : AugmentedSystem      the augmented model (eqs. 40-42)
+    Kc : (n,)                     state-feedback gain (N per state unit)
+    Ke : (n, 3)                   predictor gain
+    Pc, Pe : (n, n)               control and filter DARE solutions
+    performance_index : float     J of eq. 51 (cost units per second)
+    road_intensity : float        Rw (m^2/s)
+    """
+
+    scenario: Scenario
+    disc: Discretization
+    system: AugmentedSystem
+    Kc: np.ndarray
+    Ke: np.ndarray
+    Pc: np.ndarray
+    Pe: np.ndarray
+    performance_index: float
+    road_intensity: float
+
+    @property
+    def sample_time(self):
+        """Ts (s)."""
+        return self.disc.sample_time
+
+    @property
+    def delay_steps(self):
+        """``l`` the design assumes."""
+        return self.system.delay_steps
+
+    @property
+    def preview_steps(self):
+        """``Np``."""
+        return self.system.preview_steps
+
+
+def design(scenario=None):
+    """Design the delay-aware preview LQG for ``scenario`` (default: the paper's values).
+
+    The result is cached on the inputs that matter to the design (vehicle, road roughness and
+    speed, sample time, delay, preview, weights, noise intensities), so a second call with the
+    same inputs does not solve the Riccati equations again.
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+
+    Returns
+    -------
+    Design
+    """
+    scenario = Scenario() if scenario is None else scenario
+    key = _design_key(scenario)
+    cached = _design_cached(key)
+    return cached if cached.scenario == scenario else _with_scenario(cached, scenario)
+
+
+def system_for(scenario, delay_steps, disc=None):
+    """The augmented model of ``scenario`` with ``delay_steps`` (the plant's, in a mismatch)."""
+    c, n = scenario.controller, scenario.noise
+    disc = discretize(scenario.vehicle, c.weights, c.sample_time) if disc is None else disc
+    rw = road_rate_intensity(scenario.road.roughness_value, scenario.road.speed)
+    return augment(disc, delay_steps, c.preview_steps, rw, (n.suspension_travel, n.body_acceleration),
+                   n.preview, scenario.vehicle.body_acceleration_row, scenario.vehicle.sprung_mass)
+
+
+def lqg_gains(system):
+    """Solve both DAREs of an :class:`AugmentedSystem`: ``Kc, Ke, Pc, Pe``.
+
+    Control (eqs. 44-45, with the cross term ``Na`` when l = 0) and filter in one-step
+    predictor form (eqs. 47-48).
+    """
+    Fa, Ga, Ca = system.Fa, system.Ga[:, None], system.Ca
+    cross = system.Na[:, None] if system.delay_steps == 0 else None
+    Pc = scipy.linalg.solve_discrete_are(Fa, Ga, system.Qa, np.array([[system.Ra]]), s=cross)
+    PcGa = Pc @ Ga
+    Kc = (PcGa.T @ Fa + system.Na[None, :]).ravel() / (system.Ra + (Ga.T @ PcGa).item())
+    Pe = scipy.linalg.solve_discrete_are(Fa.T, Ca.T, system.process_noise, system.Va)
+    PeCt = Pe @ Ca.T
+    Ke = Fa @ scipy.linalg.solve(Ca @ PeCt + system.Va, PeCt.T, assume_a="pos").T
+    return Kc, Ke, Pc, Pe
+
+
+def performance_index(system, Kc, Pc, Pe):
+    """J of eq. 51: ``(1/Ts) {tr(Pc Wa) + tr(Pe Kc'(Ga'Pc Ga + Ra) Kc)}`` (cost units per second)."""
+    weight = float(system.Ga @ Pc @ system.Ga) + system.Ra
+    return (Pc[-1, -1] * system.Wa + weight * float(Kc @ Pe @ Kc)) / system.sample_time
+
+
+def _design_key(scenario):
+    c, n, r = scenario.controller, scenario.noise, scenario.road
+    return (scenario.vehicle, c.weights, c.sample_time, c.delay_steps, c.preview_steps,
+            r.roughness_value, r.speed, n.suspension_travel, n.body_acceleration, n.preview)
+
+
+@functools.lru_cache(maxsize=32)
+def _design_cached(key):
+    car, weights, ts, l, np_steps, roughness, speed, rv1, rv2, reta = key
+    from .scenario import ControllerSettings, NoiseSettings, RoadSettings
+
+    scenario = Scenario(
+        vehicle=car,
+        road=RoadSettings(speed=speed, roughness=roughness),
+        controller=ControllerSettings(sample_time=ts, delay=l * ts, preview=np_steps * ts, weights=weights),
+        noise=NoiseSettings(suspension_travel=rv1, body_acceleration=rv2, preview=reta),
+    )
+    disc = discretize(car, weights, ts)
+    system = system_for(scenario, l, disc)
+    Kc, Ke, Pc, Pe = lqg_gains(system)
+    for array in (Kc, Ke, Pc, Pe):
+        array.setflags(write=False)
+    return Design(scenario=scenario, disc=disc, system=system, Kc=Kc, Ke=Ke, Pc=Pc, Pe=Pe,
+                  performance_index=performance_index(system, Kc, Pc, Pe),
+                  road_intensity=road_rate_intensity(roughness, speed))
+
+
+def _with_scenario(cached, scenario):
+    return dataclasses.replace(cached, scenario=scenario)

@@ -1,0 +1,62 @@
+"""Exceptions raised for bad input.
+
+Every message names the parameter, the value and the rule, e.g.
+``sprung_mass must be > 0, got -250.0``.
+"""
+
+
+class SuspensionPreviewError(Exception):
+    """Base class of the project's own errors."""
+
+
+class ParameterError(SuspensionPreviewError, ValueError):
+    """A parameter value breaks its rule."""
+
+
+class ScenarioError(ParameterError):
+    """A scenario file is malformed, or one of its keys is unknown or of the wrong type."""
+
+
+def check_positive(name, value):
+    """Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError`."""
+    value = _as_float(name, value)
+    if not value > 0.0:
+        raise ParameterError(f"{name} must be > 0, got {value!r}")
+    return value
+
+
+def check_nonnegative(name, value):
+    """Return ``value`` as a float if it is finite and >= 0, else raise :class:`ParameterError`."""
+    value = _as_float(name, value)
+    if not value >= 0.0:
+        raise ParameterError(f"{name} must be >= 0, got {value!r}")
+    return value
+
+
+def _as_float(name, value):
+    if isinstance(value, bool):
+        raise ParameterError(f"{name} must be a real number, got {value!r}")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+def steps_of(name, duration, sample_time):
+    """Return ``duration / sample_time`` as a whole number of samples.
+
+    Raises :class:`ParameterError` unless ``duration >= 0`` lies on the sample grid to 1e-9
+    relative (relative to the duration, or to one sample for durations under one sample).
+    """
+    duration = check_nonnegative(name, duration)
+    ratio = duration / sample_time
+    steps = round(ratio)
+    if abs(ratio - steps) > 1e-9 * max(1.0, ratio):
+        raise ParameterError(
+            f"{name} must be a whole number of samples of sample_time={sample_time!r} s, "
+            f"got {duration!r} s ({ratio!r} samples)"
+        )
+    return int(steps)

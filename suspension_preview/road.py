@@ -1,0 +1,182 @@
+"""Road excitation: ISO 8608 roughness, the white road-rate model (eqs. 4-8) and profiles.
+
+The road height PSD is ``Gd(n) = Gd(n0) (n / n0)^-2`` with ``n0 = 0.1`` cycle/m, so at speed v
+the road rate ``w1 = z0'`` is white noise of intensity ``Rw = pi Sw``, ``Sw = 0.02 pi Gd(n0) v``.
+
+Every profile gives, on the sample grid ``t_k = k Ts``, the height ``z0(k)`` and the mean rate
+``w1(k)`` over ``[t_k, t_k+1]`` so that ``z0(k+1) = z0(k) + Ts w1(k)`` (METHOD.md's contract).
+"""
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ParameterError, SuspensionPreviewError, check_nonnegative, check_positive
+from .noise import ROAD_STREAM, generator
+
+#: Gd(n0) (m^3) of the ISO 8608 class means, n0 = 0.1 cycle/m.
+ISO_8608_ROUGHNESS = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
+
+
+class ProfileEndError(SuspensionPreviewError):
+    """A measured profile is shorter than the distance the run needs."""
+
+
+def roughness_of_class(iso_class):
+    """Return Gd(n0) (m^3) of an ISO 8608 class letter ``"A"`` ... ``"H"``."""
+    if not isinstance(iso_class, str) or iso_class.upper() not in ISO_8608_ROUGHNESS:
+        raise ParameterError(f"road.iso_class must be one of A-H, got {iso_class!r}")
+    return ISO_8608_ROUGHNESS[iso_class.upper()]
+
+
+def road_rate_intensity(roughness, speed):
+    """White-noise intensity ``Rw = 0.02 pi^2 Gd(n0) v`` (m^2/s) of the road rate (eqs. 7-8).
+
+    Parameters
+    ----------
+    roughness : float
+        Gd(n0), m^3, > 0.
+    speed : float
+        Vehicle speed v, m/s, > 0.
+    """
+    roughness = check_positive("road.roughness", roughness)
+    speed = check_positive("road.speed", speed)
+    return math.pi * (0.02 * math.pi * roughness * speed)
+
+
+@dataclass(frozen=True)
+class RandomRoad:
+    """A random road: ``w1(k)`` independent, normal, of variance ``Rw / Ts``.
+
+    Samples come in order from one generator seeded by ``seed``, so a longer request extends
+    a shorter one without changing it.
+    """
+
+    roughness: float = ISO_8608_ROUGHNESS["C"]
+    speed: float = 20.0
+    seed: int = 1
+
+    def __post_init__(self):
+        road_rate_intensity(self.roughness, self.speed)
+
+    def rates(self, sample_time, count):
+        """Road rate ``w1(0 .. count-1)`` (m/s), shape (count,)."""
+        scale = math.sqrt(road_rate_intensity(self.roughness, self.speed) / sample_time)
+        return scale * generator(self.seed, ROAD_STREAM).standard_normal(count)
+
+    def samples(self, sample_time, count):
+        """Heights ``z0(0 .. count)`` (m) and rates ``w1(0 .. count-1)`` (m/s)."""
+        rates = self.rates(sample_time, count)
+        return heights_from_rates(rates, sample_time), rates
+
+
+@dataclass(frozen=True)
+class BumpRoad:
+    """The single long bump of eq. 53: ``z0 = Am/2 (1 - cos(2 pi v (t - t0) / L))`` over one length.
+
+    Parameters: ``height`` Am (m), ``length`` L (m), ``speed`` v (m/s), ``start`` t0 (s) of flat
+    road before the bump.
+    """
+
+    height: float = 0.1
+    length: float = 5.0
+    speed: float = 10.0
+    start: float = 1.0
+
+    def __post_init__(self):
+        check_nonnegative("road.bump_height", self.height)
+        check_positive("road.bump_length", self.length)
+        check_positive("road.speed", self.speed)
+        check_nonnegative("road.bump_start", self.start)
+
+    def height_at(self, time):
+        """Road height (m) under the wheel at ``time`` (s), array-like."""
+        s = self.speed * (np.asarray(time, dtype=float) - self.start)
+        inside = (s >= 0.0) & (s <= self.length)
+        return np.where(inside, 0.5 * self.height * (1.0 - np.cos(2.0 * np.pi * s / self.length)), 0.0)
+
+    def samples(self, sample_time, count):
+        """Heights ``z0(0 .. count)`` (m) and mean rates ``w1(0 .. count-1)`` (m/s)."""
+        heights = self.height_at(sample_time * np.arange(count + 1))
+        return heights, np.diff(heights) / sample_time
+
+
+@dataclass(frozen=True)
+class MeasuredRoad:
+    """A measured profile: height (m) against distance (m), linearly interpolated.
+
+    The wheel starts at the first distance and moves at ``speed`` (m/s).
+    """
+
+    distance: tuple
+    height: tuple
+    speed: float = 20.0
+    path: str = ""
+
+    def __post_init__(self):
+        check_positive("road.speed", self.speed)
+        d = np.asarray(self.distance, dtype=float)
+        h = np.asarray(self.height, dtype=float)
+        where = f" in {self.path}" if self.path else ""
+        if d.ndim != 1 or d.shape != h.shape or d.size < 2:
+            raise ParameterError(f"road profile{where} must have at least 2 rows of distance, height; "
+                                 f"got {d.size}")
+        if not (np.all(np.isfinite(d)) and np.all(np.isfinite(h))):
+            raise ParameterError(f"road profile{where} must hold finite numbers only")
+        if np.any(np.diff(d) <= 0.0):
+            row = int(np.argmax(np.diff(d) <= 0.0)) + 2
+            raise ParameterError(f"road profile{where}: distance must increase strictly, "
+                                 f"row {row} has {float(d[row - 1])!r} after {float(d[row - 2])!r}")
+
+    @classmethod
+    def from_csv(cls, path, speed=20.0):
+        """Read a CSV of ``distance, height`` (m), with or without a header line."""
+        path = Path(path)
+        if not path.is_file():
+            raise ParameterError(f"road.path must name an existing file, got {str(path)!r}")
+        rows = []
+        with path.open(newline="") as f:
+            for number, row in enumerate(csv.reader(f), start=1):
+                if not row or row[0].lstrip().startswith("#"):
+                    continue
+                try:
+                    rows.append((float(row[0]), float(row[1])))
+                except (ValueError, IndexError):
+                    if rows or number > 1:
+                        raise ParameterError(f"road profile {path}: row {number} must be two numbers "
+                                             f"(distance, height), got {row!r}") from None
+        distance, height = zip(*rows) if rows else ((), ())
+        return cls(distance=distance, height=height, speed=speed, path=str(path))
+
+    @property
+    def duration(self):
+        """Time (s) the wheel takes to cross the whole profile."""
+        return (self.distance[-1] - self.distance[0]) / self.speed
+
+    def height_at(self, time):
+        """Road height (m) under the wheel at ``time`` (s); past the end raises ProfileEndError."""
+        s = self.distance[0] + self.speed * np.asarray(time, dtype=float)
+        end = self.distance[-1] * (1.0 + 1e-12)
+        if np.any(s > end):
+            raise ProfileEndError(
+                f"road profile {self.path or '(measured)'} ends at {self.distance[-1]!r} m, "
+                f"the run needs {float(np.max(s))!r} m at {self.speed!r} m/s")
+        return np.interp(s, self.distance, self.height)
+
+    def samples(self, sample_time, count):
+        """Heights ``z0(0 .. count)`` (m) and mean rates ``w1(0 .. count-1)`` (m/s)."""
+        heights = self.height_at(sample_time * np.arange(count + 1))
+        return heights, np.diff(heights) / sample_time
+
+
+def heights_from_rates(rates, sample_time, initial_height=0.0):
+    """``z0(k+1) = z0(k) + Ts w1(k)`` along the last axis; shape (..., count + 1)."""
+    rates = np.asarray(rates, dtype=float)
+    heights = np.empty(rates.shape[:-1] + (rates.shape[-1] + 1,))
+    heights[..., 0] = initial_height
+    np.cumsum(sample_time * rates, axis=-1, out=heights[..., 1:])
+    heights[..., 1:] += initial_height
+    return heights

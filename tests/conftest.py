@@ -1,0 +1,15 @@
+import pytest
+
+from suspension_preview.scenario import Scenario
+
+
+@pytest.fixture
+def paper():
+    """The paper's random-road scenario (lambda = 0.05 s, Tp = 0.3 s)."""
+    return Scenario()
+
+
+def with_steps(scenario, delay_steps, preview_steps):
+    """The scenario with the design's delay and preview given in samples."""
+    ts = scenario.controller.sample_time
+    return scenario.replace(controller__delay=delay_steps * ts, controller__preview=preview_steps * ts)

@@ -1,0 +1,57 @@
+"""The command line: JSON shape, human output, and one-line errors with exit code 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from suspension_preview.analysis import analyze, passive
+from suspension_preview.cli import main
+from suspension_preview.design import design
+from suspension_preview.scenario import Scenario
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "suspension_preview.cli", *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_design_json_matches_the_library(capsys):
+    assert main(["design", "--delay", "0", "--preview", "0.3", "--plant-delay", "0.4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    sc = Scenario().replace(controller__delay=0.0, plant_delay=0.4)
+    d = design(sc)
+    assert out["performance_index"] == pytest.approx(d.performance_index, rel=1e-12)
+    assert out["augmented_state_dimension"] == 4 + 0 + 30 + 1
+    assert out["stable"] is True
+    assert out["rms"] == pytest.approx(analyze(d).rms, rel=1e-12)
+    assert out["passive_rms"] == pytest.approx(passive(sc), rel=1e-12)
+    assert out["rms"]["body_acceleration"] > out["passive_rms"]["body_acceleration"]
+
+
+def test_design_table(capsys):
+    assert main(["design"]) == 0
+    text = capsys.readouterr().out
+    assert "augmented state dimension 40" in text
+    assert f"{design(Scenario()).performance_index:.6g}" in text
+
+
+def test_unstable_json_has_null_rms(tmp_path, capsys):
+    path = tmp_path / "undamped.toml"
+    path.write_text("[vehicle]\nsuspension_damping = 0.0\n[controller]\ndelay = 0.0\npreview = 0.0\n")
+    assert main(["design", str(path), "--plant-delay", "0.05", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["stable"] is False and out["rms"]["body_acceleration"] is None
+
+
+@pytest.mark.parametrize("args, message", [
+    (["design", "--delay", "0.055"], "delay must be a whole number of samples of sample_time=0.01 s"),
+    (["design", "--preview", "-0.1"], "preview must be >= 0, got -0.1"),
+    (["design", "missing.toml"], "missing.toml: cannot read the scenario file"),
+])
+def test_user_errors_are_one_line_exit_2(args, message):
+    result = run_cli(*args)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1

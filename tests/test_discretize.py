@@ -1,0 +1,82 @@
+"""Precise integration (eqs. 26-39) against an independent block matrix exponential (Van Loan 1978)."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from suspension_preview.cost import CostWeights, cost_matrices
+from suspension_preview.discretize import discretize
+from suspension_preview.vehicle import QuarterCar
+
+RTOL = 1e-10  # the issue's bound; both methods are accurate to ~1e-14 here
+
+
+def van_loan(car, weights, ts):
+    """F, G1, Z by one exponential; [[Q1, Q12], [Q12', Q21]] by the Van Loan exponential with u held."""
+    A, B, E, _, _ = car.matrices()
+    Q, N, R21, _ = cost_matrices(car, weights)
+    n = 4
+    M = np.zeros((3 * n, 3 * n))
+    M[:n, :n] = A
+    M[:n, n:2 * n] = np.eye(n)
+    M[n:2 * n, 2 * n:] = np.eye(n)
+    X = scipy.linalg.expm(M * ts)
+    F, G1, Z = X[:n, :n], X[:n, n:2 * n], X[:n, 2 * n:]
+    # The held input as a state: s = [x; u], s' = [[A, B], [0, 0]] s; the cost weight on s.
+    As = np.zeros((n + 1, n + 1))
+    As[:n, :n], As[:n, n] = A, B
+    Qs = np.zeros((n + 1, n + 1))
+    Qs[:n, :n], Qs[:n, n], Qs[n, :n], Qs[n, n] = Q, N, N, R21
+    V = np.zeros((2 * n + 2, 2 * n + 2))
+    V[:n + 1, :n + 1], V[:n + 1, n + 1:], V[n + 1:, n + 1:] = -As.T, Qs, As
+    Y = scipy.linalg.expm(V * ts)
+    W = Y[n + 1:, n + 1:].T @ Y[:n + 1, n + 1:]
+    return dict(F=F, G=G1 @ B, H=G1 @ E, Z=Z, Q1=W[:n, :n], Q12=W[:n, n], Q21=W[n, n])
+
+
+def assert_close(name, ours, reference, rtol=RTOL):
+    ours, reference = np.atleast_1d(ours), np.atleast_1d(reference)
+    error = np.max(np.abs(ours - reference)) / np.max(np.abs(reference))
+    assert error <= rtol, f"{name}: relative error {error:.2e} > {rtol:.0e}"
+
+
+@pytest.mark.parametrize("ts", [0.001, 0.01, 0.02])
+def test_paper_car_matches_van_loan(ts):
+    car, weights = QuarterCar(), CostWeights()
+    disc = discretize(car, weights, ts)
+    ref = van_loan(car, weights, ts)
+    for name in ("F", "G", "H", "Z", "Q1", "Q12", "Q21"):
+        assert_close(name, getattr(disc, name), ref[name])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    ms=st.floats(100.0, 2000.0), mu=st.floats(10.0, 100.0), ks=st.floats(5e3, 1e5),
+    cs=st.floats(0.0, 5e3), kt=st.floats(5e4, 5e5), ts=st.sampled_from([0.002, 0.005, 0.01, 0.02]),
+    rho1=st.floats(1.0, 1e3), rho2=st.floats(0.0, 1e4), rho3=st.floats(0.0, 1e4),
+)
+def test_any_car_matches_van_loan(ms, mu, ks, cs, kt, ts, rho1, rho2, rho3):
+    car = QuarterCar(ms, mu, ks, cs, kt)
+    weights = CostWeights(rho1, rho2, rho3, 1e-4)
+    disc = discretize(car, weights, ts)
+    ref = van_loan(car, weights, ts)
+    for name in ("F", "G", "H", "Q1", "Q12", "Q21"):
+        assert_close(name, getattr(disc, name), ref[name])
+
+
+def test_free_masses_are_analytic():
+    """With stiffness and damping negligible the car is two free masses pushed apart by u:
+    G = [Ts^2/2 (1/ms + 1/mu), -Ts^2/(2 mu), Ts/ms, -Ts/mu]."""
+    ms, mu, ts = 250.0, 30.0, 0.01
+    disc = discretize(QuarterCar(ms, mu, 1e-9, 0.0, 1e-9), CostWeights(), ts)
+    expected = np.array([ts**2 / 2 * (1 / ms + 1 / mu), -ts**2 / (2 * mu), ts / ms, -ts / mu])
+    assert_close("G", disc.G, expected, rtol=1e-9)  # stiffness terms are ~1e-14 relative
+    assert disc.Q22 == pytest.approx(1e-4 * ts, rel=1e-15)
+
+
+def test_paper_typo_q34_is_fixed():
+    """q34 = -rho1 cs^2 / ms^2 (the paper prints -rho1 cs / ms^2)."""
+    Q, _, _, _ = cost_matrices(QuarterCar(), CostWeights())
+    assert Q[2, 3] == pytest.approx(-300.0 * 1000.0**2 / 250.0**2, rel=1e-15)

@@ -1,0 +1,101 @@
+"""Bad input: every rule names the parameter, the value and the rule."""
+
+import pytest
+
+from suspension_preview.cost import CostWeights
+from suspension_preview.errors import ParameterError, ScenarioError
+from suspension_preview.scenario import ControllerSettings, NoiseSettings, RoadSettings, Scenario, load_scenario
+from suspension_preview.vehicle import QuarterCar
+
+BAD = [
+    (lambda: QuarterCar(sprung_mass=-250.0), r"^sprung_mass must be > 0, got -250\.0$"),
+    (lambda: QuarterCar(unsprung_mass=0.0), r"^unsprung_mass must be > 0, got 0\.0$"),
+    (lambda: QuarterCar(suspension_stiffness=-1.0), r"^suspension_stiffness must be > 0, got -1\.0$"),
+    (lambda: QuarterCar(tire_stiffness=0), r"^tire_stiffness must be > 0, got 0\.0$"),
+    (lambda: QuarterCar(suspension_damping=-5.0), r"^suspension_damping must be >= 0, got -5\.0$"),
+    (lambda: QuarterCar(sprung_mass=float("nan")), r"^sprung_mass must be finite, got nan$"),
+    (lambda: ControllerSettings(sample_time=0.0), r"^sample_time must be > 0, got 0\.0$"),
+    (lambda: ControllerSettings(delay=-0.01), r"^delay must be >= 0, got -0\.01$"),
+    (lambda: ControllerSettings(preview=-0.1), r"^preview must be >= 0, got -0\.1$"),
+    (lambda: ControllerSettings(delay=0.055),
+     r"^delay must be a whole number of samples of sample_time=0\.01 s, got 0\.055 s \(5\.5\d* samples\)$"),
+    (lambda: ControllerSettings(preview=0.305), r"^preview must be a whole number of samples"),
+    (lambda: CostWeights(body_acceleration=-1.0), r"^weights\.body_acceleration must be >= 0, got -1\.0$"),
+    (lambda: CostWeights(control_force=0.0), r"^weights\.control_force must be > 0, got 0\.0$"),
+    (lambda: NoiseSettings(body_acceleration=0.0), r"^noise\.body_acceleration must be > 0, got 0\.0$"),
+    (lambda: NoiseSettings(preview=-1e-4), r"^noise\.preview must be > 0, got -0\.0001$"),
+    (lambda: RoadSettings(iso_class="Z"), r"^road\.iso_class must be one of A-H, got 'Z'$"),
+    (lambda: RoadSettings(profile="ramp"), r"^road\.profile must be one of random, bump, file, got 'ramp'$"),
+    (lambda: RoadSettings(speed=0.0), r"^road\.speed must be > 0, got 0\.0$"),
+    (lambda: RoadSettings(profile="file", path="/no/such/profile.csv").make_profile(),
+     r"^road\.path must name an existing file, got '/no/such/profile\.csv'$"),
+    (lambda: Scenario(plant_delay=0.033), r"^plant\.delay must be a whole number of samples"),
+]
+
+
+@pytest.mark.parametrize("make, message", BAD)
+def test_bad_parameter(make, message):
+    with pytest.raises(ParameterError, match=message):
+        make()
+
+
+def test_parameter_error_is_a_value_error():
+    assert issubclass(ParameterError, ValueError) and issubclass(ScenarioError, ParameterError)
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    return path
+
+
+BAD_FILES = [
+    ("[vehicle]\nsprung_mass = -250.0\n", r"s\.toml: sprung_mass must be > 0, got -250\.0$"),
+    ("[vehicle]\nmass = 250.0\n", r"s\.toml: unknown key vehicle\.mass \(known: sprung_mass, "),
+    ("[wheels]\n", r"s\.toml: unknown table \[wheels\]"),
+    ("[controller]\ndelay = \"fast\"\n", r"s\.toml: controller\.delay must be a number, got 'fast'$"),
+    ("[road]\nseed = 1.5\n", r"s\.toml: road\.seed must be an integer, got 1\.5$"),
+    ("[road]\niso_class = \"Q\"\n", r"s\.toml: road\.iso_class must be one of A-H, got 'Q'$"),
+    ("[road]\nprofile = \"file\"\npath = \"missing.csv\"\n", r"s\.toml: road\.path must name an existing file"),
+    ("[controller]\nweights = { control_force = 0.0 }\n", r"weights\.control_force must be > 0, got 0\.0$"),
+    ("[controller]\nweights = { comfort = 1.0 }\n", r"unknown key controller\.weights\.comfort"),
+    ("[noise]\nseed = true\n", r"s\.toml: noise\.seed must be an integer, got True$"),
+    ("[vehicle\nsprung_mass = 1\n", r"s\.toml: malformed TOML: "),
+    ("[plant]\ndelay = 0.015\n", r"s\.toml: plant\.delay must be a whole number of samples"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD_FILES)
+def test_bad_scenario_file(tmp_path, text, message):
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(_write(tmp_path, text))
+
+
+def test_missing_scenario_file(tmp_path):
+    with pytest.raises(ScenarioError, match=r"nope\.toml: cannot read the scenario file"):
+        load_scenario(tmp_path / "nope.toml")
+
+
+def test_scenario_file_values_and_defaults(tmp_path):
+    (tmp_path / "p.csv").write_text("distance,height\n0,0\n100,0.01\n")
+    sc = load_scenario(_write(tmp_path, """
+[vehicle]
+sprung_mass = 300
+[road]
+profile = "file"
+path = "p.csv"
+speed = 15.0
+roughness = 1e-4
+[controller]
+delay = 0.1
+weights = { body_acceleration = 100.0 }
+[plant]
+delay = 0.2
+[simulation]
+duration = 5
+"""))
+    assert sc.vehicle.sprung_mass == 300.0 and sc.vehicle.unsprung_mass == 30.0
+    assert sc.road.roughness_value == 1e-4 and sc.road.path == str(tmp_path / "p.csv")
+    assert sc.controller.delay_steps == 10 and sc.controller.preview_steps == 30
+    assert sc.controller.weights == CostWeights(body_acceleration=100.0)
+    assert sc.true_delay == 0.2 and sc.steps == 500 and sc.name == "s"
