@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, SuspensionPreviewError, check_nonnegative, check_positive
-from .noise import ROAD_STREAM, generator
+from .errors import ParameterError, SuspensionPreviewError, check_nonnegative, check_positive, steps_of
+from .noise import PREVIEW_STREAM, ROAD_STREAM, generator
 
 #: Gd(n0) (m^3) of the ISO 8608 class means, n0 = 0.1 cycle/m.
 ISO_8608_ROUGHNESS = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
@@ -180,3 +180,73 @@ def heights_from_rates(rates, sample_time, initial_height=0.0):
     np.cumsum(sample_time * rates, axis=-1, out=heights[..., 1:])
     heights[..., 1:] += initial_height
     return heights
+
+
+class RoadWithLookahead:
+    """A road profile read on the sample grid, with the look-ahead sensor (the road FMU's core).
+
+    At ``t_k`` it shows the height ``z0(k)`` (m), the mean rate ``w1(k)`` (m/s) over
+    ``[t_k, t_k+1]`` and the look-ahead reading ``yw(k) = w1(k + Np) + eta(k)`` (m/s), eta of
+    variance ``R_eta / Ts`` from the preview stream of ``noise_seed``. A random profile is drawn
+    ahead in growing chunks; a measured one raises :class:`ProfileEndError` when the reading
+    would run past its end.
+
+    Parameters
+    ----------
+    profile : RandomRoad, BumpRoad or MeasuredRoad
+    sample_time : float     Ts (s)
+    preview : float         look-ahead time Tp (s), a whole number of samples
+    preview_intensity : float   R_eta (m^2/s), > 0
+    noise_seed : int
+    """
+
+    def __init__(self, profile, sample_time, preview, preview_intensity=5.06e-4, noise_seed=2):
+        self.profile = profile
+        self.sample_time = check_positive("sample_time", sample_time)
+        self.preview_steps = steps_of("preview", preview, self.sample_time)
+        self.eta_scale = math.sqrt(check_positive("noise.preview", preview_intensity) / self.sample_time)
+        self.noise_seed = noise_seed
+        self._heights = np.zeros(1)
+        self._rates = np.zeros(0)
+        self.reset()
+
+    def reset(self):
+        """Back to ``k = 0`` with the noise stream restarted."""
+        self.step_count = 0
+        self._rng = generator(self.noise_seed, PREVIEW_STREAM)
+        self.eta = float(self._rng.standard_normal() * self.eta_scale)
+        self._ensure(self.preview_steps + 1)
+
+    def _ensure(self, count):
+        """Have rates ``w1(0 .. count-1)`` at hand."""
+        if count <= self._rates.size:
+            return
+        if isinstance(self.profile, MeasuredRoad):
+            available = int(math.floor(self.profile.duration / self.sample_time * (1 + 1e-12)))
+            count = min(max(count, 2 * self._rates.size), available) if count <= available else count
+        else:
+            count = max(count, 2 * self._rates.size, 1024)
+        self._heights, self._rates = self.profile.samples(self.sample_time, count)
+
+    def outputs(self):
+        """``road_height`` (m), ``road_rate`` (m/s) and ``preview_measurement`` (m/s) at ``t_k``."""
+        k = self.step_count
+        return {"road_height": float(self._heights[k]), "road_rate": float(self._rates[k]),
+                "preview_measurement": float(self._rates[k + self.preview_steps]) + self.eta}
+
+    def step(self):
+        """Advance to ``t_k+1``; raises ProfileEndError if a measured profile runs out."""
+        self._ensure(self.step_count + 2 + self.preview_steps)
+        self.step_count += 1
+        self.eta = float(self._rng.standard_normal() * self.eta_scale)
+
+    def get_state(self):
+        """Everything that evolves, as plain Python data."""
+        return {"step_count": self.step_count, "eta": self.eta, "rng": self._rng.bit_generator.state}
+
+    def set_state(self, saved):
+        """Restore what :meth:`get_state` returned."""
+        self.step_count = int(saved["step_count"])
+        self.eta = float(saved["eta"])
+        self._rng.bit_generator.state = saved["rng"]
+        self._ensure(self.step_count + 1 + self.preview_steps)

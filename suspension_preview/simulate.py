@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .controller import predict_step
 from .errors import ParameterError, steps_of
 from .noise import PREVIEW_STREAM, SENSOR_STREAM, generator
 from .road import RandomRoad, heights_from_rates
@@ -109,17 +110,15 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
 
 
 def _run(design, lt, heights, rates, sensors, eta, steps, passive):
-    disc, system, car = design.disc, design.system, design.scenario.vehicle
+    disc, car = design.disc, design.scenario.vehicle
     F, G, H = disc.F, disc.G, disc.H
     ca, ms = car.body_acceleration_row, car.sprung_mass
-    Kc, Ke = design.Kc, design.Ke
-    l, Np, n = system.delay_steps, system.preview_steps, system.dimension
-    iw = 4 + l
+    Kc, Np = design.Kc, design.preview_steps
     runs = rates.shape[0]
 
     x = np.zeros((runs, 4))
     commands = np.zeros((runs, lt))      # u(k-lt) ... u(k-1) of the plant's actuator
-    xh = np.zeros((runs, n))
+    xh = np.zeros((runs, design.system.dimension))
     out = {name: np.empty((runs, steps)) for name in SIGNALS}
     preview = rates[:, Np:Np + steps] + eta
     for k in range(steps):
@@ -136,7 +135,7 @@ def _run(design, lt, heights, rates, sensors, eta, steps, passive):
         out["measured_body_acceleration"][:, k] = y[:, 1]
 
         if not passive:
-            xh = _predict(xh, u, y, F, G, H, ca, ms, Ke, l, iw, n)
+            xh = predict_step(xh, u, y, design)
         x = x @ F.T + np.outer(force, G) + np.outer(rates[:, k], H)
         if lt:
             commands[:, :-1] = commands[:, 1:]
@@ -145,18 +144,3 @@ def _run(design, lt, heights, rates, sensors, eta, steps, passive):
     out["road_rate"][:] = rates[:, :steps]
     out["preview_measurement"][:] = preview
     return Trajectories(time=design.sample_time * np.arange(steps), signals=out)
-
-
-def _predict(xh, u, y, F, G, H, ca, ms, Ke, l, iw, n):
-    """One step of eq. 46 exploiting the shift structure of ``Fa``: O(runs n) instead of O(runs n^2)."""
-    plant = xh[:, :4]
-    applied = xh[:, 4] if l else u                       # force the model believes in effect
-    innovation = y - np.stack([plant[:, 0], plant @ ca + applied / ms, xh[:, n - 1]], axis=1)
-    new = np.empty_like(xh)
-    new[:, :4] = plant @ F.T + np.outer(applied, G) + np.outer(xh[:, iw], H)
-    if l:
-        new[:, 4:iw - 1] = xh[:, 5:iw]
-        new[:, iw - 1] = u
-    new[:, iw:n - 1] = xh[:, iw + 1:n]
-    new[:, n - 1] = 0.0
-    return new + innovation @ Ke.T

@@ -1,0 +1,103 @@
+"""The quarter car as a running plant: true actuator delay, exact sampling, noisy sensors.
+
+The plant FMU's core. Between samples the force and the road rate are held (zero-order hold), so
+``x(k+1) = F x + G u(k - l) + H w1(k)`` is exact; ``F, G, H`` come once from the precise integration.
+At ``t_k`` the outputs use the force in effect on ``[t_k, t_k+1]``, ``u(k - l)``: for ``l = 0`` that
+is the command given at ``t_k``, so the outputs depend on the command input.
+"""
+
+import math
+
+import numpy as np
+
+from .cost import CostWeights
+from .discretize import discretize
+from .errors import ParameterError, check_positive, steps_of
+from .noise import SENSOR_STREAM, generator
+
+OUTPUTS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force",
+           "measured_suspension_travel", "measured_body_acceleration", "body_displacement",
+           "wheel_displacement")
+
+
+class QuarterCarPlant:
+    """A running quarter car.
+
+    Parameters
+    ----------
+    car : QuarterCar
+    sample_time : float
+        Ts (s), > 0.
+    delay : float
+        True actuator delay lambda (s), a whole number of samples.
+    sensor_intensity : (float, float)
+        White-noise intensities of the travel (m^2 s) and body-acceleration (m^2/s^3) sensors.
+    noise_seed : int
+        Seed of the sensor noise stream (samples of variance R / Ts, two per step).
+    """
+
+    def __init__(self, car, sample_time, delay, sensor_intensity=(4.76e-4, 0.25), noise_seed=2):
+        self.car = car
+        self.sample_time = check_positive("sample_time", sample_time)
+        self.delay_steps = steps_of("delay", delay, self.sample_time)
+        rv = [check_positive(f"noise.{name}", value)
+              for name, value in zip(("suspension_travel", "body_acceleration"), sensor_intensity)]
+        self.noise_scale = np.sqrt(np.array(rv) / self.sample_time)
+        self.noise_seed = noise_seed
+        disc = discretize(car, CostWeights(), self.sample_time)
+        self.F, self.G, self.H = disc.F, disc.G, disc.H
+        self.reset()
+
+    def reset(self):
+        """Back to rest at ``k = 0`` with the noise stream restarted."""
+        self.state = np.zeros(4)
+        self.commands = np.zeros(self.delay_steps)  # u(k-l) ... u(k-1)
+        self.step_count = 0
+        self._rng = generator(self.noise_seed, SENSOR_STREAM)
+        self.noise = self._rng.standard_normal(2) * self.noise_scale
+
+    def force(self, command):
+        """Force in effect on ``[t_k, t_k+1]`` (N): ``u(k - l)``, or ``command`` when l = 0."""
+        return float(self.commands[0]) if self.delay_steps else float(command)
+
+    def outputs(self, command, road_height=0.0):
+        """Truth and sensors at ``t_k`` (SI units), as a dict keyed by :data:`OUTPUTS`."""
+        x = self.state
+        force = self.force(command)
+        acceleration = float(self.car.body_acceleration_row @ x) + force / self.car.sprung_mass
+        wheel = x[1] + road_height
+        return {
+            "body_acceleration": acceleration,
+            "suspension_travel": float(x[0]),
+            "tire_deflection": float(x[1]),
+            "control_force": force,
+            "measured_suspension_travel": float(x[0] + self.noise[0]),
+            "measured_body_acceleration": acceleration + float(self.noise[1]),
+            "body_displacement": float(x[0] + wheel),
+            "wheel_displacement": float(wheel),
+        }
+
+    def step(self, command, road_rate):
+        """Advance from ``t_k`` to ``t_k+1`` with ``command`` u(k) (N) and road rate w1(k) (m/s)."""
+        if not (math.isfinite(command) and math.isfinite(road_rate)):
+            raise ParameterError(f"plant inputs must be finite, got control_command={command!r}, "
+                                 f"road_rate={road_rate!r}")
+        force = self.force(command)
+        self.state = self.F @ self.state + self.G * force + self.H * road_rate
+        if self.delay_steps:
+            self.commands = np.append(self.commands[1:], command)
+        self.step_count += 1
+        self.noise = self._rng.standard_normal(2) * self.noise_scale
+
+    def get_state(self):
+        """Everything that evolves, as plain Python data."""
+        return {"state": self.state.tolist(), "commands": self.commands.tolist(), "step_count": self.step_count,
+                "noise": self.noise.tolist(), "rng": self._rng.bit_generator.state}
+
+    def set_state(self, saved):
+        """Restore what :meth:`get_state` returned."""
+        self.state = np.array(saved["state"], dtype=float)
+        self.commands = np.array(saved["commands"], dtype=float)
+        self.step_count = int(saved["step_count"])
+        self.noise = np.array(saved["noise"], dtype=float)
+        self._rng.bit_generator.state = saved["rng"]
