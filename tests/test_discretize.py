@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -51,10 +52,13 @@ def test_paper_car_matches_van_loan(ts):
         assert_close(name, getattr(disc, name), ref[name])
 
 
-@settings(max_examples=40, deadline=None)
+# Van Loan's reference loses digits as ||A Ts|| grows (its exp(-A'Ts) block grows and cancels);
+# over these road-vehicle ranges it stays accurate to ~1e-12, and a stiffer case is checked by
+# quadrature below.
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(
-    ms=st.floats(100.0, 2000.0), mu=st.floats(10.0, 100.0), ks=st.floats(5e3, 1e5),
-    cs=st.floats(0.0, 5e3), kt=st.floats(5e4, 5e5), ts=st.sampled_from([0.002, 0.005, 0.01, 0.02]),
+    ms=st.floats(100.0, 2000.0), mu=st.floats(20.0, 100.0), ks=st.floats(5e3, 1e5),
+    cs=st.floats(0.0, 3e3), kt=st.floats(5e4, 4e5), ts=st.sampled_from([0.001, 0.002, 0.005, 0.01]),
     rho1=st.floats(1.0, 1e3), rho2=st.floats(0.0, 1e4), rho3=st.floats(0.0, 1e4),
 )
 def test_any_car_matches_van_loan(ms, mu, ks, cs, kt, ts, rho1, rho2, rho3):
@@ -64,6 +68,27 @@ def test_any_car_matches_van_loan(ms, mu, ks, cs, kt, ts, rho1, rho2, rho3):
     ref = van_loan(car, weights, ts)
     for name in ("F", "G", "H", "Q1", "Q12", "Q21"):
         assert_close(name, getattr(disc, name), ref[name])
+
+
+def test_stiff_car_matches_quadrature():
+    """A light, stiff wheel at Ts = 0.02 s (||A Ts|| ~ 100): the cost integrals against adaptive
+    quadrature of the integrand with expm(A t), to 1e-12 relative."""
+    car, weights, ts = QuarterCar(100.0, 10.0, 12268.0, 2062.0, 52127.0), CostWeights(99.0, 52.0, 9.0, 1e-4), 0.02
+    disc = discretize(car, weights, ts)
+    A, B, _, _, _ = car.matrices()
+    Q, N, R21, _ = cost_matrices(car, weights)
+    M = np.zeros((8, 8))
+    M[:4, :4], M[:4, 4:] = A, np.eye(4)
+
+    def integrand(t):
+        X = scipy.linalg.expm(M * t)
+        F, G = X[:4, :4], X[:4, 4:] @ B
+        return np.concatenate([(F.T @ Q @ F).ravel(), F.T @ Q @ G + F.T @ N, [G @ Q @ G + 2 * G @ N + R21]])
+
+    values, _ = scipy.integrate.quad_vec(integrand, 0.0, ts, epsabs=0.0, epsrel=1e-14)
+    assert_close("Q1", disc.Q1, values[:16].reshape(4, 4), rtol=1e-12)
+    assert_close("Q12", disc.Q12, values[16:20], rtol=1e-12)
+    assert_close("Q21", disc.Q21, values[20], rtol=1e-12)
 
 
 def test_free_masses_are_analytic():
