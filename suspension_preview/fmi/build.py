@@ -1,0 +1,215 @@
+"""Build the three FMUs with pythonfmu, complete their modelDescription.xml, and validate them.
+
+pythonfmu 0.7 writes no units, no descriptions, no output dependencies and no InitialUnknowns;
+:func:`complete_model_description` adds them from the FMU class's own tables, then every FMU is
+checked with ``fmpy.validation.validate_fmu``. The core package is bundled in each FMU's
+resources, so an FMU needs only numpy and scipy in the host's Python.
+"""
+
+import hashlib
+import importlib.util
+import os
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from ..errors import SuspensionPreviewError
+
+#: FMU name -> (script, class).
+FMUS = {
+    "controller": ("suspension_preview_controller.py", "SuspensionPreviewController"),
+    "plant": ("suspension_preview_plant.py", "SuspensionPreviewPlant"),
+    "road": ("suspension_preview_road.py", "SuspensionPreviewRoad"),
+}
+STAMP = "sources.sha256"
+DEFAULT_DIR = Path("build") / "fmu"
+
+#: Exponents of the SI base units of every unit the FMUs use (FMI 2.0, section 2.2.2).
+BASE_UNITS = {
+    "s": {"s": 1}, "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
+    "kg": {"kg": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1}, "m3": {"m": 3}, "m2.s": {"m": 2, "s": 1}, "m2/s": {"m": 2, "s": -1},
+    "m2/s3": {"m": 2, "s": -3}, "s4/m2": {"m": -2, "s": 4}, "1/m2": {"m": -2},
+    "1/N2": {"kg": -2, "m": -2, "s": 4},
+}
+
+_ROOT_ORDER = ["ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions", "LogCategories",
+               "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure"]
+
+
+class FmuBuildError(SuspensionPreviewError):
+    """An FMU could not be built, or a built FMU fails validation."""
+
+
+def package_dir():
+    """The core package folder that is bundled into every FMU."""
+    return Path(__file__).resolve().parents[1]
+
+
+def source_dir():
+    """The folder of the FMU scripts: inside the installed package, or ``fmu_src/`` of a checkout."""
+    for candidate in (package_dir() / "fmu_src", package_dir().parent / "fmu_src"):
+        if all((candidate / script).is_file() for script, _ in FMUS.values()):
+            return candidate
+    raise FmuBuildError(f"the FMU scripts ({', '.join(s for s, _ in FMUS.values())}) are not next to "
+                        f"{package_dir()}")
+
+
+def sources_digest():
+    """SHA-256 over the FMU scripts and the core package: a change means the FMUs are stale."""
+    digest = hashlib.sha256()
+    files = [source_dir() / script for script, _ in FMUS.values()]
+    files += sorted(p for p in package_dir().rglob("*") if p.is_file() and "__pycache__" not in p.parts
+                    and p.suffix in (".py", ".json", ".csv", ".toml") and "fmu_src" not in p.parts)
+    for path in files:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def fmu_paths(out_dir=DEFAULT_DIR):
+    """FMU name -> path of its .fmu file in ``out_dir``."""
+    return {name: Path(out_dir) / f"{cls}.fmu" for name, (_, cls) in FMUS.items()}
+
+
+def ensure_built(out_dir=DEFAULT_DIR):
+    """Build the FMUs into ``out_dir`` unless they are there and their sources have not changed."""
+    out_dir = Path(out_dir)
+    stamp = out_dir / STAMP
+    paths = fmu_paths(out_dir)
+    if all(p.is_file() for p in paths.values()) and stamp.is_file() and stamp.read_text().strip() == sources_digest():
+        return paths
+    return build_all(out_dir)
+
+
+def build_all(out_dir=DEFAULT_DIR):
+    """Build, complete and validate the three FMUs into ``out_dir``; returns name -> path.
+
+    The FMUs are built in a temporary folder and moved into place only once all three pass
+    validation, so a failed build leaves an earlier good one untouched.
+    """
+    from pythonfmu import FmuBuilder
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    digest = sources_digest()
+    built = {}
+    with tempfile.TemporaryDirectory(prefix="suspension_preview_build_") as tmp:
+        tmp = Path(tmp)
+        bundle = tmp / "suspension_preview"
+        shutil.copytree(package_dir(), bundle, ignore=shutil.ignore_patterns("__pycache__", "fmu_src", "*.pyc"))
+        for name, (script, cls) in FMUS.items():
+            path = source_dir() / script
+            slave = _instantiate(path, cls)
+            try:
+                fmu = FmuBuilder.build_FMU(path, dest=tmp / "out", project_files=[bundle],
+                                           canGetAndSetFMUstate=True, canSerializeFMUstate=True,
+                                           canHandleVariableCommunicationStepSize=False)
+            except Exception as exc:  # pythonfmu raises plain exceptions of several kinds
+                raise FmuBuildError(f"building {script} failed: {exc}") from exc
+            complete_model_description(fmu, slave)
+            problems = _validate(fmu)
+            if problems:
+                raise FmuBuildError(f"{Path(fmu).name} fails validation: " + "; ".join(problems))
+            built[name] = Path(fmu)
+        paths = fmu_paths(out_dir)
+        for name, fmu in built.items():
+            os.replace(fmu, paths[name]) if _same_device(fmu, out_dir) else shutil.move(fmu, paths[name])
+    (out_dir / STAMP).write_text(digest + "\n")
+    return paths
+
+
+def _same_device(a, b):
+    return os.stat(a).st_dev == os.stat(b).st_dev
+
+
+def _instantiate(script, cls):
+    """An instance of the FMU class (as pythonfmu makes at build time), for its variable tables."""
+    spec = importlib.util.spec_from_file_location(f"_build_{Path(script).stem}", script)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    try:
+        spec.loader.exec_module(module)
+        return getattr(module, cls)(instance_name="build")
+    finally:
+        sys.modules.pop(spec.name, None)
+
+
+def _validate(fmu):
+    from fmpy.validation import validate_fmu
+
+    return [str(p) for p in validate_fmu(str(fmu))]
+
+
+def complete_model_description(fmu, slave):
+    """Rewrite ``modelDescription.xml`` inside ``fmu`` with units, descriptions and structure.
+
+    Every Real gets its unit (declared in ``UnitDefinitions`` with its SI base units), every
+    variable its description, ``Outputs`` the declared dependencies (``dependencies=""`` when an
+    output depends on no input), ``InitialUnknowns`` the outputs (calculated at initialization),
+    and ``DefaultExperiment`` the sample time as step size. Other members are copied unchanged.
+    """
+    fmu = Path(fmu)
+    with zipfile.ZipFile(fmu) as z:
+        infos = z.infolist()
+        members = {i.filename: z.read(i) for i in infos}
+    members["modelDescription.xml"] = _complete_xml(members["modelDescription.xml"], slave)
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w") as z:
+        for info in infos:
+            z.writestr(info, members[info.filename], compress_type=info.compress_type)
+    os.replace(tmp, fmu)
+
+
+def _complete_xml(xml, slave):
+    root = ET.fromstring(xml)
+    variables = root.findall("ModelVariables/ScalarVariable")
+    index = {v.get("name"): i + 1 for i, v in enumerate(variables)}
+    missing = []
+    for v in variables:
+        name = v.get("name")
+        v.set("description", slave.descriptions[name])
+        typed = next(child for child in v if child.tag in ("Real", "Integer", "Boolean", "String"))
+        if typed.tag == "Real":
+            unit = slave.units.get(name)
+            if not unit:
+                missing.append(name)
+                continue
+            typed.set("unit", unit)
+    if missing:
+        raise FmuBuildError(f"{slave.modelName}: Reals without a unit: {', '.join(missing)}")
+    units = sorted({t.get("unit") for t in root.iter("Real") if t.get("unit")})
+    definitions = ET.Element("UnitDefinitions")
+    for unit in units:
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        ET.SubElement(element, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[unit].items()})
+    _insert(root, definitions)
+
+    experiment = root.find("DefaultExperiment")
+    attributes = dict(experiment.attrib) if experiment is not None else {}
+    attributes["stepSize"] = repr(float(slave.values["sample_time"]))
+    _insert(root, ET.Element("DefaultExperiment", attributes))
+
+    structure = ET.Element("ModelStructure")
+    outputs = ET.SubElement(structure, "Outputs")
+    initial = ET.SubElement(structure, "InitialUnknowns")
+    for name, _, _ in slave.OUTPUTS:
+        deps = " ".join(str(index[d]) for d in sorted(slave.DEPENDENCIES[name], key=index.get))
+        ET.SubElement(outputs, "Unknown", index=str(index[name]), dependencies=deps)
+        ET.SubElement(initial, "Unknown", index=str(index[name]))
+    _insert(root, structure)
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _insert(root, element):
+    """Put ``element`` where the FMI 2.0 schema's sequence wants it, replacing an old one."""
+    old = root.find(element.tag)
+    if old is not None:
+        root.remove(old)
+    rank = _ROOT_ORDER.index(element.tag)
+    position = sum(1 for child in root if child.tag in _ROOT_ORDER and _ROOT_ORDER.index(child.tag) < rank)
+    root.insert(position, element)

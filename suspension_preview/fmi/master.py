@@ -1,0 +1,341 @@
+"""A fixed-step co-simulation master on fmpy's ``FMU2Slave``.
+
+* Time is an integer step count: ``t_k = t0 + k h``.
+* Connections join an output to the input of the same name in another FMU (or are given).
+* At every communication point the outputs are read in an order derived from the FMUs' declared
+  output dependencies, and each value is set into the inputs it feeds before any output that
+  depends on them is read; a cycle of direct dependencies (an algebraic loop) is an error that
+  names the variables. The same exchange runs once in initialization mode.
+* Any non-OK status stops the run with :class:`CosimError`, which carries the FMU's logged
+  reason and the rows computed so far.
+
+This follows METHOD.md's timing contract, so with the project's FMUs a co-simulation equals the
+core's discrete simulator to rounding.
+"""
+
+import math
+import shutil
+import sys
+import time as _time
+from ctypes import c_void_p
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SuspensionPreviewError
+from . import exit_guard
+
+STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+
+class CosimError(SuspensionPreviewError):
+    """A co-simulation stopped; ``result`` holds the rows computed before it did."""
+
+    def __init__(self, message, result=None):
+        super().__init__(message)
+        self.result = result
+
+
+class AlgebraicLoopError(SuspensionPreviewError):
+    """Outputs that depend on each other through direct feedthrough."""
+
+
+@dataclass
+class Result:
+    """Logged values at ``time[k] = t0 + k h`` for the rows that completed (SI units).
+
+    ``complete`` is False when the run stopped early; ``reason`` then says why.
+    """
+
+    time: np.ndarray
+    values: dict
+    complete: bool = True
+    reason: str = ""
+    messages: list = field(default_factory=list)
+
+    def __getitem__(self, name):
+        return self.values[name]
+
+
+class FmuInstance:
+    """One FMU instance: value references by name, FMU log captured in ``messages``."""
+
+    def __init__(self, path, name, logging_on=True):
+        import fmpy
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+        exit_guard.install()
+        self.name = name
+        self.path = str(path)
+        self.md = fmpy.read_model_description(self.path)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.unzip_dir = fmpy.extract(self.path)
+        self.messages = []
+        self._callbacks = fmi2CallbackFunctions()  # referenced for as long as the instance lives
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        try:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        except Exception as exc:  # fmpy raises a bare Exception here
+            raise CosimError(f"{name}: fmi2Instantiate failed: {exc}{self.log_text()}") from None
+        self._freed = False
+
+    def _log(self, env: c_void_p, instance, status, category, message):
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        self.messages.append((label, (category or b"").decode(), message.decode(errors="replace")))
+
+    def log_text(self, since=0):
+        """The FMU's own messages (from index ``since``), as an indented block."""
+        lines = [f"\n  [{s}] {m}" for s, _, m in self.messages[since:] if s != "OK"]
+        return "".join(lines)
+
+    def vr(self, name):
+        try:
+            return self.variables[name].valueReference
+        except KeyError:
+            raise CosimError(f"{self.name} has no variable {name!r}") from None
+
+    def set(self, values):
+        """Set variables by name; the type follows the model description."""
+        by_type = {}
+        for name, value in values.items():
+            variable = self.variables.get(name)
+            if variable is None:
+                raise CosimError(f"{self.name} has no variable {name!r}")
+            vrs, vals = by_type.setdefault(variable.type, ([], []))
+            vrs.append(variable.valueReference)
+            vals.append(value)
+        for kind, (vrs, vals) in by_type.items():
+            getattr(self.slave, f"set{kind}")(vrs, vals)
+
+    def free(self):
+        if not self._freed:
+            self._freed = True
+            try:
+                self.slave.freeInstance()
+            finally:
+                shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+
+class Master:
+    """Fixed-step master for a set of FMUs.
+
+    Parameters
+    ----------
+    fmus : dict
+        Instance name -> path of the .fmu.
+    step_size : float
+        Communication step h (s).
+    parameters : dict, optional
+        Instance name -> {variable name: value}, set in initialization mode.
+    connections : list of ((source instance, output), (target instance, input)), optional
+        Default: every output feeds every other instance's input of the same name.
+    log : list of (instance, variable), optional
+        What to record at each communication point; default every Real output.
+    """
+
+    def __init__(self, fmus, step_size, parameters=None, connections=None, log=None, logging_on=True):
+        if not (isinstance(step_size, (int, float)) and step_size > 0 and math.isfinite(step_size)):
+            raise SuspensionPreviewError(f"step_size must be > 0, got {step_size!r}")
+        self.step_size = float(step_size)
+        self.parameters = parameters or {}
+        self.instances = {}
+        try:
+            for name, path in fmus.items():
+                self.instances[name] = FmuInstance(path, name, logging_on)
+            self.connections = self._connect(connections)
+            self.log_variables = log or [(n, v.name) for n, inst in self.instances.items()
+                                         for v in inst.md.modelVariables
+                                         if v.causality == "output" and v.type == "Real"]
+            self._plan()
+        except BaseException:
+            self.close()
+            raise
+
+    # --- wiring --------------------------------------------------------------------------------
+    def _connect(self, connections):
+        if connections is None:
+            connections = []
+            for src, inst in self.instances.items():
+                for v in inst.md.modelVariables:
+                    if v.causality != "output":
+                        continue
+                    for dst, other in self.instances.items():
+                        target = other.variables.get(v.name)
+                        if dst != src and target is not None and target.causality == "input":
+                            connections.append(((src, v.name), (dst, v.name)))
+        for (src, out), (dst, inp) in connections:
+            if src not in self.instances or dst not in self.instances:
+                raise SuspensionPreviewError(f"connection {src}.{out} -> {dst}.{inp} names an unknown instance")
+            if self.instances[src].variables.get(out) is None or self.instances[dst].variables.get(inp) is None:
+                raise SuspensionPreviewError(f"connection {src}.{out} -> {dst}.{inp} names an unknown variable")
+        return list(connections)
+
+    def _plan(self):
+        """Order the outputs so that every output is read after the inputs it depends on are set."""
+        depends = {}  # (instance, output) -> inputs it depends on (declared ModelStructure)
+        for name, inst in self.instances.items():
+            for unknown in inst.md.outputs:
+                inputs = unknown.dependencies
+                if inputs is None:  # not declared: depends on every input
+                    inputs = [v for v in inst.md.modelVariables if v.causality == "input"]
+                depends[(name, unknown.variable.name)] = [(name, v.name) for v in inputs]
+        feeds = {}
+        source_of = {}
+        for src, dst in self.connections:
+            feeds.setdefault(src, []).append(dst)
+            source_of[dst] = src
+        order, state = [], {}
+
+        def visit(node, path):
+            if state.get(node) == "done":
+                return
+            if state.get(node) == "active":
+                loop = path[path.index(node):] + [node]
+                raise AlgebraicLoopError("algebraic loop: " + " -> ".join(f"{i}.{v}" for i, v in loop))
+            state[node] = "active"
+            for inp in depends.get(node, []):
+                if inp in source_of:
+                    visit(source_of[inp], path + [node])
+            state[node] = "done"
+            order.append(node)
+
+        for node in sorted(depends, key=lambda n: list(self.instances).index(n[0])):
+            visit(node, [])
+        # Group runs of one instance into one getReal; flush the sets each group's instance needs.
+        self._schedule = []
+        for name, out in order:
+            inst = self.instances[name]
+            if inst.variables[out].type != "Real":
+                continue
+            if self._schedule and self._schedule[-1][0] == name:
+                self._schedule[-1][1].append(out)
+            else:
+                self._schedule.append((name, [out]))
+        self._schedule = [(name, [self.instances[name].vr(o) for o in outs], outs) for name, outs in self._schedule]
+        self._targets = {}
+        for src, (dst, inp) in self.connections:
+            if self.instances[src[0]].variables[src[1]].type == "Real":
+                self._targets.setdefault(src, []).append((dst, self.instances[dst].vr(inp)))
+
+    def _exchange(self, values):
+        """Read every output in dependency order, setting connected inputs on the way."""
+        pending = {}  # instance -> ([vrs], [values]) to set before it is next read or stepped
+        for name, vrs, outs in self._schedule:
+            if name in pending:
+                p_vrs, p_vals = pending.pop(name)
+                self.instances[name].slave.setReal(p_vrs, p_vals)
+            got = self.instances[name].slave.getReal(vrs)
+            for out, value in zip(outs, got):
+                values[(name, out)] = value
+                for dst, vr in self._targets.get((name, out), ()):
+                    p_vrs, p_vals = pending.setdefault(dst, ([], []))
+                    p_vrs.append(vr)
+                    p_vals.append(value)
+        for name, (p_vrs, p_vals) in pending.items():
+            self.instances[name].slave.setReal(p_vrs, p_vals)
+
+    # --- running -------------------------------------------------------------------------------
+    def run(self, steps, start_time=0.0, progress=False):
+        """Initialize, then record and step ``steps`` times; returns a :class:`Result`.
+
+        Raises :class:`CosimError` (with ``.result`` holding the completed rows) if an FMU
+        returns a non-OK status.
+        """
+        from fmpy.fmi1 import FMICallException
+
+        h = self.step_size
+        logged = np.full((steps, len(self.log_variables)), np.nan)
+        values = {}
+        rows = 0
+        where = "initialization"
+        marks = {n: len(i.messages) for n, i in self.instances.items()}
+        bar = _Progress(steps) if progress else None
+        try:
+            for name, inst in self.instances.items():
+                where = f"{name}: initialization"
+                stop = start_time + steps * h
+                inst.slave.setupExperiment(startTime=start_time, stopTime=stop)
+                inst.slave.enterInitializationMode()
+                inst.set(self.parameters.get(name, {}))
+            where = "initial exchange"
+            self._exchange(values)
+            for name, inst in self.instances.items():
+                where = f"{name}: exitInitializationMode"
+                inst.slave.exitInitializationMode()
+            for k in range(steps):
+                t = start_time + k * h
+                where = f"exchange at t={t!r} s"
+                if k:
+                    self._exchange(values)
+                logged[k] = [values[key] for key in self.log_variables]
+                rows = k + 1
+                for name, inst in self.instances.items():
+                    where = f"{name}: doStep at t={t!r} s"
+                    inst.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                if bar:
+                    bar.update(k + 1)
+            for name, inst in self.instances.items():
+                where = f"{name}: terminate"
+                inst.slave.terminate()
+        except (FMICallException, SuspensionPreviewError) as exc:
+            # The row of the failing step was recorded before the step: keep it.
+            culprit = where.split(":")[0]
+            log = "".join(inst.log_text(marks[n]) for n, inst in self.instances.items()
+                          if n == culprit or culprit not in self.instances)
+            reason = f"{where}: {exc}{log}"
+            raise CosimError(reason, self._result(start_time, logged[:rows], False, reason)) from None
+        finally:
+            if bar:
+                bar.close()
+        return self._result(start_time, logged, True, "")
+
+    def _result(self, start_time, logged, complete, reason):
+        names = [v if sum(1 for _, w in self.log_variables if w == v) == 1 else f"{i}.{v}"
+                 for i, v in self.log_variables]
+        time = start_time + self.step_size * np.arange(logged.shape[0])
+        messages = [(n, *m) for n, inst in self.instances.items() for m in inst.messages]
+        return Result(time, {name: logged[:, j] for j, name in enumerate(names)}, complete, reason, messages)
+
+    def close(self):
+        """Terminate and free every instance (safe to call twice)."""
+        for inst in self.instances.values():
+            inst.free()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class _Progress:
+    """A progress bar on stderr when it is a terminal and the run lasts more than ~2 s."""
+
+    def __init__(self, total):
+        self.total = total
+        self.start = _time.monotonic()
+        self.shown = False
+        self.tty = sys.stderr.isatty()
+
+    def update(self, done):
+        if not self.tty or done % 50 and done != self.total:
+            return
+        elapsed = _time.monotonic() - self.start
+        if elapsed < 2.0 and not self.shown:
+            return
+        self.shown = True
+        width = 30
+        filled = int(width * done / self.total)
+        eta = elapsed / done * (self.total - done)
+        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{self.total} steps, "
+                         f"{eta:4.0f} s left ")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.shown:
+            sys.stderr.write("\n")

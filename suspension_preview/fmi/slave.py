@@ -1,0 +1,240 @@
+"""The pythonfmu base class shared by the project's FMUs: variable tables and error safety.
+
+pythonfmu 0.7.0 hazards this class designs around (each verified on this project's machines):
+
+* A Python exception escaping a callback becomes fmi2Fatal, and the wrapper then releases the
+  instance, its class and its log queue, keeping the pointers: the next call (or freeInstance)
+  releases them again and can crash the host. So every callback catches. ``do_step`` logs and
+  returns False (fmi2Discard, the only non-fatal failure Python can signal); the instance then
+  refuses every later step until ``reset``. Other callbacks log, add one reference to each object
+  the wrapper is about to release (so its double release balances), and re-raise: fmi2Fatal, and
+  the host survives.
+* ``do_step`` returning anything falsy is fmi2Discard: return True on success, always.
+* The default FMU-state hooks save registered variables only: subclasses save their whole
+  state (estimates, buffers, generator states) through ``capture``/``restore``.
+* Parameters are validated when leaving initialization mode, not in ``__init__`` (which also runs
+  at build time).
+"""
+
+import ctypes
+import math
+import traceback
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+_TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
+
+
+class FmuError(Exception):
+    """A user-facing failure inside an FMU: logged without a traceback."""
+
+
+class ProjectSlave(Fmi2Slave):
+    """Base of the project's FMUs.
+
+    Subclasses set class attributes:
+
+    ``PARAMETERS``: ``(name, start, unit, description)``; the type follows the start value;
+    ``INPUTS``: ``(name, start, unit, description)``, Reals;
+    ``OUTPUTS``: ``(name, unit, description)``; Reals (unit given) or Integers (unit None);
+    ``DEPENDENCIES``: ``{output: [inputs its value at t_k depends on]}``;
+
+    and implement ``start()`` (validate parameters, build the core objects), ``advance()`` (one
+    sample), ``output(name)`` (value at the current communication point), ``capture()`` and
+    ``restore(state)`` (the whole evolving state as JSON-able data).
+    """
+
+    PARAMETERS = ()
+    INPUTS = ()
+    OUTPUTS = ()
+    DEPENDENCIES = {}
+    author = "suspension-preview"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.values = {}
+        self.units = {}
+        self.descriptions = {}
+        self._error = None
+        self._started = False
+        self._mode = "instantiated"  # then "initialization", then "stepping"
+        self._cache = {}
+        for name, start, unit, description in self.PARAMETERS:
+            self._declare(name, start, unit, description, Fmi2Causality.parameter, Fmi2Variability.fixed,
+                          parameter=True)
+        for name, start, unit, description in self.INPUTS:
+            self._declare(name, float(start), unit, description, Fmi2Causality.input,
+                          Fmi2Variability.continuous)
+        for name, unit, description in self.OUTPUTS:
+            kind = Real if unit is not None else Integer
+            variability = Fmi2Variability.continuous if unit is not None else Fmi2Variability.discrete
+            self.units[name] = unit
+            self.descriptions[name] = description
+            self.register_variable(kind(name, causality=Fmi2Causality.output, variability=variability,
+                                        getter=self._output_getter(name)))
+
+    def _declare(self, name, start, unit, description, causality, variability, parameter=False):
+        self.values[name] = start
+        self.units[name] = unit
+        self.descriptions[name] = description
+        kind = _TYPES[type(start)]
+        self.register_variable(kind(name, causality=causality, variability=variability,
+                                    getter=lambda: self.values[name], setter=self._setter(name, parameter)))
+
+    def _setter(self, name, parameter):
+        def setter(value):
+            if parameter:
+                if self._mode == "stepping":
+                    raise FmuError(f"parameter {name} is fixed: it can be set only before "
+                                   f"exitInitializationMode (tried {value!r})")
+                self._started = False  # built again with the new value
+            self.values[name] = value
+            self._cache.clear()
+        return setter
+
+    def _output_getter(self, name):
+        def getter():
+            if name not in self._cache:
+                if not self._started:
+                    if self._mode == "instantiated":
+                        return 0.0  # not defined before initialization mode
+                    self._start()  # outputs are calculated in initialization mode too
+                try:
+                    self._cache[name] = self.output(name)
+                except Exception as exc:  # a getter must not raise: report and show NaN
+                    self._report(f"get {name}", exc)
+                    self._cache[name] = math.nan
+            return self._cache[name]
+        return getter
+
+    def _start(self):
+        self.start()
+        self._started = True
+        self._cache.clear()
+
+    # --- hooks ---------------------------------------------------------------------------------
+    def start(self):
+        raise NotImplementedError
+
+    def advance(self, current_time, step_size):
+        raise NotImplementedError
+
+    def output(self, name):
+        raise NotImplementedError
+
+    def capture(self):
+        raise NotImplementedError
+
+    def restore(self, state):
+        raise NotImplementedError
+
+    # --- errors ----------------------------------------------------------------------------------
+    def _report(self, where, exc):
+        if isinstance(exc, (FmuError, ValueError)):
+            text = f"{where}: {exc}"
+        else:
+            text = f"{where}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+        self._error = self._error or text
+        self.log(text, Fmi2Status.error, "logStatusError")
+        return text
+
+    def warn(self, text):
+        """Log a warning through the FMU logger (seen when the importer turns logging on)."""
+        self.log(text, Fmi2Status.warning, "logStatusWarning")
+
+    def _fatal(self, where, exc):
+        text = self._report(where, exc)
+        # pythonfmu 0.7.0 releases these three once on the exception path and again later.
+        for obj in (self, type(self), self.log_queue):
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+        raise FmuError(text) from None
+
+    # --- FMI callbacks ---------------------------------------------------------------------------
+    def enter_initialization_mode(self):
+        self._mode = "initialization"
+
+    def exit_initialization_mode(self):
+        try:
+            if not self._started:
+                self._start()
+            self._mode = "stepping"
+        except Exception as exc:
+            self._fatal("exit_initialization_mode", exc)
+
+    def do_step(self, current_time, step_size):
+        if self._error is not None:
+            self.log(f"do_step refused: the instance failed earlier ({self._error.splitlines()[0]}); "
+                     f"reset it", Fmi2Status.error, "logStatusError")
+            return False
+        try:
+            if not self._started:
+                raise FmuError("do_step before exit_initialization_mode")
+            sample_time = self.values["sample_time"]
+            if abs(step_size - sample_time) > 1e-9 * sample_time:
+                raise FmuError(f"communication step must equal sample_time={sample_time!r} s, "
+                               f"got {step_size!r} s")
+            self.advance(current_time, step_size)
+            self._cache.clear()
+            return True
+        except Exception as exc:
+            self._report(f"do_step(t={current_time!r} s)", exc)
+            return False
+
+    def terminate(self):
+        try:
+            self.finish()
+        except Exception as exc:
+            self._fatal("terminate", exc)
+
+    def finish(self):
+        """Called on terminate; subclasses may log a summary."""
+
+    def set_real(self, vrs, values):
+        self._guard("set_real", super().set_real, vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._guard("set_integer", super().set_integer, vrs, values)
+
+    def set_string(self, vrs, values):
+        self._guard("set_string", super().set_string, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._guard("set_boolean", super().set_boolean, vrs, values)
+
+    def get_real(self, vrs):
+        return self._guard("get_real", super().get_real, vrs)
+
+
+    def get_integer(self, vrs):
+        return self._guard("get_integer", super().get_integer, vrs)
+
+    def get_string(self, vrs):
+        return self._guard("get_string", super().get_string, vrs)
+
+    def _guard(self, where, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as exc:
+            self._fatal(where, exc)
+
+    # --- FMU state -------------------------------------------------------------------------------
+    def _get_fmu_state(self):
+        try:
+            return {"values": dict(self.values), "error": self._error, "started": self._started,
+                    "model": self.capture() if self._started else None}
+        except Exception as exc:
+            self._fatal("get_fmu_state", exc)
+
+    def _set_fmu_state(self, state):
+        try:
+            self.values.update(state["values"])
+            self._error = state["error"]
+            if state["started"]:
+                if not self._started:
+                    self._start()
+                self.restore(state["model"])
+                self._mode = "stepping"
+            self._cache.clear()
+        except Exception as exc:
+            self._fatal("set_fmu_state", exc)

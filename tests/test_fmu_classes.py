@@ -1,0 +1,107 @@
+"""The FMU classes instantiated directly in Python (no FMI binary), against the core components."""
+
+import importlib.util
+import math
+
+import numpy as np
+import pytest
+
+from suspension_preview import Scenario, design
+from suspension_preview.fmi.build import FMUS, source_dir
+from suspension_preview.fmi.slave import FmuError
+from suspension_preview.fmi.system import fmu_parameters
+from suspension_preview.simulate import SIGNALS, simulate
+
+from conftest import with_steps
+
+
+def load(name):
+    script, cls = FMUS[name]
+    spec = importlib.util.spec_from_file_location(f"direct_{name}", source_dir() / script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return getattr(module, cls)
+
+
+def start(name, values, instance="t"):
+    slave = load(name)(instance_name=instance)
+    refs = {v.name: vr for vr, v in slave.vars.items()}
+    slave.enter_initialization_mode()
+    for key, value in values.items():
+        setter = {float: slave.set_real, int: slave.set_integer, str: slave.set_string}[type(value)]
+        setter([refs[key]], [value])
+    slave.exit_initialization_mode()
+    return slave, refs
+
+
+def test_direct_classes_equal_the_simulator(paper):
+    """The contract by hand: road -> controller -> plant -> measurements, then step, to 1e-12."""
+    for l, Np in [(0, 10), (5, 30)]:
+        sc = with_steps(paper, l, Np).replace(duration=2.0)
+        params = fmu_parameters(sc)
+        (road, rr), (ctrl, cr), (plant, pr) = (start(n, params[n]) for n in ("road", "controller", "plant"))
+        log = {name: [] for name in SIGNALS}
+        for k in range(sc.steps):
+            r = dict(zip(("road_height", "road_rate", "preview_measurement"),
+                         road.get_real([rr["road_height"], rr["road_rate"], rr["preview_measurement"]])))
+            u = ctrl.get_real([cr["control_command"]])[0]
+            plant.set_real([pr["control_command"], pr["road_height"], pr["road_rate"]],
+                           [u, r["road_height"], r["road_rate"]])
+            names = [n for n in SIGNALS if n in pr]
+            p = dict(zip(names, plant.get_real([pr[n] for n in names])))
+            ctrl.set_real([cr["measured_suspension_travel"], cr["measured_body_acceleration"],
+                           cr["preview_measurement"]],
+                          [p["measured_suspension_travel"], p["measured_body_acceleration"], r["preview_measurement"]])
+            row = {**r, **p, "control_command": u}
+            for name in SIGNALS:
+                log[name].append(row[name])
+            for slave in (road, ctrl, plant):
+                assert slave.do_step(k * 0.01, 0.01) is True
+        ref = simulate(design(sc))
+        for name in SIGNALS:
+            scale = np.abs(ref[name][0]).max()
+            np.testing.assert_allclose(log[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+def test_plant_outputs_follow_the_command_when_there_is_no_delay():
+    plant, refs = start("plant", {"delay": 0.0})
+    plant.set_real([refs["control_command"]], [250.0])
+    assert plant.get_real([refs["body_acceleration"]])[0] == pytest.approx(1.0, rel=1e-15)  # u / ms
+    plant.set_real([refs["control_command"]], [-500.0])
+    assert plant.get_real([refs["control_force"]])[0] == -500.0
+
+
+def test_outputs_are_defined_in_initialization_mode():
+    road = load("road")(instance_name="init")
+    refs = {v.name: vr for vr, v in road.vars.items()}
+    road.enter_initialization_mode()
+    rate = road.get_real([refs["road_rate"]])[0]
+    road.exit_initialization_mode()
+    assert rate != 0.0 and road.get_real([refs["road_rate"]])[0] == rate
+
+
+def test_parameters_are_fixed_after_initialization():
+    ctrl, refs = start("controller", {})
+    with pytest.raises(FmuError, match="parameter delay is fixed"):
+        ctrl.set_real([refs["delay"]], [0.1])
+
+
+def test_do_step_failure_is_discard_and_sticks():
+    ctrl, refs = start("controller", {})
+    assert ctrl.do_step(0.0, 0.005) is False
+    assert ctrl.do_step(0.0, 0.01) is False  # refused until reset
+    assert any("communication step must equal" in m.msg for m in ctrl.log_queue)
+
+
+def test_design_is_shared_between_instances():
+    a, _ = start("controller", {}, "a")
+    b, _ = start("controller", {}, "b")
+    assert a.controller.design.Kc is b.controller.design.Kc
+    assert a.controller is not b.controller
+
+
+def test_bad_value_in_a_getter_does_not_raise():
+    ctrl, refs = start("controller", {})
+    ctrl.set_real([refs["measured_body_acceleration"]], [math.nan])
+    assert ctrl.do_step(0.0, 0.01) is True
+    assert math.isfinite(ctrl.get_real([refs["control_command"]])[0])

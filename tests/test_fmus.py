@@ -1,0 +1,267 @@
+"""The built FMUs: model descriptions, fmpy runs against the core, faults, state, instances."""
+
+import json
+import subprocess
+import sys
+import textwrap
+import zipfile
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from suspension_preview import Scenario, design, simulate
+from suspension_preview.fmi.build import fmu_paths
+from suspension_preview.fmi.master import FmuInstance
+from suspension_preview.fmi.system import cosimulate, fmu_parameters
+from suspension_preview.simulate import SIGNALS
+
+from conftest import with_steps
+
+
+@pytest.mark.parametrize("name", ["controller", "plant", "road"])
+def test_validates_and_every_real_has_a_unit(fmu_dir, name):
+    path = fmu_paths(fmu_dir)[name]
+    assert validate_fmu(str(path)) == []
+    root = ET.fromstring(zipfile.ZipFile(path).read("modelDescription.xml"))
+    declared = {u.get("name") for u in root.iter("Unit")}
+    reals = [(sv.get("name"), sv.find("Real")) for sv in root.iter("ScalarVariable") if sv.find("Real") is not None]
+    assert reals and all(r.get("unit") in declared for _, r in reals), [n for n, r in reals if not r.get("unit")]
+    assert all(sv.get("description") for sv in root.iter("ScalarVariable"))
+    assert float(root.find("DefaultExperiment").get("stepSize")) == 0.01
+    assert root.find("CoSimulation").get("canGetAndSetFMUstate") == "true"
+
+
+def test_declared_dependencies(fmu_dir):
+    deps = {}
+    for name, path in fmu_paths(fmu_dir).items():
+        md = read_model_description(str(path))
+        deps.update({u.variable.name: sorted(v.name for v in u.dependencies) for u in md.outputs})
+    assert deps["control_command"] == [] and deps["preview_measurement"] == []
+    assert deps["measured_body_acceleration"] == ["control_command"]
+    assert deps["measured_suspension_travel"] == []
+    assert deps["body_displacement"] == ["road_height"]
+
+
+def test_connections_by_equal_names(fmu_dir):
+    """Every input of one FMU is an output of another with the same name."""
+    mds = {n: read_model_description(str(p)) for n, p in fmu_paths(fmu_dir).items()}
+    outputs = {v.name for md in mds.values() for v in md.modelVariables if v.causality == "output"}
+    inputs = {v.name for md in mds.values() for v in md.modelVariables if v.causality == "input"}
+    assert inputs <= outputs
+
+
+CASES = [(0, 10, None), (5, 30, None), (30, 10, None), (0, 30, 0.3)]
+
+
+@pytest.mark.parametrize("l, Np, plant_delay", CASES)
+def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay):
+    sc = with_steps(paper, l, Np).replace(plant_delay=plant_delay, duration=3.0)
+    result = cosimulate(sc, fmu_dir)
+    ref = simulate(design(sc))
+    assert result.complete
+    for name in SIGNALS:
+        scale = np.abs(ref[name][0]).max()
+        np.testing.assert_allclose(result[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
+    sc = paper.replace(road__profile="bump", road__speed=10.0, controller__preview=0.1, duration=3.0)
+    for passive in (False, True):
+        result = cosimulate(sc, fmu_dir, passive=passive)
+        ref = simulate(design(sc), passive=passive)
+        for name in ("body_acceleration", "suspension_travel", "tire_deflection", "road_height"):
+            scale = np.abs(ref[name][0]).max()
+            np.testing.assert_allclose(result[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+# --- bad parameters: in a subprocess, whose exit code shows that the host survived --------------
+
+BAD = [
+    ("plant", {"sprung_mass": -250.0}, "sprung_mass must be > 0, got -250.0"),
+    ("plant", {"delay": 0.055}, "delay must be a whole number of samples of sample_time=0.01 s"),
+    ("plant", {"noise.body_acceleration": 0.0}, "noise.body_acceleration must be > 0, got 0.0"),
+    ("controller", {"delay": 0.033}, "delay must be a whole number of samples"),
+    ("controller", {"weights.control_force": 0.0}, "weights.control_force must be > 0, got 0.0"),
+    ("controller", {"tire_stiffness": -1.0}, "tire_stiffness must be > 0, got -1.0"),
+    ("road", {"iso_class": "Q"}, "road.iso_class must be one of A-H, got 'Q'"),
+    ("road", {"profile": "file", "path": "/no/such/profile.csv"}, "road.path must name an existing file"),
+    ("road", {"preview": -0.1}, "preview must be >= 0, got -0.1"),
+]
+
+_HOST = textwrap.dedent("""
+    import json, sys
+    from fmpy.fmi1 import FMICallException
+    from suspension_preview.fmi.master import FmuInstance
+    cases = json.loads(sys.argv[1])
+    out = []
+    for path, values in cases:
+        inst = FmuInstance(path, "bad")
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.set(values)
+        try:
+            inst.slave.exitInitializationMode()
+            status = "OK"
+        except FMICallException as exc:
+            status = exc.status
+        try:
+            inst.slave.doStep(0.0, 0.01)  # a later call on the failed instance must not crash
+            later = "OK"
+        except FMICallException as exc:
+            later = exc.status
+        out.append([status, later, inst.log_text()])
+        inst.free()
+    print(json.dumps(out))
+""")
+
+
+def test_bad_parameters_fail_initialization_and_the_host_survives(fmu_dir):
+    paths = fmu_paths(fmu_dir)
+    cases = [[str(paths[name]), values] for name, values, _ in BAD]
+    proc = subprocess.run([sys.executable, "-c", _HOST, json.dumps(cases)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    results = json.loads(proc.stdout.strip().splitlines()[-1])
+    for (name, values, message), (status, later, log) in zip(BAD, results):
+        assert status == 4, (name, values)  # fmi2Fatal: pythonfmu 0.7 cannot return fmi2Error
+        assert later == 2, (name, values)   # a later doStep is refused with fmi2Discard
+        assert message in log, (name, values, log)
+
+
+# --- runtime behaviour through fmpy ----------------------------------------------------------------
+
+def _initialized(fmu_dir, kind, name, params):
+    inst = FmuInstance(fmu_paths(fmu_dir)[kind], name)
+    inst.slave.setupExperiment(startTime=0.0)
+    inst.slave.enterInitializationMode()
+    inst.set(params)
+    inst.slave.exitInitializationMode()
+    return inst
+
+
+def _controller(fmu_dir, name="c", **params):
+    return _initialized(fmu_dir, "controller", name, params)
+
+
+def _drive(inst, inputs):
+    """Set (travel, acceleration, preview) inputs, step, and return the command after each step."""
+    vrs = [inst.vr(n) for n in ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")]
+    out_vr = [inst.vr("control_command")]
+    commands = []
+    for k, row in enumerate(inputs):
+        inst.slave.setReal(vrs, list(row))
+        inst.slave.doStep(k * 0.01, 0.01)
+        commands.append(inst.slave.getReal(out_vr)[0])
+    return np.array(commands)
+
+
+def _inputs(steps, seed=0):
+    return np.random.default_rng(seed).standard_normal((steps, 3)) * [0.01, 1.0, 0.3]
+
+
+def test_dropout_predicts_only_and_warns_once(fmu_dir):
+    inst = _controller(fmu_dir)
+    try:
+        rows = _inputs(20)
+        rows[5, 1] = np.nan
+        rows[9, 1] = np.inf
+        rows[12, 2] = np.nan
+        commands = _drive(inst, rows)
+        assert np.all(np.isfinite(commands))
+        assert inst.slave.getInteger([inst.vr("dropped_measurements")]) == [3]
+        warnings = [m for s, _, m in inst.messages if s == "Warning"]
+        assert sum("measured_body_acceleration is not finite" in m for m in warnings) == 1
+        assert sum("preview_measurement is not finite" in m for m in warnings) == 1
+    finally:
+        inst.free()
+
+
+def test_state_save_step_restore_step_is_bit_identical(fmu_dir):
+    inst = _controller(fmu_dir)
+    try:
+        rows = _inputs(40)
+        _drive(inst, rows[:20])
+        state = inst.slave.getFMUstate()
+        first = _drive(inst, rows[20:])
+        inst.slave.setFMUstate(state)
+        again = _drive(inst, rows[20:])
+        blob = inst.slave.serializeFMUstate(state)
+        inst.slave.freeFMUstate(state)
+        assert first.tolist() == again.tolist()
+    finally:
+        inst.free()
+    fresh = _controller(fmu_dir, "fresh")
+    try:
+        fresh.slave.setFMUstate(fresh.slave.deSerializeFMUstate(blob))
+        assert _drive(fresh, rows[20:]).tolist() == first.tolist()
+    finally:
+        fresh.free()
+
+
+def test_plant_and_road_state_round_trip(paper, fmu_dir):
+    params = fmu_parameters(paper)
+    for name in ("plant", "road"):
+        inst = _initialized(fmu_dir, name, name, params[name])
+        try:
+            outs = [inst.vr(v.name) for v in inst.md.modelVariables if v.causality == "output"]
+
+            def run(n):
+                values = []
+                for k in range(n):
+                    inst.slave.doStep(k * 0.01, 0.01)
+                    values.append(inst.slave.getReal(outs))
+                return values
+
+            run(10)
+            state = inst.slave.getFMUstate()
+            first = run(10)
+            inst.slave.setFMUstate(state)
+            assert run(10) == first
+        finally:
+            inst.free()
+
+
+def test_two_instances_are_independent(fmu_dir):
+    a = _controller(fmu_dir, "a")
+    b = _controller(fmu_dir, "b", delay=0.3)
+    try:
+        rows = _inputs(30)
+        ca, cb = _drive(a, rows), _drive(b, rows)
+    finally:
+        a.free()
+        b.free()
+    alone = _controller(fmu_dir, "alone", delay=0.3)
+    try:
+        assert _drive(alone, rows).tolist() == cb.tolist()
+        assert not np.allclose(ca, cb)
+    finally:
+        alone.free()
+
+
+def test_reset_returns_to_the_start(fmu_dir):
+    inst = _controller(fmu_dir)
+    try:
+        rows = _inputs(15)
+        first = _drive(inst, rows)
+        inst.slave.reset()
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.slave.exitInitializationMode()
+        assert _drive(inst, rows).tolist() == first.tolist()
+    finally:
+        inst.free()
+
+
+def test_wrong_communication_step_is_refused(fmu_dir):
+    from fmpy.fmi1 import FMICallException
+
+    inst = _controller(fmu_dir)
+    try:
+        with pytest.raises(FMICallException, match="status 2"):
+            inst.slave.doStep(0.0, 0.02)
+        assert "communication step must equal sample_time=0.01 s, got 0.02 s" in inst.log_text()
+    finally:
+        inst.free()
