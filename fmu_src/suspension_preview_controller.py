@@ -30,10 +30,13 @@ class SuspensionPreviewController(ProjectSlave):
 
     def start(self):
         self.controller = PreviewController(design(scenario_of(self.values, f"controller {self.instance_name}")))
+        self._step = self.controller.step
         self._warned = set()
 
     def advance(self, current_time, step_size):
-        dropped = self.controller.step(*(self.values[name] for name in CHANNELS))
+        values = self.values
+        dropped = self._step(values["measured_suspension_travel"], values["measured_body_acceleration"],
+                             values["preview_measurement"])
         for name in dropped:
             if name not in self._warned:
                 self._warned.add(name)
@@ -43,7 +46,7 @@ class SuspensionPreviewController(ProjectSlave):
     def output(self, name):
         if name == "control_command":
             return self.controller.command
-        return int(self.controller.dropouts.sum())
+        return int(sum(self.controller.dropouts))
 
     def capture(self):
         return {"controller": self.controller.get_state(), "warned": sorted(self._warned)}

@@ -45,11 +45,13 @@ class SuspensionPreviewPlant(ProjectSlave):
 
     def advance(self, current_time, step_size):
         self.plant.step(self.values["control_command"], self.values["road_rate"])
+        self.inputs_changed = True
 
     def output(self, name):
-        if "outputs" not in self._cache:
-            self._cache["outputs"] = self.plant.outputs(self.values["control_command"], self.values["road_height"])
-        return self._cache["outputs"][name]
+        if self.inputs_changed:  # the outputs at t_k depend on the command (l = 0) and the road height
+            self._outputs = self.plant.outputs(self.values["control_command"], self.values["road_height"])
+            self.inputs_changed = False
+        return self._outputs[name]
 
     def capture(self):
         return self.plant.get_state()

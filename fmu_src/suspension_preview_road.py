@@ -26,17 +26,18 @@ class SuspensionPreviewRoad(ProjectSlave):
         sc = scenario_of(self.values, f"road {self.instance_name}")
         self.road = RoadWithLookahead(sc.road.make_profile(), sc.controller.sample_time, sc.controller.preview,
                                       sc.noise.preview, sc.noise.seed)
+        self._outputs = self.road.outputs()
 
     def advance(self, current_time, step_size):
         self.road.step()
+        self._outputs = self.road.outputs()
 
     def output(self, name):
-        if "outputs" not in self._cache:
-            self._cache["outputs"] = self.road.outputs()
-        return self._cache["outputs"][name]
+        return self._outputs[name]
 
     def capture(self):
         return self.road.get_state()
 
     def restore(self, state):
         self.road.set_state(state)
+        self._outputs = self.road.outputs()

@@ -6,6 +6,8 @@ feedthrough). :meth:`PreviewController.step` takes ``ya(k)`` and advances the pr
 gain is that of the steady-state predictor for the channels that did arrive.
 """
 
+from math import isfinite
+
 import numpy as np
 import scipy.linalg
 
@@ -69,6 +71,11 @@ def _partial_gain(design, available):
 class PreviewController:
     """A running delay-aware preview LQG controller.
 
+    With every measurement present the whole step is one matrix-vector product:
+    ``u = -Kc xh`` and the innovation ``ya - Ca xh - Dy u`` are linear in ``xh``, so
+    ``xh(k+1) = M xh(k) + Ke ya(k)`` with ``M = Fa - Ga Kc - Ke (Ca - Dy Kc)``, and the next command
+    is ``-Kc xh(k+1)``; stacking both gives ``[xh(k+1); u(k+1)] = W [xh(k); ya(k)]``.
+
     Parameters
     ----------
     design : Design
@@ -77,45 +84,69 @@ class PreviewController:
 
     def __init__(self, design):
         self.design = design
+        s, Kc, Ke = design.system, design.Kc, design.Ke
+        n = s.dimension
+        M = s.Fa - np.outer(s.Ga, Kc) - Ke @ (s.Ca - np.outer(s.Dy, Kc))
+        self._W = np.vstack([np.hstack([M, Ke]), np.hstack([-Kc @ M, -Kc @ Ke])[None, :]])
+        self._n = n
+        # Two buffers [xh; ya] used in turn: the product of one is written into the head of the
+        # other, [xh(k+1); u(k+1)], so no copy is made per step.
+        self._z = np.zeros(n + 3)
+        self._spare = np.zeros(n + 3)
+        self._heads = {id(self._z): self._z[:n + 1], id(self._spare): self._spare[:n + 1]}
+        self._product = self._W.dot
         self.reset()
 
     def reset(self):
         """Back to the start: ``xh(0) = 0``, no dropouts counted."""
-        self.estimate = np.zeros(self.design.system.dimension)
+        self._z[:] = 0.0
+        self.command = 0.0  # u(k) = -Kc xh(k) (N)
         self.step_count = 0
-        self.dropouts = np.zeros(len(CHANNELS), dtype=np.int64)
+        self.dropouts = [0, 0, 0]
 
     @property
-    def command(self):
-        """``u(k) = -Kc xh(k)`` (N)."""
-        return -float(self.design.Kc @ self.estimate)
+    def estimate(self):
+        """``xh(k)``, shape (n,) (a copy)."""
+        return self._z[:self._n].copy()
 
     def step(self, measured_suspension_travel, measured_body_acceleration, preview_measurement):
-        """Take ``ya(k)`` (m, m/s^2, m/s) and advance to ``k+1``; returns the new command (N).
+        """Take ``ya(k)`` (m, m/s^2, m/s) and advance to ``k+1``; :attr:`command` is then ``u(k+1)`` (N).
 
-        Returns the channels that were dropped (non-finite) this step as a tuple of names.
+        Returns the names of the channels dropped this step (non-finite values), usually ``()``.
         """
-        y = np.array([measured_suspension_travel, measured_body_acceleration, preview_measurement], dtype=float)
-        available = np.isfinite(y)
-        y[~available] = 0.0
-        u = self.command
-        self.estimate = predict_step(self.estimate[None, :], np.array([u]), y[None, :], self.design,
-                                     available)[0]
-        self.dropouts += ~available
         self.step_count += 1
+        n, z = self._n, self._z
+        if isfinite(measured_suspension_travel) and isfinite(measured_body_acceleration) \
+                and isfinite(preview_measurement):
+            z[n] = measured_suspension_travel
+            z[n + 1] = measured_body_acceleration
+            z[n + 2] = preview_measurement
+            spare = self._spare
+            self._product(z, out=self._heads[id(spare)])
+            self.command = float(spare[n])
+            self._z, self._spare = spare, z
+            return ()
+        y = (measured_suspension_travel, measured_body_acceleration, preview_measurement)
+        available = np.isfinite(np.array(y, dtype=float))
+        measured = np.where(available, np.array(y, dtype=float), 0.0)
+        xh = predict_step(z[None, :n], np.array([self.command]), measured[None, :], self.design, available)[0]
+        z[:n] = xh
+        self.command = -float(self.design.Kc @ xh)
+        for i, ok in enumerate(available):
+            self.dropouts[i] += not ok
         return tuple(name for name, ok in zip(CHANNELS, available) if not ok)
 
     def get_state(self):
-        """Everything that evolves, as plain Python data (picklable, JSON-able)."""
-        return {"estimate": self.estimate.tolist(), "step_count": self.step_count,
-                "dropouts": self.dropouts.tolist()}
+        """Everything that evolves, as plain Python data (JSON-able)."""
+        return {"estimate": self._z[:self._n].tolist(), "command": self.command, "step_count": self.step_count,
+                "dropouts": list(self.dropouts)}
 
     def set_state(self, state):
         """Restore what :meth:`get_state` returned."""
         estimate = np.array(state["estimate"], dtype=float)
-        if estimate.shape != self.estimate.shape:
-            raise ParameterError(f"controller state must have {self.estimate.size} estimates, "
-                                 f"got {estimate.size}")
-        self.estimate = estimate
+        if estimate.shape != (self._n,):
+            raise ParameterError(f"controller state must have {self._n} estimates, got {estimate.size}")
+        self._z[:self._n] = estimate
+        self.command = float(state["command"])
         self.step_count = int(state["step_count"])
-        self.dropouts = np.array(state["dropouts"], dtype=np.int64)
+        self.dropouts = [int(c) for c in state["dropouts"]]

@@ -83,7 +83,7 @@ def test_dropout_skips_the_channel_and_counts(paper):
     ctrl, ref = PreviewController(d), PreviewController(d)
     dropped = ctrl.step(0.01, float("nan"), 0.02)
     assert dropped == ("measured_body_acceleration",)
-    assert np.isfinite(ctrl.command) and ctrl.dropouts.tolist() == [0, 1, 0]
+    assert np.isfinite(ctrl.command) and ctrl.dropouts == [0, 1, 0]
     # The partial gain is the predictor gain for the two channels that arrived (independent solve).
     s = d.system
     idx = [0, 2]
@@ -92,7 +92,7 @@ def test_dropout_skips_the_channel_and_counts(paper):
     ref.step(0.0, 0.0, 0.0)  # from xh = 0 with y = 0 the update is zero: only the gain matters
     np.testing.assert_allclose(ctrl.estimate, K @ np.array([0.01, 0.02]), rtol=1e-10, atol=1e-14)
     ctrl.step(float("inf"), float("nan"), float("nan"))  # everything lost: predict only
-    assert np.isfinite(ctrl.command) and ctrl.dropouts.tolist() == [1, 2, 1]
+    assert np.isfinite(ctrl.command) and ctrl.dropouts == [1, 2, 1]
 
 
 def test_measured_profile_ends(tmp_path):

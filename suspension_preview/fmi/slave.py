@@ -12,8 +12,11 @@ pythonfmu 0.7.0 hazards this class designs around (each verified on this project
 * ``do_step`` returning anything falsy is fmi2Discard: return True on success, always.
 * The default FMU-state hooks save registered variables only: subclasses save their whole
   state (estimates, buffers, generator states) through ``capture``/``restore``.
-* Parameters are validated when leaving initialization mode, not in ``__init__`` (which also runs
-  at build time).
+* Parameters are validated when the model is built (on leaving initialization mode, or at the
+  first output read in it), not in ``__init__``, which also runs at build time.
+
+The get/set/step paths are kept lean: they run once per variable per step, and an FMU's own
+cost is judged against an empty pythonfmu FMU.
 """
 
 import ctypes
@@ -42,7 +45,8 @@ class ProjectSlave(Fmi2Slave):
 
     and implement ``start()`` (validate parameters, build the core objects), ``advance()`` (one
     sample), ``output(name)`` (value at the current communication point), ``capture()`` and
-    ``restore(state)`` (the whole evolving state as JSON-able data).
+    ``restore(state)`` (the whole evolving state as JSON-able data). ``inputs_changed`` is True
+    after an input was set, until the subclass clears it.
     """
 
     PARAMETERS = ()
@@ -56,62 +60,71 @@ class ProjectSlave(Fmi2Slave):
         self.values = {}
         self.units = {}
         self.descriptions = {}
+        self.inputs_changed = True
         self._error = None
         self._started = False
         self._mode = "instantiated"  # then "initialization", then "stepping"
-        self._cache = {}
+        self._setters = {Real: {}, Integer: {}, String: {}, Boolean: {}}
+        self._getters = {Real: {}, Integer: {}, String: {}, Boolean: {}}
         for name, start, unit, description in self.PARAMETERS:
             self._declare(name, start, unit, description, Fmi2Causality.parameter, Fmi2Variability.fixed,
-                          parameter=True)
+                          self._parameter_setter(name))
         for name, start, unit, description in self.INPUTS:
             self._declare(name, float(start), unit, description, Fmi2Causality.input,
-                          Fmi2Variability.continuous)
+                          Fmi2Variability.continuous, self._input_setter(name))
         for name, unit, description in self.OUTPUTS:
             kind = Real if unit is not None else Integer
             variability = Fmi2Variability.continuous if unit is not None else Fmi2Variability.discrete
             self.units[name] = unit
             self.descriptions[name] = description
-            self.register_variable(kind(name, causality=Fmi2Causality.output, variability=variability,
-                                        getter=self._output_getter(name)))
+            variable = kind(name, causality=Fmi2Causality.output, variability=variability,
+                            getter=self._output_getter(name))
+            self.register_variable(variable)
+            self._getters[kind][variable.value_reference] = variable.getter
+        self.sample_time = self.values.get("sample_time", 0.0)
 
-    def _declare(self, name, start, unit, description, causality, variability, parameter=False):
+    def _declare(self, name, start, unit, description, causality, variability, setter):
         self.values[name] = start
         self.units[name] = unit
         self.descriptions[name] = description
         kind = _TYPES[type(start)]
-        self.register_variable(kind(name, causality=causality, variability=variability,
-                                    getter=lambda: self.values[name], setter=self._setter(name, parameter)))
+        variable = kind(name, causality=causality, variability=variability,
+                        getter=lambda: self.values[name], setter=setter)
+        self.register_variable(variable)
+        self._setters[kind][variable.value_reference] = setter
+        self._getters[kind][variable.value_reference] = variable.getter
 
-    def _setter(self, name, parameter):
+    def _parameter_setter(self, name):
         def setter(value):
-            if parameter:
-                if self._mode == "stepping":
-                    raise FmuError(f"parameter {name} is fixed: it can be set only before "
-                                   f"exitInitializationMode (tried {value!r})")
-                self._started = False  # built again with the new value
+            if self._mode == "stepping":
+                raise FmuError(f"parameter {name} is fixed: it can be set only before "
+                               f"exitInitializationMode (tried {value!r})")
             self.values[name] = value
-            self._cache.clear()
+            self._started = False  # the model is built again with the new value
+        return setter
+
+    def _input_setter(self, name):
+        values = self.values
+
+        def setter(value):
+            values[name] = value
+            self.inputs_changed = True
         return setter
 
     def _output_getter(self, name):
         def getter():
-            if name not in self._cache:
-                if not self._started:
-                    if self._mode == "instantiated":
-                        return 0.0  # not defined before initialization mode
-                    self._start()  # outputs are calculated in initialization mode too
-                try:
-                    self._cache[name] = self.output(name)
-                except Exception as exc:  # a getter must not raise: report and show NaN
-                    self._report(f"get {name}", exc)
-                    self._cache[name] = math.nan
-            return self._cache[name]
+            if not self._started:
+                if self._mode == "instantiated":
+                    return 0  # not defined before initialization mode
+                self._start()  # outputs are calculated in initialization mode too
+            return self.output(name)
         return getter
 
     def _start(self):
+        self.sample_time = self.values.get("sample_time", 0.0)
         self.start()
         self._started = True
-        self._cache.clear()
+        self.inputs_changed = True
 
     # --- hooks ---------------------------------------------------------------------------------
     def start(self):
@@ -128,6 +141,9 @@ class ProjectSlave(Fmi2Slave):
 
     def restore(self, state):
         raise NotImplementedError
+
+    def finish(self):
+        """Called on terminate; subclasses may log a summary."""
 
     # --- errors ----------------------------------------------------------------------------------
     def _report(self, where, exc):
@@ -163,23 +179,23 @@ class ProjectSlave(Fmi2Slave):
             self._fatal("exit_initialization_mode", exc)
 
     def do_step(self, current_time, step_size):
+        ts = self.sample_time
+        if self._error is None and self._mode == "stepping" and abs(step_size - ts) <= 1e-9 * ts:
+            try:
+                self.advance(current_time, step_size)
+                return True
+            except Exception as exc:
+                self._report(f"do_step(t={current_time!r} s)", exc)
+                return False
         if self._error is not None:
             self.log(f"do_step refused: the instance failed earlier ({self._error.splitlines()[0]}); "
                      f"reset it", Fmi2Status.error, "logStatusError")
-            return False
-        try:
-            if not self._started:
-                raise FmuError("do_step before exit_initialization_mode")
-            sample_time = self.values["sample_time"]
-            if abs(step_size - sample_time) > 1e-9 * sample_time:
-                raise FmuError(f"communication step must equal sample_time={sample_time!r} s, "
-                               f"got {step_size!r} s")
-            self.advance(current_time, step_size)
-            self._cache.clear()
-            return True
-        except Exception as exc:
-            self._report(f"do_step(t={current_time!r} s)", exc)
-            return False
+        elif self._mode != "stepping":
+            self._report(f"do_step(t={current_time!r} s)", FmuError("do_step before exitInitializationMode"))
+        else:
+            self._report(f"do_step(t={current_time!r} s)",
+                         FmuError(f"communication step must equal sample_time={ts!r} s, got {step_size!r} s"))
+        return False
 
     def terminate(self):
         try:
@@ -187,54 +203,67 @@ class ProjectSlave(Fmi2Slave):
         except Exception as exc:
             self._fatal("terminate", exc)
 
-    def finish(self):
-        """Called on terminate; subclasses may log a summary."""
+    def _set(self, kind, vrs, values):
+        try:
+            setters = self._setters[kind]
+            for vr, value in zip(vrs, values):
+                setters[vr](value)
+        except KeyError as exc:
+            self._fatal(f"set {kind.__name__}", FmuError(f"valueReference {exc} is not a settable {kind.__name__}"))
+        except Exception as exc:
+            self._fatal(f"set {kind.__name__}", exc)
+
+    def _get(self, kind, vrs):
+        try:
+            getters = self._getters[kind]
+            return [getters[vr]() for vr in vrs]
+        except KeyError as exc:
+            self._fatal(f"get {kind.__name__}", FmuError(f"valueReference {exc} is not a {kind.__name__}"))
+        except Exception as exc:
+            self._fatal(f"get {kind.__name__}", exc)
 
     def set_real(self, vrs, values):
-        self._guard("set_real", super().set_real, vrs, values)
+        self._set(Real, vrs, values)
 
     def set_integer(self, vrs, values):
-        self._guard("set_integer", super().set_integer, vrs, values)
+        self._set(Integer, vrs, values)
 
     def set_string(self, vrs, values):
-        self._guard("set_string", super().set_string, vrs, values)
+        self._set(String, vrs, values)
 
     def set_boolean(self, vrs, values):
-        self._guard("set_boolean", super().set_boolean, vrs, values)
+        self._set(Boolean, vrs, values)
 
     def get_real(self, vrs):
-        return self._guard("get_real", super().get_real, vrs)
-
+        return self._get(Real, vrs)
 
     def get_integer(self, vrs):
-        return self._guard("get_integer", super().get_integer, vrs)
+        return self._get(Integer, vrs)
 
     def get_string(self, vrs):
-        return self._guard("get_string", super().get_string, vrs)
+        return self._get(String, vrs)
 
-    def _guard(self, where, fn, *args):
-        try:
-            return fn(*args)
-        except Exception as exc:
-            self._fatal(where, exc)
+    def get_boolean(self, vrs):
+        return self._get(Boolean, vrs)
 
     # --- FMU state -------------------------------------------------------------------------------
     def _get_fmu_state(self):
         try:
             return {"values": dict(self.values), "error": self._error, "started": self._started,
-                    "model": self.capture() if self._started else None}
+                    "mode": self._mode, "model": self.capture() if self._started else None}
         except Exception as exc:
             self._fatal("get_fmu_state", exc)
 
     def _set_fmu_state(self, state):
         try:
+            rebuild = any(self.values.get(name) != state["values"].get(name) for name, *_ in self.PARAMETERS)
             self.values.update(state["values"])
             self._error = state["error"]
             if state["started"]:
-                if not self._started:
+                if rebuild or not self._started:
                     self._start()
                 self.restore(state["model"])
-                self._mode = "stepping"
-            self._cache.clear()
+            self._mode = state["mode"]
+            self.inputs_changed = True
         except Exception as exc:
             self._fatal("set_fmu_state", exc)

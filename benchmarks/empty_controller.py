@@ -1,0 +1,11 @@
+"""Baseline FMU: the controller's inputs and output, no computation."""
+
+from empty_fmus import _Empty
+
+
+class EmptyController(_Empty):
+    INPUTS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
+    OUTPUTS = ("control_command",)
+
+    def do_step(self, current_time, step_size):
+        return True

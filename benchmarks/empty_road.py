@@ -1,0 +1,10 @@
+"""Baseline FMU: the road's outputs, no computation."""
+
+from empty_fmus import _Empty
+
+
+class EmptyRoad(_Empty):
+    OUTPUTS = ("road_height", "road_rate", "preview_measurement")
+
+    def do_step(self, current_time, step_size):
+        return True
