@@ -1,0 +1,108 @@
+"""The same three FMUs under an independent master, DNV's libcosim, connected by names.
+
+libcosim is a Jacobi master: all FMUs step from t_k with the inputs set from the outputs the others
+showed at t_k, after an initial exchange in initialization mode. Under METHOD.md's contract that is
+exactly right when no output depends on an input at the same instant, i.e. when the plant's delay
+is at least one sample. With l = 0 the plant's body acceleration at t_k contains the command u(k)
+given at t_k; a Jacobi master only has u(k-1) in the plant's input when it reads the plant, so its
+trajectories differ from the contract's (a sequential master such as ours reads the controller
+first). Hence l >= 1 here.
+"""
+
+import numpy as np
+import pytest
+
+from suspension_preview import design, simulate
+from suspension_preview.fmi.build import fmu_paths
+from suspension_preview.fmi.system import fmu_parameters
+
+from conftest import with_steps
+
+libcosim = pytest.importorskip("libcosimpy.CosimExecution")
+
+SIGNALS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force", "control_command",
+           "measured_body_acceleration", "preview_measurement", "road_rate")
+
+
+def run_libcosim(paths, parameters, steps, step_ns=10_000_000):
+    from fmpy import read_model_description
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)
+    execution = CosimExecution.from_step_size(step_size=step_ns)
+    index, variables = {}, {}
+    for name, path in paths.items():
+        index[name] = execution.add_local_slave(CosimLocalSlave(fmu_path=str(path), instance_name=name))
+        assert index[name] >= 0
+        variables[name] = {v.name: v for v in read_model_description(str(path)).modelVariables}
+    # Connections by equal names: every input from the output of the same name.
+    owner = {v: n for n, vs in variables.items() for v, var in vs.items() if var.causality == "output"}
+    for name, vs in variables.items():
+        for var in vs.values():
+            if var.causality == "input":
+                src = owner[var.name]
+                assert execution.connect_real_variables(index[src], variables[src][var.name].valueReference,
+                                                        index[name], var.valueReference) == 0
+    for name, values in parameters.items():
+        for key, value in values.items():
+            vr = variables[name][key].valueReference
+            if isinstance(value, str):
+                ok = execution.string_initial_value(index[name], vr, value)
+            elif isinstance(value, int):
+                ok = execution.integer_initial_value(index[name], vr, value)
+            else:
+                ok = execution.real_initial_value(index[name], vr, float(value))
+            assert ok, (name, key)
+    series = CosimObserver.create_time_series()
+    execution.add_observer(series)
+    for signal in SIGNALS:
+        src = owner[signal]
+        assert series.start_time_series(index[src], variables[src][signal].valueReference, CosimVariableType.REAL)
+    assert execution.step(steps)
+    out = {}
+    for signal in SIGNALS:
+        src = owner[signal]
+        # libcosimpy 0.0.6 drops the last sample of a read that starts at step 0: read from step 1.
+        _, step_numbers, values = series.time_series_real_samples(index[src], variables[src][signal].valueReference,
+                                                                  from_step=1, sample_count=steps)
+        out[signal] = (np.asarray(step_numbers), np.asarray(values))
+    return out
+
+
+@pytest.mark.parametrize("l, Np", [(5, 30), (30, 10)])
+def test_libcosim_equals_the_core(paper, fmu_dir, l, Np):
+    sc = with_steps(paper, l, Np).replace(duration=2.0)
+    params = fmu_parameters(sc)
+    params["road"].pop("path")  # an empty string: the start value already
+    out = run_libcosim(fmu_paths(fmu_dir), params, sc.steps)
+    ref = simulate(design(sc), steps=sc.steps + 1)
+    for signal in SIGNALS:
+        steps, values = out[signal]
+        assert steps.size >= sc.steps - 1
+        expected = ref[signal][0][steps]  # sample of step s is the value at t_s
+        scale = np.abs(ref[signal][0]).max()
+        np.testing.assert_allclose(values, expected, rtol=0, atol=1e-9 * scale, err_msg=signal)
+
+
+def test_libcosim_differs_at_zero_delay_as_a_jacobi_master_must(paper, fmu_dir):
+    """With l = 0 the Jacobi master feeds the plant u(k-1) where the contract has u(k)."""
+    sc = with_steps(paper, 0, 10).replace(duration=1.0)
+    params = fmu_parameters(sc)
+    params["road"].pop("path")
+    steps, values = run_libcosim(fmu_paths(fmu_dir), params, sc.steps)["body_acceleration"]
+    ref = simulate(design(sc), steps=sc.steps + 1)["body_acceleration"][0][steps]
+    assert np.max(np.abs(values - ref)) > 0.01 * np.abs(ref).max()
+
+
+def test_libcosim_run_is_not_trivial(paper, fmu_dir):
+    """The comparison above is between moving signals: the command and the sensors vary."""
+    sc = paper.replace(duration=1.0)
+    params = fmu_parameters(sc)
+    params["road"].pop("path")
+    out = run_libcosim(fmu_paths(fmu_dir), params, sc.steps)
+    assert np.std(out["control_command"][1]) > 10.0  # N
+    assert np.std(out["measured_body_acceleration"][1]) > 0.1  # m/s^2
