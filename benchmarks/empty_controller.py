@@ -5,7 +5,8 @@ from empty_fmus import _Empty
 
 class EmptyController(_Empty):
     INPUTS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
-    OUTPUTS = ("control_command",)
+    OUTPUTS = (("control_command", "N"),)
+    DEPENDENCIES = {"control_command": []}
 
     def do_step(self, current_time, step_size):
         return True

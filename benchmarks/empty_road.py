@@ -4,7 +4,8 @@ from empty_fmus import _Empty
 
 
 class EmptyRoad(_Empty):
-    OUTPUTS = ("road_height", "road_rate", "preview_measurement")
+    OUTPUTS = (("road_height", "m"), ("road_rate", "m/s"), ("preview_measurement", "m/s"))
+    DEPENDENCIES = {"road_height": [], "road_rate": [], "preview_measurement": []}
 
     def do_step(self, current_time, step_size):
         return True

@@ -17,14 +17,23 @@ sys.path.insert(0, str(HERE))
 
 from pythonfmu import FmuBuilder  # noqa: E402
 
-from suspension_preview.fmi.build import build_all  # noqa: E402
+from suspension_preview.fmi.build import build_all, complete_model_description  # noqa: E402
 from suspension_preview.fmi.master import FmuInstance  # noqa: E402
 
 INPUTS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
 
 
 def build_empty(name, out):
-    return FmuBuilder.build_FMU(HERE / f"{name}.py", dest=out, project_files=[HERE / "empty_fmus.py"])
+    """Build a baseline FMU and declare its output dependencies like the real one's."""
+    import importlib
+
+    fmu = FmuBuilder.build_FMU(HERE / f"{name}.py", dest=out, project_files=[HERE / "empty_fmus.py"])
+    module = importlib.import_module(name)
+    cls = next(c for c in vars(module).values() if isinstance(c, type) and c.__module__ == name)
+    slave = cls(instance_name="build")
+    slave.OUTPUTS = tuple((n, u, "output") for n, u in cls.OUTPUTS)
+    complete_model_description(fmu, slave)
+    return fmu
 
 
 def prepare(path, name, params):

@@ -7,6 +7,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from .errors import SuspensionPreviewError
 
@@ -42,13 +43,54 @@ def _parser():
                    help="true actuator delay of the plant (s); default: the design's delay")
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
     p.set_defaults(handler=_design)
+
+    p = sub.add_parser("run", help="co-simulate a scenario with the FMUs, controlled and passive",
+                       description="Co-simulate a scenario (default: the paper's bump test, Figure 2) with the "
+                                   "controller, plant and road FMUs, controlled and passive, and write result.csv, "
+                                   "passive.csv, summary.json and plots. Exit 1 if an FMU fails part-way (the "
+                                   "rows computed so far are kept).")
+    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's bump test)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario name>)")
+    p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
+                   help="where the FMUs are built and kept (default: build/fmu)")
+    p.set_defaults(handler=_run)
     return parser
 
 
-def _load(args):
+def _load(args, default=None):
     from .scenario import Scenario, load_scenario
 
-    return load_scenario(args.scenario) if args.scenario else Scenario()
+    if args.scenario:
+        return load_scenario(args.scenario)
+    return default() if default else Scenario()
+
+
+def _run(args):
+    from .run import run_scenario
+    from .scenario import paper_bump
+
+    scenario = _load(args, paper_bump)
+    out = Path(args.out) if args.out else Path("results") / scenario.name
+    report = run_scenario(scenario, out, args.fmu_dir, progress=True)
+    s = report.summary
+    if not report.complete:
+        print(f"suspension-preview run: incomplete: {s['reason']}", file=sys.stderr)
+        print(f"partial results written to {out}"
+              + (" (replacing the earlier results there)" if report.replaced else "")
+              + "; summary.json says complete: false", file=sys.stderr)
+        return 1
+    c, p = s["controlled"], s["passive"]
+    print(f"{scenario.name}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
+    print(f"{'peak':<26}{'controlled':>12}{'passive':>12}{'reduction':>11}")
+    units = {"body_acceleration": "m/s^2", "suspension_travel": "m", "tire_deflection": "m"}
+    for name, unit in units.items():
+        r = s["reduction_percent"]["peak"][name]
+        print(f"{name + ' (' + unit + ')':<26}{c['peak'][name]:>12.5g}{p['peak'][name]:>12.5g}"
+              f"{(f'{r:+.1f}%' if r is not None else '-'):>11}")
+    print(f"{'control_force (N)':<26}{c['peak']['control_force']:>12.5g}{'-':>12}")
+    print(f"ISO 2631-1 weighted RMS body acceleration: {c['comfort']['weighted_rms']:.4g} m/s^2 controlled, "
+          f"{p['comfort']['weighted_rms']:.4g} passive")
+    return 0
 
 
 def _design(args):

@@ -137,7 +137,7 @@ class MeasuredRoad:
         path = Path(path)
         if not path.is_file():
             raise ParameterError(f"road.path must name an existing file, got {str(path)!r}")
-        rows = []
+        rows, header = [], False
         with path.open(newline="") as f:
             for number, row in enumerate(csv.reader(f), start=1):
                 if not row or row[0].lstrip().startswith("#"):
@@ -145,9 +145,10 @@ class MeasuredRoad:
                 try:
                     rows.append((float(row[0]), float(row[1])))
                 except (ValueError, IndexError):
-                    if rows or number > 1:
+                    if rows or header:  # one header line is allowed, before the data
                         raise ParameterError(f"road profile {path}: row {number} must be two numbers "
                                              f"(distance, height), got {row!r}") from None
+                    header = True
         distance, height = zip(*rows) if rows else ((), ())
         return cls(distance=distance, height=height, speed=speed, path=str(path))
 

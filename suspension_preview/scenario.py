@@ -246,3 +246,13 @@ def _typed(source, table, values, schema=None):
 def _check_seed(name, seed):
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ParameterError(f"{name} must be a non-negative integer, got {seed!r}")
+
+
+def paper_bump():
+    """The built-in default of ``run``: the paper's Figure 2 bump test.
+
+    10 m/s over the bump of eq. 53 (Am = 0.1 m, L = 5 m) after 1 s of flat road, Tp = 0.1 s,
+    lambda = 0.05 s, 5 s simulated; the design assumes the class-C road at 10 m/s.
+    """
+    return Scenario(road=RoadSettings(profile="bump", speed=10.0, bump_height=0.1, bump_length=5.0, bump_start=1.0),
+                    controller=ControllerSettings(delay=0.05, preview=0.1), duration=5.0, name="paper_bump")

@@ -30,7 +30,7 @@ DEFAULT_DIR = Path("build") / "fmu"
 #: Exponents of the SI base units of every unit the FMUs use (FMI 2.0, section 2.2.2).
 BASE_UNITS = {
     "s": {"s": 1}, "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
-    "kg": {"kg": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "N/m": {"kg": 1, "s": -2},
+    "1": {}, "kg": {"kg": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1}, "m3": {"m": 3}, "m2.s": {"m": 2, "s": 1}, "m2/s": {"m": 2, "s": -1},
     "m2/s3": {"m": 2, "s": -3}, "s4/m2": {"m": -2, "s": 4}, "1/m2": {"m": -2},
     "1/N2": {"kg": -2, "m": -2, "s": 4},

@@ -26,6 +26,8 @@ import traceback
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
+from ..errors import SuspensionPreviewError
+
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
 
 
@@ -147,7 +149,7 @@ class ProjectSlave(Fmi2Slave):
 
     # --- errors ----------------------------------------------------------------------------------
     def _report(self, where, exc):
-        if isinstance(exc, (FmuError, ValueError)):
+        if isinstance(exc, (FmuError, ValueError, SuspensionPreviewError)):
             text = f"{where}: {exc}"
         else:
             text = f"{where}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}"

@@ -1,0 +1,54 @@
+"""Result files: CSV readable by ``fmpy.util.read_csv`` and ``summary.json``."""
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+#: Columns of result.csv and passive.csv, after ``time`` (SI units: m, m/s, m/s, N, N, m/s^2, m, m, m, m/s^2).
+COLUMNS = ("road_height", "road_rate", "preview_measurement", "control_command", "control_force",
+           "body_acceleration", "suspension_travel", "tire_deflection", "measured_suspension_travel",
+           "measured_body_acceleration", "body_displacement", "wheel_displacement")
+
+
+def write_csv(path, time, values):
+    """Write ``time`` and :data:`COLUMNS` (missing ones as zeros), one row per sampling instant.
+
+    The format is the one fmpy reads: a header of names, comma-separated ``repr`` floats (which
+    read back exactly), no spaces.
+    """
+    columns = [np.asarray(time, dtype=float)]
+    for name in COLUMNS:
+        columns.append(np.asarray(values[name], dtype=float) if name in values else np.zeros(len(time)))
+    table = np.column_stack(columns) if len(time) else np.zeros((0, len(COLUMNS) + 1))
+    tmp = Path(path).with_suffix(".tmp")
+    with open(tmp, "w", newline="") as f:
+        f.write(",".join(("time",) + COLUMNS) + "\n")
+        for row in table:
+            f.write(",".join(repr(float(v)) for v in row) + "\n")
+    os.replace(tmp, path)
+
+
+def write_json(path, data):
+    """Write ``data`` as JSON, non-finite numbers as null."""
+    tmp = Path(path).with_suffix(".tmp")
+    with open(tmp, "w") as f:
+        json.dump(_clean(data), f, indent=2)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def _clean(value):
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value

@@ -1,0 +1,152 @@
+"""The run command: result files, scenarios, metrics, faults with partial results."""
+
+import json
+import math
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from suspension_preview import analyze, design, load_scenario
+from suspension_preview.cli import main
+from suspension_preview.fmi.master import AlgebraicLoopError, Master
+from suspension_preview.fmi.build import fmu_paths
+from suspension_preview.fmi.system import cosimulate
+from suspension_preview.metrics import ride_metrics
+from suspension_preview.results import COLUMNS
+from suspension_preview.scenario import paper_bump
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+def test_default_run_writes_everything(tmp_path, fmu_dir, capsys):
+    out = tmp_path / "bump"
+    assert main(["run", "--out", str(out), "--fmu-dir", str(fmu_dir)]) == 0
+    result = read_csv(str(out / "result.csv"))
+    passive = read_csv(str(out / "passive.csv"))
+    assert set(("time",) + COLUMNS) <= set(result.dtype.names)
+    assert result.size == passive.size == 500
+    np.testing.assert_allclose(np.diff(result["time"]), 0.01, rtol=1e-9)
+    np.testing.assert_array_equal(passive["control_force"], 0.0)
+    np.testing.assert_array_equal(result["road_height"], passive["road_height"])  # same road
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True and summary["scenario"] == "paper_bump"
+    for run in ("controlled", "passive"):
+        assert set(summary[run]["peak"]) == set(summary[run]["rms"]) == {
+            "body_acceleration", "suspension_travel", "tire_deflection", "control_force"}
+    assert summary["controlled"]["peak"]["body_acceleration"] == pytest.approx(
+        np.abs(result["body_acceleration"]).max(), rel=1e-12)
+    assert summary["reduction_percent"]["peak"]["body_acceleration"] > 20.0
+    assert summary["analytic_rms"]["controlled"]["body_acceleration"] == pytest.approx(
+        analyze(design(paper_bump())).rms["body_acceleration"], rel=1e-12)
+    for png in ("time_histories.png", "acceleration_psd.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "paper_bump" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.stem)
+def test_shipped_scenarios_load_and_say_what_they_show(path):
+    assert path.read_text().startswith("# ")
+    sc = load_scenario(path)
+    assert sc.name == path.stem
+    tomllib.loads(path.read_text())
+
+
+def test_paper_bump_file_is_the_builtin_default():
+    assert load_scenario(SCENARIOS / "paper_bump.toml") == paper_bump()
+
+
+def test_long_random_run_matches_the_analytic_rms(fmu_dir):
+    """120 s co-simulated: mean square within 4 standard errors of 24 batch means (~99.99 %)
+    plus 1 % for the start from rest."""
+    sc = load_scenario(SCENARIOS / "long_run.toml").replace(duration=120.0)
+    result = cosimulate(sc, fmu_dir)
+    expected = analyze(design(sc)).rms
+    for name in ("body_acceleration", "suspension_travel", "tire_deflection", "control_force"):
+        x = result[name][200:] ** 2
+        batches = x[: x.size - x.size % 24].reshape(24, -1).mean(axis=1)
+        se = batches.std(ddof=1) / math.sqrt(batches.size)
+        assert abs(batches.mean() - expected[name] ** 2) <= 4 * se + 0.01 * expected[name] ** 2, name
+
+
+def _short_profile_scenario(tmp_path):
+    (tmp_path / "short.csv").write_text("distance,height\n0,0\n20,0.02\n40,0\n")  # 40 m: 2 s at 20 m/s
+    path = tmp_path / "short.toml"
+    path.write_text("# ends early\n[road]\nprofile = \"file\"\npath = \"short.csv\"\n[simulation]\nduration = 5.0\n")
+    return path
+
+
+def test_profile_that_ends_early_keeps_partial_results(tmp_path, fmu_dir):
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "suspension_preview.cli", "run", str(_short_profile_scenario(tmp_path)),
+                           "--out", str(out), "--fmu-dir", str(fmu_dir)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr and "ends at 40.0 m" in proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and "ends at 40.0 m" in summary["reason"]
+    rows = read_csv(str(out / "result.csv"))
+    # 2 s of road, 0.3 s look-ahead: the reading at k needs w1(k + 30) < 200 samples.
+    assert rows.size == 170 == summary["controlled"]["completed_steps"]
+
+
+def test_failed_run_says_it_replaced_earlier_results(tmp_path, fmu_dir, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "--out", str(out), "--fmu-dir", str(fmu_dir)]) == 0
+    capsys.readouterr()
+    assert main(["run", str(_short_profile_scenario(tmp_path)), "--out", str(out), "--fmu-dir", str(fmu_dir)]) == 1
+    err = capsys.readouterr().err
+    assert "replacing the earlier results" in err and "complete: false" in err
+
+
+def test_parameter_only_the_fmu_rejects(monkeypatch, tmp_path, fmu_dir):
+    """An FMU that refuses its parameters at initialization: no rows, complete false, the FMU's reason."""
+    import suspension_preview.fmi.system as system
+
+    real = system.fmu_parameters
+
+    def bad(scenario):
+        params = real(scenario)
+        params["plant"]["sprung_mass"] = -1.0
+        return params
+
+    monkeypatch.setattr(system, "fmu_parameters", bad)
+    from suspension_preview.run import run_scenario
+
+    report = run_scenario(paper_bump(), tmp_path / "out", fmu_dir)
+    assert not report.complete
+    assert "sprung_mass must be > 0, got -1.0" in report.summary["reason"]
+    assert report.summary["controlled"]["completed_steps"] == 0
+
+
+def test_scenario_error_exits_2_naming_file_and_key(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[vehicle]\nsprung_mas = 250\n")
+    proc = subprocess.run([sys.executable, "-m", "suspension_preview.cli", "run", str(path)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "bad.toml: unknown key vehicle.sprung_mas" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_algebraic_loop_is_named(fmu_dir):
+    paths = fmu_paths(fmu_dir)
+    loop = [(("plant", "body_acceleration"), ("plant", "control_command"))]
+    with pytest.raises(AlgebraicLoopError, match=r"plant\.body_acceleration -> plant\.body_acceleration"):
+        Master({"plant": paths["plant"]}, 0.01, connections=loop)
+
+
+def test_metrics_tire_lift_off_and_rattle_space():
+    sc = paper_bump().replace(vehicle__rattle_space=0.05)
+    static = sc.vehicle.static_tire_load
+    lift = 1.5 * static / sc.vehicle.tire_stiffness
+    values = {"body_acceleration": np.zeros(4), "control_force": np.zeros(4),
+              "suspension_travel": np.array([0.0, 0.06, -0.02, 0.0]),
+              "tire_deflection": np.array([0.0, lift, -lift, 0.0])}
+    m = ride_metrics(values, sc)
+    assert m["tire_load"]["lifts_off"] is True
+    assert m["tire_load"]["peak_fraction"] == pytest.approx(1.5, rel=1e-12)
+    assert m["rattle"]["exceeded"] is True and m["rattle"]["peak_fraction"] == pytest.approx(1.2, rel=1e-12)
+    assert m["rattle"]["three_sigma"] == pytest.approx(3 * np.std(values["suspension_travel"]), rel=1e-12)
