@@ -54,6 +54,17 @@ def _parser():
     p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
                    help="where the FMUs are built and kept (default: build/fmu)")
     p.set_defaults(handler=_run)
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's Tables 1-4 and Figure 2",
+                       description="Recompute every row of the paper's Tables 1-4 and Figure 2 (co-simulated runs, "
+                                   "peak bands over many seeds, steady-state RMS) and write tables.json, report.md "
+                                   "and plots beside the published values.")
+    p.add_argument("--out", metavar="DIR", default="results/paper", help="output folder (default: results/paper)")
+    p.add_argument("--seeds", type=int, default=1000, metavar="N",
+                   help="realizations for each peak's median and 90%% band (default: 1000)")
+    p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
+                   help="where the FMUs are built and kept (default: build/fmu)")
+    p.set_defaults(handler=_reproduce)
     return parser
 
 
@@ -150,6 +161,19 @@ def _finite_or_null(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def _reproduce(args):
+    from .errors import ParameterError
+    from .reproduce import reproduce
+
+    if args.seeds < 2:
+        raise ParameterError(f"--seeds must be >= 2, got {args.seeds}")
+    tables = reproduce(args.out, seeds=args.seeds, fmu_dir=args.fmu_dir, progress=True)
+    print(f"wrote {args.out}/report.md, tables.json and plots")
+    for claim in tables["claims"]:
+        print(f"  {'confirmed' if claim['holds'] else 'NOT confirmed'}: {claim['claim']}")
+    return 0
 
 
 if __name__ == "__main__":

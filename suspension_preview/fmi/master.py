@@ -15,14 +15,13 @@ core's discrete simulator to rounding.
 
 import math
 import shutil
-import sys
-import time as _time
 from ctypes import c_void_p
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import SuspensionPreviewError
+from ..progress import Progress
 from . import exit_guard
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -254,7 +253,7 @@ class Master:
         rows = 0
         where = "initialization"
         marks = {n: len(i.messages) for n, i in self.instances.items()}
-        bar = _Progress(steps) if progress else None
+        bar = Progress(steps, "co-simulation ") if progress else None
         try:
             for name, inst in self.instances.items():
                 where = f"{name}: initialization"
@@ -311,31 +310,3 @@ class Master:
 
     def __exit__(self, *exc):
         self.close()
-
-
-class _Progress:
-    """A progress bar on stderr when it is a terminal and the run lasts more than ~2 s."""
-
-    def __init__(self, total):
-        self.total = total
-        self.start = _time.monotonic()
-        self.shown = False
-        self.tty = sys.stderr.isatty()
-
-    def update(self, done):
-        if not self.tty or done % 50 and done != self.total:
-            return
-        elapsed = _time.monotonic() - self.start
-        if elapsed < 2.0 and not self.shown:
-            return
-        self.shown = True
-        width = 30
-        filled = int(width * done / self.total)
-        eta = elapsed / done * (self.total - done)
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{self.total} steps, "
-                         f"{eta:4.0f} s left ")
-        sys.stderr.flush()
-
-    def close(self):
-        if self.shown:
-            sys.stderr.write("\n")

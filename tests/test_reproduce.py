@@ -1,0 +1,66 @@
+"""A reduced reproduction of the paper: structure, the paper's values, claims and determinism."""
+
+import json
+
+import pytest
+
+from suspension_preview.reproduce import TABLES, paper_values, reproduce
+
+ROWS = {"table1": [0, 2, 5], "table2": [0, 2, 3],
+        "table3": [6, 15], "table4": [6, 15]}   # delay 0.4 s, delay-aware and delay-ignoring
+
+
+@pytest.fixture(scope="module")
+def reduced(tmp_path_factory, fmu_dir):
+    out = tmp_path_factory.mktemp("paper")
+    return out, reproduce(out, seeds=12, rows=ROWS, fmu_dir=fmu_dir)
+
+
+def test_rows_carry_ours_and_the_papers_values(reduced):
+    out, tables = reduced
+    paper = paper_values()
+    for table in TABLES:
+        assert len(tables[table]) == len(ROWS[table])
+        for row, index in zip(tables[table], ROWS[table]):
+            source = paper[table][index]
+            assert (row["preview"], row["delay"], row["design"]) == (source["preview"], source["delay"], source["design"])
+            assert row["paper"]["peak"] == source["peak"]
+            for key in ("peak", "peak_median", "peak_band", "rms"):
+                assert set(row[key]) == {"body_acceleration", "suspension_travel", "tire_deflection", "control_force"}
+            for signal, (lo, hi) in row["peak_band"].items():
+                assert lo <= row["peak_median"][signal] <= hi
+                assert row["inside_band"][signal] == (lo <= source["peak"][signal] <= hi)
+            if table in ("table1", "table2"):
+                assert row["paper"]["performance_index_percent"] == source["performance_index_percent"]
+    assert tables["table1"][0]["performance_index_percent"] == pytest.approx(100.0, rel=1e-12)  # Tp = 0
+    assert tables["figure2"]["paper"]["reduction_percent"] == {"body_acceleration": 30, "tire_deflection": 26}
+    assert tables == json.loads((out / "tables.json").read_text())
+
+
+def test_claims_hold_on_our_numbers(reduced):
+    _, tables = reduced
+    claims = {c["claim"]: c["holds"] for c in tables["claims"]}
+    assert claims["ignoring a 0.4 s delay makes the active car worse than the passive one (Tp = 0.3 s)"] is True
+    assert claims["a longer preview does not rescue a design that ignores a 0.4 s delay"] is True
+    assert claims["the preview pays once Tp >= delay (table2, delay 0.3 s)"] is True
+    ignoring = next(r for r in tables["table4"] if r["design"] == "delay-ignoring")
+    assert ignoring["rms"]["body_acceleration"] > tables["passive"]["rms"]["body_acceleration"]
+
+
+def test_report_has_the_tables_figure_and_discussion(reduced):
+    out, tables = reduced
+    text = (out / "report.md").read_text()
+    for heading in ("## Table 1", "## Table 2", "## Table 3", "## Table 4", "## Figure 2", "## Discussion"):
+        assert heading in text
+    assert "3.351" in text  # the paper's passive body-acceleration peak
+    for png in ("figure2.png", "performance_index.png", "rms_against_delay.png"):
+        assert (out / png).read_bytes()[:4] == b"\x89PNG"
+        assert f"({png})" in text
+
+
+def test_the_same_report_twice(reduced, tmp_path, fmu_dir):
+    out, _ = reduced
+    again = tmp_path / "again"
+    reproduce(again, seeds=12, rows=ROWS, fmu_dir=fmu_dir)
+    assert (again / "report.md").read_text() == (out / "report.md").read_text()
+    assert (again / "tables.json").read_text() == (out / "tables.json").read_text()
