@@ -35,11 +35,14 @@ def main():
         s = design(sc).system
         repeat = 15 if s.dimension < 100 else 7
 
-        def dare_pair():
+        def dare_pair(s=s):
             scipy.linalg.solve_discrete_are(s.Fa, s.Ga[:, None], s.Qa, np.array([[s.Ra]]))
             scipy.linalg.solve_discrete_are(s.Fa.T, s.Ca.T, s.process_noise, s.Va)
 
-        ours, bare = best_of_interleaved(lambda: _design_cached.__wrapped__(key), dare_pair, repeat)
+        def whole_design(key=key):
+            return _design_cached.__wrapped__(key)
+
+        ours, bare = best_of_interleaved(whole_design, dare_pair, repeat)
         print(f"{str((l, Np)):>10} {s.dimension:>4} {ours:>11.4f} {bare:>14.4f} {ours / bare:>6.2f}")
 
     d = design(paper)

@@ -20,7 +20,7 @@ class _Empty(Fmi2Slave):
         for name in self.INPUTS:
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.input))
-        for name, unit in self.OUTPUTS:
+        for name, _ in self.OUTPUTS:
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.output))
         for name in self.INPUTS:

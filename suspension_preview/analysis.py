@@ -118,20 +118,21 @@ def passive(scenario=None):
 
 
 def spectral_radius_bound(A, squarings=20):
-    """``||A^(2^j)||_2^(1/2^j)`` by repeated normalized squaring: an upper bound of rho(A).
+    """``||A^(2^j)||_F^(1/2^j)`` by repeated normalized squaring: an upper bound of rho(A).
 
-    With ``2^20`` powers a transient amplification ``c`` inflates the bound by ``c^(1e-6)``.
+    Any consistent norm gives an upper bound; with ``2^20`` powers a transient amplification ``c``
+    (and the Frobenius norm's ``sqrt(n)``) inflates it by only ``c^(1e-6)``.
     """
     B = np.asarray(A, dtype=float)
     log_norm = 0.0
-    for j in range(squarings):
-        scale = np.linalg.norm(B, 2)
+    for _ in range(squarings):
+        scale = np.linalg.norm(B)
         if scale == 0.0:
             return 0.0
         B = B / scale
         log_norm = 2.0 * (log_norm + math.log(scale))
         B = B @ B
-    scale = np.linalg.norm(B, 2)
+    scale = np.linalg.norm(B)
     if scale == 0.0:
         return 0.0
     return math.exp((log_norm + math.log(scale)) / 2.0**squarings)

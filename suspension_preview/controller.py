@@ -6,12 +6,15 @@ feedthrough). :meth:`PreviewController.step` takes ``ya(k)`` and advances the pr
 gain is that of the steady-state predictor for the channels that did arrive.
 """
 
+import weakref
 from math import isfinite
 
 import numpy as np
 import scipy.linalg
 
 from .errors import ParameterError
+
+_PARTIAL_GAINS = weakref.WeakKeyDictionary()  # design -> {channels: gain}
 
 CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
 
@@ -55,7 +58,7 @@ def predict_step(xh, u, y, design, available=None):
 
 def _partial_gain(design, available):
     """Predictor gain ``Fa Pe Cs' (Cs Pe Cs' + Vs)^-1`` for the subset ``available`` of channels."""
-    cache = design.__dict__.setdefault("_partial_gains", {})
+    cache = _PARTIAL_GAINS.setdefault(design, {})
     key = tuple(bool(a) for a in available)
     if key not in cache:
         s = design.system

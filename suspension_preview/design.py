@@ -14,7 +14,7 @@ import scipy.linalg
 from .augment import AugmentedSystem, augment
 from .discretize import Discretization, discretize
 from .road import road_rate_intensity
-from .scenario import Scenario
+from .scenario import ControllerSettings, NoiseSettings, RoadSettings, Scenario
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,8 +121,6 @@ def _design_key(scenario):
 @functools.lru_cache(maxsize=32)
 def _design_cached(key):
     car, weights, ts, l, np_steps, roughness, speed, rv1, rv2, reta = key
-    from .scenario import ControllerSettings, NoiseSettings, RoadSettings
-
     scenario = Scenario(
         vehicle=car,
         road=RoadSettings(speed=speed, roughness=roughness),

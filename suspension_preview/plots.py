@@ -1,6 +1,5 @@
 """Figures of a run: the paper's Figure 2 layout and the body-acceleration PSD (PNG)."""
 
-import numpy as np
 
 _PANELS = (
     ("body_acceleration", 1.0, "body acceleration (m/s$^2$)"),

@@ -4,7 +4,7 @@ The road height PSD is ``Gd(n) = Gd(n0) (n / n0)^-2`` with ``n0 = 0.1`` cycle/m,
 the road rate ``w1 = z0'`` is white noise of intensity ``Rw = pi Sw``, ``Sw = 0.02 pi Gd(n0) v``.
 
 Every profile gives, on the sample grid ``t_k = k Ts``, the height ``z0(k)`` and the mean rate
-``w1(k)`` over ``[t_k, t_k+1]`` so that ``z0(k+1) = z0(k) + Ts w1(k)`` (METHOD.md's contract).
+``w1(k)`` over ``[t_k, t_k+1]`` so that ``z0(k+1) = z0(k) + Ts w1(k)`` (the co-simulation's timing contract).
 """
 
 import csv

@@ -1,7 +1,7 @@
 """Discrete-time closed-loop simulation of eqs. 40-46, many runs at once.
 
-This is the reference a co-simulation of the FMUs is held against: it follows METHOD.md's timing
-contract step by step, and draws every noise from the same seeded streams as the FMUs.
+This is the reference a co-simulation of the FMUs is held against: it follows the co-simulation
+timing contract step by step, and draws every noise from the same seeded streams as the FMUs.
 At each ``t_k``: the controller commands ``u(k) = -Kc xh(k)`` (from measurements up to k-1),
 the plant shows its truth and sensors with the force ``u(k - l_t)`` in effect on
 ``[t_k, t_k+1]``, the predictor takes ``ya(k)``, and the plant advances with

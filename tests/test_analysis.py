@@ -9,7 +9,6 @@ import scipy.linalg
 from suspension_preview.analysis import analyze, passive, spectral_radius_bound, steady_covariance
 from suspension_preview.design import design
 
-from conftest import with_steps
 
 
 @pytest.mark.parametrize("preview", [0.1, 0.3])

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from suspension_preview import Scenario, design
+from suspension_preview import design
 from suspension_preview.fmi.build import FMUS, source_dir
 from suspension_preview.fmi.slave import FmuError
 from suspension_preview.fmi.system import fmu_parameters

@@ -12,7 +12,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from suspension_preview import Scenario, design, simulate
+from suspension_preview import design, simulate
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.master import FmuInstance
 from suspension_preview.fmi.system import cosimulate, fmu_parameters
@@ -36,7 +36,7 @@ def test_validates_and_every_real_has_a_unit(fmu_dir, name):
 
 def test_declared_dependencies(fmu_dir):
     deps = {}
-    for name, path in fmu_paths(fmu_dir).items():
+    for path in fmu_paths(fmu_dir).values():
         md = read_model_description(str(path))
         deps.update({u.variable.name: sorted(v.name for v in u.dependencies) for u in md.outputs})
     assert deps["control_command"] == [] and deps["preview_measurement"] == []

@@ -1,7 +1,7 @@
 """The same three FMUs under an independent master, DNV's libcosim, connected by names.
 
 libcosim is a Jacobi master: all FMUs step from t_k with the inputs set from the outputs the others
-showed at t_k, after an initial exchange in initialization mode. Under METHOD.md's contract that is
+showed at t_k, after an initial exchange in initialization mode. Under the timing contract that is
 exactly right when no output depends on an input at the same instant, i.e. when the plant's delay
 is at least one sample. With l = 0 the plant's body acceleration at t_k contains the command u(k)
 given at t_k; a Jacobi master only has u(k-1) in the plant's input when it reads the plant, so its

@@ -9,8 +9,8 @@
 * Any non-OK status stops the run with :class:`CosimError`, which carries the FMU's logged
   reason and the rows computed so far.
 
-This follows METHOD.md's timing contract, so with the project's FMUs a co-simulation equals the
-core's discrete simulator to rounding.
+With the project's FMUs, which follow the timing contract (README, "The FMUs"), a co-simulation
+equals the core's discrete simulator to rounding.
 """
 
 import math

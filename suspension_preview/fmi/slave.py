@@ -20,7 +20,6 @@ cost is judged against an empty pythonfmu FMU.
 """
 
 import ctypes
-import math
 import traceback
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
