@@ -104,3 +104,14 @@ def test_measured_profile_ends(tmp_path):
     assert road.outputs()["road_height"] == pytest.approx(0.01 * 39 / 50, rel=1e-12)
     with pytest.raises(ProfileEndError, match=r"ends at 10\.0 m"):
         road.step()  # the look-ahead at k = 40 needs w1(50), past the end
+
+
+def test_design_with_a_delay_on_a_plant_without_one(paper):
+    """The other mismatch: designed for l = 5 on a plant that acts at once (the plant's outputs then
+    carry the command given at t_k)."""
+    sc = with_steps(paper, 5, 10)
+    ours = step_components(sc, 300, plant_delay=0.0)
+    ref = simulate(design(sc), steps=300, plant_delay=0.0)
+    for name in SIGNALS:
+        scale = np.abs(ref[name][0]).max()
+        np.testing.assert_allclose(ours[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
