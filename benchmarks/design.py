@@ -33,7 +33,7 @@ def main():
         sc = paper.replace(controller__delay=l * 0.01, controller__preview=Np * 0.01)
         key = _design_key(sc)
         s = design(sc).system
-        repeat = 15 if s.dimension < 100 else 7
+        repeat = 21 if s.dimension < 100 else 11
 
         def dare_pair(s=s):
             scipy.linalg.solve_discrete_are(s.Fa, s.Ga[:, None], s.Qa, np.array([[s.Ra]]))
