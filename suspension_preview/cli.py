@@ -12,6 +12,8 @@ from pathlib import Path
 from .errors import SuspensionPreviewError
 
 EXIT_USAGE = 2
+EXIT_INCOMPLETE = 1
+EXIT_INTERRUPTED = 130
 
 
 def main(argv=None):
@@ -25,6 +27,13 @@ def main(argv=None):
     except SuspensionPreviewError as exc:
         print(f"suspension-preview {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:  # an output folder that cannot be written, a disk that is full
+        print(f"suspension-preview {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}",
+              file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"suspension-preview {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 def _parser():
@@ -89,7 +98,7 @@ def _run(args):
         print(f"partial results written to {out}"
               + (" (replacing the earlier results there)" if report.replaced else "")
               + "; summary.json says complete: false", file=sys.stderr)
-        return 1
+        return EXIT_INTERRUPTED if report.interrupted else EXIT_INCOMPLETE
     c, p = s["controlled"], s["passive"]
     print(f"{scenario.name}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
     print(f"{'peak':<26}{'controlled':>12}{'passive':>12}{'reduction':>11}")
@@ -170,6 +179,10 @@ def _reproduce(args):
     if args.seeds < 2:
         raise ParameterError(f"--seeds must be >= 2, got {args.seeds}")
     tables = reproduce(args.out, seeds=args.seeds, fmu_dir=args.fmu_dir, progress=True)
+    if not tables["complete"]:
+        print(f"suspension-preview reproduce: incomplete: {tables['reason']}; the rows computed so far are in "
+              f"{args.out}/tables.json and report.md, marked incomplete", file=sys.stderr)
+        return EXIT_INCOMPLETE
     print(f"wrote {args.out}/report.md, tables.json and plots")
     for claim in tables["claims"]:
         print(f"  {'confirmed' if claim['holds'] else 'NOT confirmed'}: {claim['claim']}")

@@ -18,6 +18,7 @@ from . import plots
 from .analysis import analyze, passive
 from .design import design
 from .fmi.build import DEFAULT_DIR
+from .fmi.master import CosimError
 from .fmi.system import cosimulate
 from .metrics import SIGNALS
 from .progress import Progress
@@ -108,7 +109,30 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
     work = [(t, i) for t in TABLES for i in chosen[t]]
     ev = _Evaluator(seeds, fmu_dir)
     bar = Progress(len(work) + 2, "reproduce ") if progress else None
-    tables = {"seeds": seeds, "band_percentiles": list(BAND), "passive": None}
+    tables = {"complete": True, "reason": "", "seeds": seeds, "band_percentiles": list(BAND), "passive": None,
+              **{t: [] for t in TABLES}, "figure2": None}
+    interrupted = False
+    try:
+        _compute(tables, work, paper, ev, out_dir, fmu_dir, bar)
+    except (CosimError, KeyboardInterrupt) as exc:
+        # Keep every row computed so far; say the tables are incomplete and why.
+        interrupted = isinstance(exc, KeyboardInterrupt)
+        tables["complete"] = False
+        tables["reason"] = "interrupted by the user" if interrupted else str(exc)
+    finally:
+        if bar:
+            bar.close()
+    tables["claims"] = claims(tables)
+    write_json(out_dir / "tables.json", tables)
+    _plots(out_dir, tables, paper)
+    (out_dir / "report.md").write_text(report_markdown(tables))
+    if interrupted:
+        raise KeyboardInterrupt
+    return json.loads((out_dir / "tables.json").read_text())
+
+
+def _compute(tables, work, paper, ev, out_dir, fmu_dir, bar):
+    """Fill ``tables`` row by row (so that an interruption keeps what is done)."""
     base = Scenario()
     tables["passive"] = {**ev.passive(base), "paper": {"peak": paper["passive"]}}
     tables["passive"]["inside_band"] = _inside(paper["passive"], tables["passive"])
@@ -124,11 +148,9 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
             reference = ev.controlled(_scenario({**row, "preview": 0.0}))["performance_index"]
             entry["performance_index_percent"] = 100.0 * ours["performance_index"] / reference
             entry["paper"]["performance_index_percent"] = row["performance_index_percent"]
-        tables.setdefault(table, []).append(entry)
+        tables[table].append(entry)
         if bar:
             bar.update(done)
-    for table in TABLES:
-        tables.setdefault(table, [])
 
     figure = run_scenario(paper_bump(), out_dir / "figure2", fmu_dir)
     shutil.copyfile(out_dir / "figure2" / "time_histories.png", out_dir / "figure2.png")
@@ -139,19 +161,17 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
         "reduction_percent": {k: s["reduction_percent"]["peak"][k] for k in ("body_acceleration", "tire_deflection")},
         "paper": {k: f2[k] for k in ("passive_peak", "controlled_peak", "reduction_percent")},
     }
+    if not figure.complete:
+        raise CosimError(f"Figure 2 run: {figure.summary['reason']}")
     if bar:
         bar.update(len(work) + 2)
-        bar.close()
-    tables["claims"] = claims(tables)
-    write_json(out_dir / "tables.json", tables)
-    _plots(out_dir, tables, paper)
-    (out_dir / "report.md").write_text(report_markdown(tables))
-    return json.loads((out_dir / "tables.json").read_text())
 
 
 def claims(tables):
     """The paper's conclusions, each checked on our numbers: a list of {claim, holds, evidence}."""
     out = []
+    if tables["passive"] is None:
+        return out
     passive_rms = tables["passive"]["rms"]["body_acceleration"]
     for table in ("table1", "table2"):
         rows = sorted(tables[table], key=lambda r: r["preview"])
@@ -231,10 +251,13 @@ def report_markdown(t):
              "Every cell reads: **paper** (whether it lies in our band) ‖ our co-simulated 10 s run · median of the "
              f"10 s peak over {t['seeds']} seeds [{BAND[0]:g} %, {BAND[1]:g} % band] · steady-state RMS. "
              "Peaks and RMS at the sampling instants; travel and tire deflection in cm as in the paper.", ""]
+    if not t["complete"]:
+        lines += [f"**Incomplete**: {t['reason']}. The rows below are those computed before it stopped.", ""]
     p = t["passive"]
-    lines += ["## Passive car (the tables' uncontrolled row)", "",
-              f"| {_header(SIGNALS[:3])} |", "|" + " --- |" * 3,
-              "| " + " | ".join(_cell(p, s) for s in SIGNALS[:3]) + " |", ""]
+    if p is not None:
+        lines += ["## Passive car (the tables' uncontrolled row)", "",
+                  f"| {_header(SIGNALS[:3])} |", "|" + " --- |" * 3,
+                  "| " + " | ".join(_cell(p, s) for s in SIGNALS[:3]) + " |", ""]
     titles = {"table1": "Table 1: delay 0.05 s, varying preview", "table2": "Table 2: delay 0.3 s, varying preview",
               "table3": "Table 3: preview 0.1 s, varying delay", "table4": "Table 4: preview 0.3 s, varying delay"}
     for table in TABLES:
@@ -257,6 +280,8 @@ def report_markdown(t):
         total = sum(len(r["inside_band"]) for r in rows)
         lines += ["", f"{inside} of {total} paper peaks lie inside our 90 % band.", ""]
     f = t["figure2"]
+    if f is None:
+        return "\n".join(lines + ["Figure 2 was not reached.", ""])
     lines += ["## Figure 2: the bump at 10 m/s (Tp = 0.1 s, delay 0.05 s)", "", "![Figure 2](figure2.png)", "",
               "| peak | passive paper / ours | controlled paper / ours | reduction paper / ours |", "| --- | --- | --- | --- |"]
     for k, (scale, unit, digits) in (("body_acceleration", _UNITS["body_acceleration"]),
@@ -317,6 +342,8 @@ def _plots(out_dir, t, paper):
     fig.savefig(out_dir / "performance_index.png", dpi=110)
     plt.close(fig)
 
+    if t["passive"] is None:
+        return
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharey=True)
     passive_rms = t["passive"]["rms"]["body_acceleration"]
     for ax, table in zip(axes, ("table3", "table4")):

@@ -13,7 +13,7 @@ from . import plots
 from .analysis import analyze, passive
 from .design import design
 from .fmi.build import DEFAULT_DIR
-from .fmi.master import CosimError
+from .fmi.master import CosimError, CosimInterrupted
 from .fmi.system import cosimulate
 from .metrics import reductions, ride_metrics
 from .results import write_csv, write_json
@@ -28,6 +28,8 @@ class RunReport:
     out_dir: Path
     summary: dict
     replaced: bool
+
+    interrupted: bool = False
 
     @property
     def complete(self):
@@ -50,6 +52,9 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
         except CosimError as exc:
             runs[label] = exc.result
             failures.append(f"{label}: {exc}")
+            if isinstance(exc, CosimInterrupted):
+                runs.setdefault("passive", None)
+                break
     controlled, base = runs["controlled"], runs["passive"]
     for name, result in (("result.csv", controlled), ("passive.csv", base)):
         if result is not None:
@@ -78,7 +83,7 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
     title = f"{scenario.name}: delay {scenario.controller.delay:g} s, preview {scenario.controller.preview:g} s"
     plots.time_histories(out_dir / "time_histories.png", controlled, base, title)
     plots.acceleration_psd(out_dir / "acceleration_psd.png", controlled, base, scenario.controller.sample_time, title)
-    return RunReport(out_dir, summary, replaced)
+    return RunReport(out_dir, summary, replaced, any("interrupted by the user" in f for f in failures))
 
 
 def _with_zero_force(result):

@@ -64,3 +64,25 @@ def test_the_same_report_twice(reduced, tmp_path, fmu_dir):
     reproduce(again, seeds=12, rows=ROWS, fmu_dir=fmu_dir)
     assert (again / "report.md").read_text() == (out / "report.md").read_text()
     assert (again / "tables.json").read_text() == (out / "tables.json").read_text()
+
+
+def test_a_failure_part_way_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
+    import suspension_preview.reproduce as rep
+    from suspension_preview.fmi.master import CosimError
+
+    real, calls = rep.cosimulate, []
+
+    def failing(scenario, *args, **kwargs):
+        calls.append(scenario)
+        if len(calls) > 3:  # passive, then two rows (one of them the Tp = 0 reference), then fail
+            raise CosimError("road: do_step at t=1.0 s: profile ends")
+        return real(scenario, *args, **kwargs)
+
+    monkeypatch.setattr(rep, "cosimulate", failing)
+    out = tmp_path / "partial"
+    tables = reproduce(out, seeds=4, rows={"table1": [0, 1, 2, 3]}, fmu_dir=fmu_dir)
+    assert tables["complete"] is False and "profile ends" in tables["reason"]
+    assert [r["preview"] for r in tables["table1"]] == [0.0, 0.02]
+    assert tables["figure2"] is None
+    text = (out / "report.md").read_text()
+    assert "**Incomplete**: road: do_step at t=1.0 s: profile ends" in text and "## Table 1" in text

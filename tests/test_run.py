@@ -150,3 +150,21 @@ def test_metrics_tire_lift_off_and_rattle_space():
     assert m["tire_load"]["peak_fraction"] == pytest.approx(1.5, rel=1e-12)
     assert m["rattle"]["exceeded"] is True and m["rattle"]["peak_fraction"] == pytest.approx(1.2, rel=1e-12)
     assert m["rattle"]["three_sigma"] == pytest.approx(3 * np.std(values["suspension_travel"]), rel=1e-12)
+
+
+def test_interrupted_run_keeps_its_rows(monkeypatch, tmp_path, fmu_dir, capsys):
+    """Ctrl-C at step 50 of the controlled run: its 50 rows are written, marked incomplete, exit 130."""
+    import suspension_preview.fmi.master as master
+
+    def interrupt(self, done):
+        if done == 50:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(master.Progress, "update", interrupt)
+    out = tmp_path / "out"
+    assert main(["run", "--out", str(out), "--fmu-dir", str(fmu_dir)]) == 130
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and "interrupted by the user" in summary["reason"]
+    assert read_csv(str(out / "result.csv")).size == 50
+    assert not (out / "passive.csv").exists()
+    assert "incomplete" in capsys.readouterr().err

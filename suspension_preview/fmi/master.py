@@ -35,6 +35,10 @@ class CosimError(SuspensionPreviewError):
         self.result = result
 
 
+class CosimInterrupted(CosimError):
+    """The user interrupted a co-simulation (Ctrl-C); ``result`` holds the completed rows."""
+
+
 class AlgebraicLoopError(SuspensionPreviewError):
     """Outputs that depend on each other through direct feedthrough."""
 
@@ -288,6 +292,9 @@ class Master:
                           if n == culprit or culprit not in self.instances)
             reason = f"{where}: {exc}{log}"
             raise CosimError(reason, self._result(start_time, logged[:rows], False, reason)) from None
+        except KeyboardInterrupt:
+            reason = f"interrupted by the user ({where})"
+            raise CosimInterrupted(reason, self._result(start_time, logged[:rows], False, reason)) from None
         finally:
             if bar:
                 bar.close()
