@@ -41,7 +41,8 @@ CONTROLLER_PARAMETERS = (
 
 PLANT_PARAMETERS = (
     SAMPLE_TIME,
-    ("delay", 0.05, "s", "True actuator delay lambda (a whole number of samples)"),
+    ("delay", 0.05, "s", "True actuator delay lambda (a whole number of samples); the controller's delay is "
+                         "the one its design assumes"),
     *VEHICLE,
     *SENSOR_NOISE,
     ("noise.seed", 2, None, "Seed of the sensor noise stream"),
@@ -58,7 +59,8 @@ ROAD_PARAMETERS = (
     ("bump_length", 5.0, "m", "Bump length L"),
     ("bump_start", 1.0, "s", "Time of flat road before the bump"),
     ("path", "", None, "CSV file of distance (m), height (m) for profile = file"),
-    ("preview", 0.3, "s", "Look-ahead time Tp of the preview sensor (a whole number of samples)"),
+    ("preview", 0.3, "s", "Look-ahead time Tp of the preview sensor (a whole number of samples); "
+                          "must equal the controller's preview"),
     PREVIEW_NOISE,
     ("noise.seed", 2, None, "Seed of the look-ahead sensor noise stream"),
 )
