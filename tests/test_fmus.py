@@ -265,3 +265,25 @@ def test_wrong_communication_step_is_refused(fmu_dir):
         assert "communication step must equal sample_time=0.01 s, got 0.02 s" in inst.log_text()
     finally:
         inst.free()
+
+
+def test_fmu_code_needs_only_numpy_and_scipy(fmu_dir, tmp_path):
+    """Import what the FMUs run, from an extracted FMU's resources, with matplotlib and fmpy blocked."""
+    resources = tmp_path / "controller"
+    zipfile.ZipFile(fmu_paths(fmu_dir)["controller"]).extractall(resources)
+    code = textwrap.dedent(f"""
+        import sys
+        for name in ("matplotlib", "fmpy", "libcosimpy", "control"):
+            sys.modules[name] = None  # importing any of them now fails
+        sys.path[:0] = [{str(resources / "resources")!r}]
+        import suspension_preview_controller, suspension_preview
+        assert suspension_preview.__file__.startswith({str(resources)!r}), suspension_preview.__file__
+        slave = suspension_preview_controller.SuspensionPreviewController(instance_name="x")
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+        print(slave.controller.design.system.dimension)
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          cwd=str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "40"
