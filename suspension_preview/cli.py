@@ -1,6 +1,7 @@
-"""Command line: ``suspension-preview design|...``.
+"""Command line: ``suspension-preview run | design | reproduce``.
 
-User errors (bad parameters, bad scenario files) print one line to stderr and exit 2.
+User errors (bad parameters, bad scenario files) print one line to stderr and exit 2; a run that
+stops part-way keeps its partial results and exits 1 (130 when interrupted).
 """
 
 import argparse
