@@ -287,3 +287,29 @@ def test_fmu_code_needs_only_numpy_and_scipy(fmu_dir, tmp_path):
                           cwd=str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "40"
+
+
+@pytest.mark.parametrize("kind, other", [("plant", {"noise.seed": 7, "delay": 0.1}), ("road", {"seed": 9})])
+def test_plant_and_road_instances_are_independent(paper, fmu_dir, kind, other):
+    """Two instances stepped in turn give what each gives alone."""
+    params = fmu_parameters(paper)[kind]
+
+    def outputs(inst, k):
+        inst.slave.doStep(k * 0.01, 0.01)
+        return inst.slave.getReal([inst.vr(v.name) for v in inst.md.modelVariables
+                                   if v.causality == "output" and v.type == "Real"])
+
+    a = _initialized(fmu_dir, kind, "a", params)
+    b = _initialized(fmu_dir, kind, "b", {**params, **other})
+    try:
+        together = [(outputs(a, k), outputs(b, k)) for k in range(20)]
+    finally:
+        a.free()
+        b.free()
+    for which, values in ((0, params), (1, {**params, **other})):
+        alone = _initialized(fmu_dir, kind, "alone", values)
+        try:
+            assert [outputs(alone, k) for k in range(20)] == [pair[which] for pair in together]
+        finally:
+            alone.free()
+    assert together[5][0] != together[5][1]
