@@ -143,7 +143,9 @@ def _design(args):
         "passive_rms": base,
     }
     if args.json:
-        json.dump(_finite_or_null(result), sys.stdout, indent=2)
+        from .results import json_ready
+
+        json.dump(json_ready(result), sys.stdout, indent=2)
         print()
         return 0
     print(f"design for delay {scenario.controller.delay:g} s, preview {scenario.controller.preview:g} s, "
@@ -162,15 +164,6 @@ def _design(args):
         ref_text = f"{ref:.5g}" if ref is not None else "-"
         print(f"{name + ' (' + unit + ')':<26}{active:>12.5g}{ref_text:>12}{change:>10}")
     return 0
-
-
-def _finite_or_null(value):
-    """JSON has no infinity: an unbounded RMS (unstable loop) is written as null."""
-    if isinstance(value, dict):
-        return {k: _finite_or_null(v) for k, v in value.items()}
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _reproduce(args):

@@ -35,16 +35,17 @@ def write_json(path, data):
     """Write ``data`` as JSON, non-finite numbers as null."""
     tmp = Path(path).with_suffix(".tmp")
     with open(tmp, "w") as f:
-        json.dump(_clean(data), f, indent=2)
+        json.dump(json_ready(data), f, indent=2)
         f.write("\n")
     os.replace(tmp, path)
 
 
-def _clean(value):
+def json_ready(value):
+    """``value`` with numpy scalars made plain and non-finite floats made None (JSON has no infinity)."""
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_ready(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [json_ready(v) for v in value]
     if isinstance(value, (float, np.floating)):
         return float(value) if math.isfinite(value) else None
     if isinstance(value, np.integer):

@@ -1,14 +1,14 @@
 """The three FMUs of a scenario, wired by equal names and run by the :class:`~.master.Master`."""
 
-from .build import ensure_built
+from .build import DEFAULT_DIR, ensure_built
 from .master import Master
+from .parameters import VEHICLE
 
 
 def fmu_parameters(scenario):
     """Instance name -> {FMU parameter: value} for the controller, the plant and the road."""
     c, n, r, car = scenario.controller, scenario.noise, scenario.road, scenario.vehicle
-    vehicle = {name: getattr(car, name) for name in ("sprung_mass", "unsprung_mass", "suspension_stiffness",
-                                                     "suspension_damping", "tire_stiffness")}
+    vehicle = {name: getattr(car, name) for name, *_ in VEHICLE}
     controller = {
         "sample_time": c.sample_time, "delay": c.delay, "preview": c.preview, **vehicle,
         **{f"weights.{k}": getattr(c.weights, k) for k in ("body_acceleration", "suspension_travel",
@@ -33,7 +33,7 @@ def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False
     :class:`~.master.Result`; raises :class:`~.master.CosimError` (with the partial result) if an
     FMU fails.
     """
-    paths = ensure_built() if fmu_dir is None else ensure_built(fmu_dir)
+    paths = ensure_built(DEFAULT_DIR if fmu_dir is None else fmu_dir)
     names = ["road", "plant"] if passive else ["road", "controller", "plant"]
     parameters = fmu_parameters(scenario)
     with Master({n: paths[n] for n in names}, scenario.controller.sample_time,
