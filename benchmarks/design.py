@@ -12,7 +12,7 @@ import numpy as np
 import scipy.linalg
 
 from suspension_preview import Scenario, design, simulate
-from suspension_preview.design import _design_cached, _design_key
+from suspension_preview.lqg import _design_cached, _design_key
 
 
 def best_of_interleaved(a, b, repeat):

@@ -8,7 +8,7 @@ leaving initialization mode (cached per parameter set).
 from pythonfmu import DefaultExperiment
 
 from suspension_preview.controller import CHANNELS, PreviewController
-from suspension_preview.design import design
+from suspension_preview.lqg import design
 from suspension_preview.fmi.parameters import CONTROLLER_PARAMETERS, scenario_of
 from suspension_preview.fmi.slave import ProjectSlave
 

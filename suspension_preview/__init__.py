@@ -12,7 +12,7 @@ predictor plus state feedback). A few calls cover the library::
 
 from .analysis import ClosedLoop, analyze, passive
 from .cost import CostWeights
-from .design import Design, design
+from .lqg import Design, design
 from .errors import ParameterError, ScenarioError, SuspensionPreviewError
 from .road import BumpRoad, MeasuredRoad, RandomRoad
 from .scenario import ControllerSettings, NoiseSettings, RoadSettings, Scenario, load_scenario

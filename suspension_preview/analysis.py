@@ -15,11 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .design import system_for
+from .lqg import system_for
 from .errors import steps_of
 from .scenario import Scenario
+from .signals import PERFORMANCE
 
-SIGNALS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force")
+SIGNALS = PERFORMANCE
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,7 @@ def passive(scenario=None):
     Returns a dict of ``body_acceleration`` (m/s^2), ``suspension_travel`` and
     ``tire_deflection`` (m); inf for an undamped car, whose response grows without bound.
     """
-    from .design import design
+    from .lqg import design
 
     d = design(Scenario() if scenario is None else scenario)
     F, H = d.disc.F, d.disc.H

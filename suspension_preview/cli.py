@@ -116,7 +116,7 @@ def _run(args):
 
 def _design(args):
     from .analysis import analyze, passive
-    from .design import design
+    from .lqg import design
 
     scenario = _load(args)
     changes = {}

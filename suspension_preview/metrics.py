@@ -5,9 +5,10 @@ import math
 import numpy as np
 
 from .comfort import vibration_dose_value, weighted_rms
+from .signals import PERFORMANCE
 
 #: The four signals of the paper's tables.
-SIGNALS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force")
+SIGNALS = PERFORMANCE
 
 
 def _finite(x):

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import plots
 from .analysis import analyze, passive
-from .design import design
+from .lqg import design
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
 from .fmi.system import cosimulate

@@ -7,10 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-#: Columns of result.csv and passive.csv, after ``time`` (SI units: m, m/s, m/s, N, N, m/s^2, m, m, m, m/s^2).
-COLUMNS = ("road_height", "road_rate", "preview_measurement", "control_command", "control_force",
-           "body_acceleration", "suspension_travel", "tire_deflection", "measured_suspension_travel",
-           "measured_body_acceleration", "body_displacement", "wheel_displacement")
+from .signals import COLUMNS
+
 
 
 def write_csv(path, time, values):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from . import plots
 from .analysis import analyze, passive
-from .design import design
+from .lqg import design
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError, CosimInterrupted
 from .fmi.system import cosimulate

@@ -17,11 +17,10 @@ from .controller import predict_step
 from .errors import ParameterError, steps_of
 from .noise import PREVIEW_STREAM, SENSOR_STREAM, generator
 from .road import RandomRoad, heights_from_rates
+from .signals import SIMULATED
 
-#: Logged signals, in the order of result files (SI units: m, m/s, m/s, N, N, m/s^2, m, m, m, m/s^2).
-SIGNALS = ("road_height", "road_rate", "preview_measurement", "control_command", "control_force",
-           "body_acceleration", "suspension_travel", "tire_deflection", "measured_suspension_travel",
-           "measured_body_acceleration")
+#: Logged signals, in the order of result files (units in :mod:`~suspension_preview.signals`).
+SIGNALS = SIMULATED
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg
 
 from suspension_preview.analysis import analyze, passive, spectral_radius_bound, steady_covariance
-from suspension_preview.design import design
+from suspension_preview.lqg import design
 
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from suspension_preview.analysis import analyze, passive
 from suspension_preview.cli import main
-from suspension_preview.design import design
+from suspension_preview.lqg import design
 from suspension_preview.scenario import Scenario
 
 

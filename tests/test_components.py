@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from suspension_preview.controller import PreviewController
-from suspension_preview.design import design
+from suspension_preview.lqg import design
 from suspension_preview.plant import QuarterCarPlant
 from suspension_preview.road import MeasuredRoad, ProfileEndError, RoadWithLookahead
 from suspension_preview.simulate import SIGNALS, simulate

@@ -5,7 +5,7 @@ import pytest
 
 import control
 from suspension_preview.analysis import analyze
-from suspension_preview.design import design
+from suspension_preview.lqg import design
 
 from conftest import with_steps
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from suspension_preview.analysis import analyze, passive
-from suspension_preview.design import design
+from suspension_preview.lqg import design
 from suspension_preview.noise import SENSOR_STREAM, generator
 from suspension_preview.simulate import simulate
 
