@@ -30,7 +30,7 @@ def main():
     paper = Scenario()
     print(f"{'(l, Np)':>10} {'n':>4} {'design (s)':>11} {'DARE pair (s)':>14} {'ratio':>6}")
     for l, Np in [(5, 30), (30, 100), (60, 100)]:
-        sc = paper.replace(controller__delay=l * 0.01, controller__preview=Np * 0.01)
+        sc = paper.replace({"controller.delay": l * 0.01, "controller.preview": Np * 0.01})
         key = _design_key(sc)
         s = design(sc).system
         repeat = 21 if s.dimension < 100 else 11

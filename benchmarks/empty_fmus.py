@@ -15,7 +15,7 @@ class _Empty(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         # What the build's model-description step reads (units, descriptions, dependencies).
-        self.values = {"sample_time": 0.01}
+        self.values = {"controller.sample_time": 0.01}
         self.units, self.descriptions = {}, {}
         for name in self.INPUTS:
             setattr(self, name, 0.0)

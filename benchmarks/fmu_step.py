@@ -61,7 +61,7 @@ def main(steps=2000, blocks=7):
     with tempfile.TemporaryDirectory() as tmp:
         paths = build_all(Path(tmp) / "fmu")
         empty = build_empty("empty_controller", Path(tmp) / "empty")
-        ours = prepare(paths["controller"], "controller", {"delay": 0.3, "preview": 1.0})
+        ours = prepare(paths["controller"], "controller", {"controller.delay": 0.3, "controller.preview": 1.0})
         base = prepare(empty, "empty", {})
         rows = (np.random.default_rng(0).standard_normal((steps, 3)) * [0.01, 1.0, 0.3]).tolist()
         best = {"ours": np.inf, "empty": np.inf}

@@ -9,27 +9,24 @@ from pythonfmu import DefaultExperiment
 
 from suspension_preview.controller import CHANNELS, PreviewController
 from suspension_preview.lqg import design
-from suspension_preview.fmi.parameters import CONTROLLER_PARAMETERS, scenario_of
-from suspension_preview.fmi.slave import ProjectSlave
+from suspension_preview.fmi.parameters import parameter_table, scenario_of
+from suspension_preview.fmi.slave import ProjectSlave, signal_input, signal_output
 
 
 class SuspensionPreviewController(ProjectSlave):
     description = "Delay-aware stochastic optimal preview LQG controller of an active quarter-car suspension"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
-    PARAMETERS = CONTROLLER_PARAMETERS
-    INPUTS = (
-        ("measured_suspension_travel", 0.0, "m", "Measured suspension travel zs - zu at t_k (NaN: dropout)"),
-        ("measured_body_acceleration", 0.0, "m/s2", "Measured body acceleration zs'' at t_k (NaN: dropout)"),
-        ("preview_measurement", 0.0, "m/s", "Look-ahead road-rate reading w1(k + Np) + eta at t_k (NaN: dropout)"),
-    )
+    PARAMETERS = parameter_table("controller")
+    INPUTS = tuple(signal_input(name, " at t_k (NaN: dropout)") for name in CHANNELS)
     OUTPUTS = (
-        ("control_command", "N", "Commanded actuator force u(k) = -Kc xh(k); acts after the plant's delay"),
+        signal_output("control_command"),
         ("dropped_measurements", None, "Number of measurements skipped so far because they were not finite"),
     )
     DEPENDENCIES = {"control_command": [], "dropped_measurements": []}
 
     def start(self):
-        self.controller = PreviewController(design(scenario_of(self.values, f"controller {self.instance_name}")))
+        scenario = scenario_of(self.values, "controller", f"controller {self.instance_name}")
+        self.controller = PreviewController(design(scenario))
         self._step = self.controller.step
         self._warned = set()
 

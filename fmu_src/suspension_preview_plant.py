@@ -7,30 +7,22 @@ set the command before reading the plant.
 
 from pythonfmu import DefaultExperiment
 
-from suspension_preview.fmi.parameters import PLANT_PARAMETERS, scenario_of
-from suspension_preview.fmi.slave import ProjectSlave
+from suspension_preview.fmi.parameters import parameter_table, scenario_of
+from suspension_preview.fmi.slave import ProjectSlave, signal_input, signal_output
+from suspension_preview.plant import OUTPUTS as PLANT_OUTPUTS
 from suspension_preview.plant import QuarterCarPlant
 
 
 class SuspensionPreviewPlant(ProjectSlave):
     description = "Quarter-car active suspension with actuator delay and noisy travel/acceleration sensors"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
-    PARAMETERS = PLANT_PARAMETERS
+    PARAMETERS = parameter_table("plant")
     INPUTS = (
-        ("control_command", 0.0, "N", "Commanded actuator force u(k), applied after the delay"),
-        ("road_height", 0.0, "m", "Road height z0 under the wheel at t_k"),
-        ("road_rate", 0.0, "m/s", "Mean road rate w1(k) over [t_k, t_k+1] (held over the step)"),
+        signal_input("control_command"),
+        signal_input("road_height", "; moves body_displacement and wheel_displacement only"),
+        signal_input("road_rate", "; with control_command, what drives the dynamics"),
     )
-    OUTPUTS = (
-        ("body_acceleration", "m/s2", "Body acceleration zs'' at t_k (true)"),
-        ("suspension_travel", "m", "Suspension travel zs - zu at t_k (true)"),
-        ("tire_deflection", "m", "Tire deflection zu - z0 at t_k (true)"),
-        ("control_force", "N", "Actuator force in effect on [t_k, t_k+1], u(k - l)"),
-        ("measured_suspension_travel", "m", "Suspension travel sensor: truth plus white noise"),
-        ("measured_body_acceleration", "m/s2", "Body acceleration sensor: truth plus white noise"),
-        ("body_displacement", "m", "Absolute body displacement zs at t_k"),
-        ("wheel_displacement", "m", "Absolute wheel displacement zu at t_k"),
-    )
+    OUTPUTS = tuple(signal_output(name) for name in PLANT_OUTPUTS)
     DEPENDENCIES = {
         "body_acceleration": ["control_command"], "suspension_travel": [], "tire_deflection": [],
         "control_force": ["control_command"], "measured_suspension_travel": [],
@@ -39,9 +31,8 @@ class SuspensionPreviewPlant(ProjectSlave):
     }
 
     def start(self):
-        sc = scenario_of(self.values, f"plant {self.instance_name}")
-        self.plant = QuarterCarPlant(sc.vehicle, sc.controller.sample_time, sc.controller.delay,
-                                     (sc.noise.suspension_travel, sc.noise.body_acceleration), sc.noise.seed)
+        sc = scenario_of(self.values, "plant", f"plant {self.instance_name}")
+        self.plant = QuarterCarPlant.from_scenario(sc)
 
     def advance(self, current_time, step_size):
         self.plant.step(self.values["control_command"], self.values["road_rate"])

@@ -6,26 +6,21 @@ At ``t_k`` it shows the height ``z0(k)``, the mean rate ``w1(k)`` over ``[t_k, t
 
 from pythonfmu import DefaultExperiment
 
-from suspension_preview.fmi.parameters import ROAD_PARAMETERS, scenario_of
-from suspension_preview.fmi.slave import ProjectSlave
+from suspension_preview.fmi.parameters import parameter_table, scenario_of
+from suspension_preview.fmi.slave import ProjectSlave, signal_output
 from suspension_preview.road import RoadWithLookahead
 
 
 class SuspensionPreviewRoad(ProjectSlave):
     description = "Road profile under the wheel and its look-ahead (preview) sensor"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
-    PARAMETERS = ROAD_PARAMETERS
-    OUTPUTS = (
-        ("road_height", "m", "Road height z0 under the wheel at t_k"),
-        ("road_rate", "m/s", "Mean road rate w1(k) over [t_k, t_k+1]"),
-        ("preview_measurement", "m/s", "Look-ahead sensor: road rate w1(k + Np) preview seconds ahead, plus noise"),
-    )
+    PARAMETERS = parameter_table("road")
+    OUTPUTS = tuple(signal_output(name) for name in ("road_height", "road_rate", "preview_measurement"))
     DEPENDENCIES = {"road_height": [], "road_rate": [], "preview_measurement": []}
 
     def start(self):
-        sc = scenario_of(self.values, f"road {self.instance_name}")
-        self.road = RoadWithLookahead(sc.road.make_profile(), sc.controller.sample_time, sc.controller.preview,
-                                      sc.noise.preview, sc.noise.seed)
+        sc = scenario_of(self.values, "road", f"road {self.instance_name}")
+        self.road = RoadWithLookahead.from_scenario(sc)
         self._outputs = self.road.outputs()
 
     def advance(self, current_time, step_size):

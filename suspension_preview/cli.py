@@ -121,12 +121,12 @@ def _design(args):
     scenario = _load(args)
     changes = {}
     if args.delay is not None:
-        changes["controller__delay"] = args.delay
+        changes["controller.delay"] = args.delay
     if args.preview is not None:
-        changes["controller__preview"] = args.preview
+        changes["controller.preview"] = args.preview
     if args.plant_delay is not None:
-        changes["plant_delay"] = args.plant_delay
-    scenario = scenario.replace(**changes) if changes else scenario
+        changes["plant.delay"] = args.plant_delay
+    scenario = scenario.replace(changes) if changes else scenario
     d = design(scenario)
     loop = analyze(d)
     base = passive(scenario)

@@ -10,36 +10,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError, check_nonnegative
+from .schema import NONNEGATIVE, POSITIVE, Settings, parameter
 
 
 @dataclass(frozen=True)
-class CostWeights:
+class CostWeights(Settings):
     """Weights rho1..rho4 of eq. 23; the defaults are the paper's.
 
-    Parameters
-    ----------
-    body_acceleration : float
-        rho1, on zs''^2 (s^4/m^2 per cost unit), >= 0.
-    suspension_travel : float
-        rho2, on (zs - zu)^2 (1/m^2), >= 0.
-    tire_deflection : float
-        rho3, on (zu - z0)^2 (1/m^2), >= 0.
-    control_force : float
-        rho4, on u^2 (1/N^2), > 0 (a free force makes the regulator singular).
+    ``control_force`` must be > 0: a free force makes the regulator singular.
     """
 
-    body_acceleration: float = 300.0
-    suspension_travel: float = 2.0
-    tire_deflection: float = 2.0
-    control_force: float = 1.0e-4
+    TABLE = "controller.weights"
 
-    def __post_init__(self):
-        for name in ("body_acceleration", "suspension_travel", "tire_deflection", "control_force"):
-            value = check_nonnegative(f"weights.{name}", getattr(self, name))
-            object.__setattr__(self, name, value)
-        if self.control_force == 0.0:
-            raise ParameterError("weights.control_force must be > 0, got 0.0")
+    body_acceleration: float = parameter(300.0, "s4/m2", "Cost weight rho1 on the squared body acceleration",
+                                         NONNEGATIVE, fmus=("controller",))
+    suspension_travel: float = parameter(2.0, "1/m2", "Cost weight rho2 on the squared suspension travel",
+                                         NONNEGATIVE, fmus=("controller",))
+    tire_deflection: float = parameter(2.0, "1/m2", "Cost weight rho3 on the squared tire deflection",
+                                       NONNEGATIVE, fmus=("controller",))
+    control_force: float = parameter(1.0e-4, "1/N2", "Cost weight rho4 on the squared control force",
+                                     POSITIVE, fmus=("controller",))
 
 
 def cost_matrices(car, weights):

@@ -4,6 +4,8 @@ Every message names the parameter, the value and the rule, e.g.
 ``sprung_mass must be > 0, got -250.0``.
 """
 
+import numbers
+
 
 class SuspensionPreviewError(Exception):
     """Base class of the project's own errors."""
@@ -19,7 +21,7 @@ class ScenarioError(ParameterError):
 
 def check_positive(name, value):
     """Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError`."""
-    value = _as_float(name, value)
+    value = real_number(name, value)
     if not value > 0.0:
         raise ParameterError(f"{name} must be > 0, got {value!r}")
     return value
@@ -27,13 +29,14 @@ def check_positive(name, value):
 
 def check_nonnegative(name, value):
     """Return ``value`` as a float if it is finite and >= 0, else raise :class:`ParameterError`."""
-    value = _as_float(name, value)
+    value = real_number(name, value)
     if not value >= 0.0:
         raise ParameterError(f"{name} must be >= 0, got {value!r}")
     return value
 
 
-def _as_float(name, value):
+def real_number(name, value):
+    """Return ``value`` as a float if it is a finite real number, else raise :class:`ParameterError`."""
     if isinstance(value, bool):
         raise ParameterError(f"{name} must be a real number, got {value!r}")
     try:
@@ -43,6 +46,13 @@ def _as_float(name, value):
     if value != value or value in (float("inf"), float("-inf")):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     return value
+
+
+def check_seed(name, seed):
+    """Return ``seed`` if it is a non-negative integer (not a bool), else raise :class:`ParameterError`."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ParameterError(f"{name} must be a non-negative integer, got {seed!r}")
+    return int(seed)
 
 
 def steps_of(name, duration, sample_time):

@@ -8,7 +8,7 @@ see the very same samples for the same seeds.
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import check_seed
 
 #: Stream of the random road rate w1 (seeded by ``road.seed``).
 ROAD_STREAM = 0
@@ -20,6 +20,4 @@ PREVIEW_STREAM = 2
 
 def generator(seed, stream):
     """Return the numpy Generator of ``stream`` for ``seed`` (a non-negative integer)."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
-    return np.random.default_rng([int(seed), stream])
+    return np.random.default_rng([check_seed("seed", seed), stream])

@@ -12,7 +12,7 @@ import numpy as np
 
 from .cost import CostWeights
 from .discretize import discretize
-from .errors import ParameterError, check_positive, steps_of
+from .errors import ParameterError, check_positive, check_seed, steps_of
 from .noise import SENSOR_STREAM, generator
 
 OUTPUTS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force",
@@ -36,17 +36,24 @@ class QuarterCarPlant:
         Seed of the sensor noise stream (samples of variance R / Ts, two per step).
     """
 
-    def __init__(self, car, sample_time, delay, sensor_intensity=(4.76e-4, 0.25), noise_seed=2):
+    def __init__(self, car, sample_time, delay, sensor_intensity, noise_seed):
         self.car = car
-        self.sample_time = check_positive("sample_time", sample_time)
-        self.delay_steps = steps_of("delay", delay, self.sample_time)
+        self.sample_time = check_positive("controller.sample_time", sample_time)
+        self.delay_steps = steps_of("plant.delay", delay, self.sample_time)
         rv = [check_positive(f"noise.{name}", value)
               for name, value in zip(("suspension_travel", "body_acceleration"), sensor_intensity)]
         self.noise_scale = np.sqrt(np.array(rv) / self.sample_time)
-        self.noise_seed = noise_seed
+        self.noise_seed = check_seed("noise.seed", noise_seed)
         disc = discretize(car, CostWeights(), self.sample_time)
         self.F, self.G, self.H = disc.F, disc.G, disc.H
         self.reset()
+
+    @classmethod
+    def from_scenario(cls, scenario):
+        """The plant of a :class:`~suspension_preview.scenario.Scenario`, with its true delay."""
+        noise = scenario.noise
+        return cls(scenario.vehicle, scenario.controller.sample_time, scenario.true_delay,
+                   (noise.suspension_travel, noise.body_acceleration), noise.seed)
 
     def reset(self):
         """Back to rest at ``k = 0`` with the noise stream restarted."""

@@ -39,8 +39,8 @@ def paper_values():
 
 def _scenario(row):
     design_delay = row["delay"] if row["design"] == "delay-aware" else 0.0
-    return Scenario().replace(controller__delay=design_delay, controller__preview=row["preview"],
-                              plant_delay=row["delay"])
+    return Scenario().replace({"controller.delay": design_delay, "controller.preview": row["preview"],
+                               "plant.delay": row["delay"]})
 
 
 def _peaks_band(peaks):

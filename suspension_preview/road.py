@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, SuspensionPreviewError, check_nonnegative, check_positive, steps_of
+from .errors import ParameterError, SuspensionPreviewError, check_nonnegative, check_positive, check_seed, steps_of
 from .noise import PREVIEW_STREAM, ROAD_STREAM, generator
 
 #: Gd(n0) (m^3) of the ISO 8608 class means, n0 = 0.1 cycle/m.
@@ -55,9 +55,9 @@ class RandomRoad:
     a shorter one without changing it.
     """
 
-    roughness: float = ISO_8608_ROUGHNESS["C"]
-    speed: float = 20.0
-    seed: int = 1
+    roughness: float
+    speed: float
+    seed: int
 
     def __post_init__(self):
         road_rate_intensity(self.roughness, self.speed)
@@ -81,10 +81,10 @@ class BumpRoad:
     road before the bump.
     """
 
-    height: float = 0.1
-    length: float = 5.0
-    speed: float = 10.0
-    start: float = 1.0
+    height: float
+    length: float
+    speed: float
+    start: float
 
     def __post_init__(self):
         check_nonnegative("road.bump_height", self.height)
@@ -113,7 +113,7 @@ class MeasuredRoad:
 
     distance: tuple
     height: tuple
-    speed: float = 20.0
+    speed: float
     path: str = ""
 
     def __post_init__(self):
@@ -132,7 +132,7 @@ class MeasuredRoad:
                                  f"row {row} has {float(d[row - 1])!r} after {float(d[row - 2])!r}")
 
     @classmethod
-    def from_csv(cls, path, speed=20.0):
+    def from_csv(cls, path, speed):
         """Read a CSV of ``distance, height`` (m), with or without a header line."""
         path = Path(path)
         if not path.is_file():
@@ -201,15 +201,21 @@ class RoadWithLookahead:
     noise_seed : int
     """
 
-    def __init__(self, profile, sample_time, preview, preview_intensity=5.06e-4, noise_seed=2):
+    def __init__(self, profile, sample_time, preview, preview_intensity, noise_seed):
         self.profile = profile
-        self.sample_time = check_positive("sample_time", sample_time)
-        self.preview_steps = steps_of("preview", preview, self.sample_time)
+        self.sample_time = check_positive("controller.sample_time", sample_time)
+        self.preview_steps = steps_of("controller.preview", preview, self.sample_time)
         self.eta_scale = math.sqrt(check_positive("noise.preview", preview_intensity) / self.sample_time)
-        self.noise_seed = noise_seed
+        self.noise_seed = check_seed("noise.seed", noise_seed)
         self._heights = np.zeros(1)
         self._rates = np.zeros(0)
         self.reset()
+
+    @classmethod
+    def from_scenario(cls, scenario):
+        """The road and look-ahead sensor of a :class:`~suspension_preview.scenario.Scenario`."""
+        return cls(scenario.road.make_profile(), scenario.controller.sample_time, scenario.controller.preview,
+                   scenario.noise.preview, scenario.noise.seed)
 
     def reset(self):
         """Back to ``k = 0`` with the noise stream restarted."""

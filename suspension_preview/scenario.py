@@ -1,50 +1,57 @@
-"""Scenario files: TOML tables ``[vehicle] [road] [controller] [noise] [plant] [simulation]``.
+"""Scenarios: the settings tables ``[vehicle] [road] [controller] [noise] [plant] [simulation]``.
 
-Every key is optional and defaults to the paper's value; unknown keys and wrong types are
-errors that name the file and the key. See README.md for the format.
+Every parameter is declared once in its settings class (see :mod:`.schema`); its key is its
+dotted path (``controller.weights.control_force``). From the declarations come the TOML reading
+(every key optional, defaulting to the paper's value; unknown keys and wrong types are errors
+that name the file and the key), :func:`flatten` / :func:`unflatten` between a Scenario and its
+keys, and the FMUs' parameter tables (:func:`fmu_parameters`, :func:`fmu_start_values`,
+:func:`scenario_of_fmu`). See README.md for the file format.
 """
 
-import dataclasses
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
 from .cost import CostWeights
-from .errors import ParameterError, ScenarioError, check_nonnegative, check_positive, steps_of
-from .road import BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
+from .errors import ParameterError, ScenarioError, steps_of
+from .road import ISO_8608_ROUGHNESS, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
+from .schema import (NONNEGATIVE, POSITIVE, Choice, Same, Seed, Settings, Text, parameter, parameter_of,
+                     register, table, walk)
 from .vehicle import QuarterCar
 
 PROFILES = ("random", "bump", "file")
 
+_ROAD_FMUS = ("road",)
+_DESIGN = ("controller", "road")  # what the design assumes of the road, and the road itself
+
 
 @dataclass(frozen=True)
-class RoadSettings:
+class RoadSettings(Settings):
     """The road: its profile and the speed and roughness the design assumes (SI units).
 
     ``roughness`` (Gd(n0), m^3) overrides ``iso_class`` when given.
     """
 
-    profile: str = "random"
-    speed: float = 20.0
-    iso_class: str = "C"
-    roughness: Optional[float] = None
-    seed: int = 1
-    bump_height: float = 0.1
-    bump_length: float = 5.0
-    bump_start: float = 1.0
-    path: str = ""
+    TABLE = "road"
+
+    profile: str = parameter("random", None, "Road profile: random (ISO 8608), bump (eq. 53) or file (CSV of "
+                             "distance, height)", Choice(PROFILES), fmus=_ROAD_FMUS)
+    speed: float = parameter(20.0, "m/s", "Vehicle speed (the design assumes it too)", POSITIVE, fmus=_DESIGN)
+    iso_class: str = parameter("C", None, "ISO 8608 class A-H of the random road (used when roughness is unset)",
+                               Choice(tuple(ISO_8608_ROUGHNESS), fold_case=True, shown="A-H"), fmus=_DESIGN)
+    roughness: Optional[float] = parameter(None, "m3", "Road roughness Gd(n0) at n0 = 0.1 cycle/m; unset (in an "
+                                           "FMU: 0) means the iso_class value", POSITIVE, fmus=_DESIGN, fmu_none=0.0)
+    seed: int = parameter(1, None, "Seed of the random road", Seed(), fmus=_ROAD_FMUS)
+    bump_height: float = parameter(0.1, "m", "Bump height Am (profile = bump)", NONNEGATIVE, fmus=_ROAD_FMUS)
+    bump_length: float = parameter(5.0, "m", "Bump length L (profile = bump)", POSITIVE, fmus=_ROAD_FMUS)
+    bump_start: float = parameter(1.0, "s", "Time of flat road before the bump (profile = bump)", NONNEGATIVE,
+                                  fmus=_ROAD_FMUS)
+    path: str = parameter("", None, "CSV file of distance (m), height (m) for profile = file (relative to the "
+                          "scenario file; in an FMU, to its resources)", Text(path=True), fmus=_ROAD_FMUS)
 
     def __post_init__(self):
-        if self.profile not in PROFILES:
-            raise ParameterError(f"road.profile must be one of {', '.join(PROFILES)}, got {self.profile!r}")
-        object.__setattr__(self, "speed", check_positive("road.speed", self.speed))
-        roughness_of_class(self.iso_class)
-        if self.roughness is not None:
-            object.__setattr__(self, "roughness", check_positive("road.roughness", self.roughness))
-        _check_seed("road.seed", self.seed)
-        if self.profile == "bump":
-            BumpRoad(self.bump_height, self.bump_length, self.speed, self.bump_start)
+        super().__post_init__()
         if self.profile == "file" and not self.path:
             raise ParameterError("road.path must name a CSV file when road.profile = 'file', got ''")
 
@@ -63,111 +70,198 @@ class RoadSettings:
 
 
 @dataclass(frozen=True)
-class ControllerSettings:
+class ControllerSettings(Settings):
     """Sample time Ts, the delay and preview the design assumes (s), and the cost weights."""
 
-    sample_time: float = 0.01
-    delay: float = 0.05
-    preview: float = 0.3
-    weights: CostWeights = field(default_factory=CostWeights)
+    TABLE = "controller"
+
+    sample_time: float = parameter(0.01, "s", "Sample time Ts; the communication step must equal it", POSITIVE,
+                                   fmus=("controller", "plant", "road"))
+    delay: float = parameter(0.05, "s", "Actuator delay the design assumes (a whole number of samples)",
+                             NONNEGATIVE, fmus=("controller",), on_grid=True)
+    preview: float = parameter(0.3, "s", "Preview time Tp of the look-ahead sensor (a whole number of samples); "
+                               "the road's and the controller's must be equal", NONNEGATIVE,
+                               fmus=("controller", "road"), on_grid=True)
+    weights: CostWeights = table(CostWeights)
 
     def __post_init__(self):
-        ts = check_positive("sample_time", self.sample_time)
-        object.__setattr__(self, "sample_time", ts)
-        object.__setattr__(self, "delay", check_nonnegative("delay", self.delay))
-        object.__setattr__(self, "preview", check_nonnegative("preview", self.preview))
-        steps_of("delay", self.delay, ts)
-        steps_of("preview", self.preview, ts)
+        super().__post_init__()
+        _check_grid(self, "controller.", self.sample_time)
 
     @property
     def delay_steps(self):
         """``l = lambda / Ts``."""
-        return steps_of("delay", self.delay, self.sample_time)
+        return steps_of("controller.delay", self.delay, self.sample_time)
 
     @property
     def preview_steps(self):
         """``Np = Tp / Ts``."""
-        return steps_of("preview", self.preview, self.sample_time)
+        return steps_of("controller.preview", self.preview, self.sample_time)
 
 
 @dataclass(frozen=True)
-class NoiseSettings:
-    """White-noise intensities of the sensors (two-sided; the design assumes the same).
+class NoiseSettings(Settings):
+    """White-noise intensities of the sensors (two-sided; the design assumes the same) and their seed."""
 
-    ``suspension_travel`` (m^2 s), ``body_acceleration`` (m^2/s^3), ``preview`` (m^2/s, the
-    look-ahead sensor's eta); ``seed`` of the sensor noise streams.
-    """
+    TABLE = "noise"
 
-    suspension_travel: float = 4.76e-4
-    body_acceleration: float = 0.25
-    preview: float = 5.06e-4
-    seed: int = 2
+    suspension_travel: float = parameter(4.76e-4, "m2.s", "White-noise intensity of the suspension travel sensor",
+                                         POSITIVE, fmus=("controller", "plant"))
+    body_acceleration: float = parameter(0.25, "m2/s3", "White-noise intensity of the body acceleration sensor",
+                                         POSITIVE, fmus=("controller", "plant"))
+    preview: float = parameter(5.06e-4, "m2/s", "White-noise intensity of the look-ahead sensor", POSITIVE,
+                               fmus=("controller", "road"))
+    seed: int = parameter(2, None, "Seed of the sensor noise streams (the plant's sensors and the look-ahead "
+                          "sensor)", Seed(), fmus=("plant", "road"))
 
-    def __post_init__(self):
-        for name in ("suspension_travel", "body_acceleration", "preview"):
-            object.__setattr__(self, name, check_positive(f"noise.{name}", getattr(self, name)))
-        _check_seed("noise.seed", self.seed)
+
+@dataclass(frozen=True)
+class PlantSettings(Settings):
+    """The plant's true actuator delay (s); unset means the delay the design assumes."""
+
+    TABLE = "plant"
+
+    delay: Optional[float] = parameter(None, "s", "True actuator delay lambda of the plant (a whole number of "
+                                       "samples); the controller's delay is the one its design assumes",
+                                       NONNEGATIVE, fmus=("plant",), on_grid=True,
+                                       fmu_none=Same("controller.delay"))
+
+
+@dataclass(frozen=True)
+class SimulationSettings(Settings):
+    """The simulated time (s)."""
+
+    TABLE = "simulation"
+
+    duration: float = parameter(10.0, "s", "Simulated time (a whole number of samples)", POSITIVE, on_grid=True)
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A whole scenario; the defaults are the paper's random-road case (Tp = 0.3 s, lambda = 0.05 s).
+    """A whole scenario: one table per TOML table; the defaults are the paper's random-road case
+    (Tp = 0.3 s, lambda = 0.05 s, 10 s)."""
 
-    ``plant_delay`` (s) is the true actuator delay; None means the design's delay.
-    ``duration`` (s) is the simulated time.
-    """
-
-    vehicle: QuarterCar = field(default_factory=QuarterCar)
-    road: RoadSettings = field(default_factory=RoadSettings)
-    controller: ControllerSettings = field(default_factory=ControllerSettings)
-    noise: NoiseSettings = field(default_factory=NoiseSettings)
-    plant_delay: Optional[float] = None
-    duration: float = 10.0
+    vehicle: QuarterCar = table(QuarterCar)
+    road: RoadSettings = table(RoadSettings)
+    controller: ControllerSettings = table(ControllerSettings)
+    noise: NoiseSettings = table(NoiseSettings)
+    plant: PlantSettings = table(PlantSettings)
+    simulation: SimulationSettings = table(SimulationSettings)
     name: str = "paper"
 
     def __post_init__(self):
-        if self.plant_delay is not None:
-            object.__setattr__(self, "plant_delay", check_nonnegative("plant.delay", self.plant_delay))
-            steps_of("plant.delay", self.plant_delay, self.controller.sample_time)
-        object.__setattr__(self, "duration", check_positive("simulation.duration", self.duration))
-        steps_of("simulation.duration", self.duration, self.controller.sample_time)
+        for name in ("plant", "simulation"):
+            _check_grid(getattr(self, name), f"{name}.", self.controller.sample_time)
 
     @property
     def true_delay(self):
         """The plant's actuator delay (s)."""
-        return self.controller.delay if self.plant_delay is None else self.plant_delay
+        return self.controller.delay if self.plant.delay is None else self.plant.delay
+
+    @property
+    def duration(self):
+        """Simulated time (s)."""
+        return self.simulation.duration
 
     @property
     def steps(self):
         """Number of samples in ``duration``."""
-        return steps_of("simulation.duration", self.duration, self.controller.sample_time)
+        return steps_of("simulation.duration", self.simulation.duration, self.controller.sample_time)
 
-    def replace(self, **changes):
-        """A copy with top-level fields or dotted fields changed, e.g. ``controller__delay=0.1``."""
-        nested = {}
-        for key, value in changes.items():
-            if "__" in key:
-                table, name = key.split("__", 1)
-                nested.setdefault(table, {})[name] = value
-        top = {k: v for k, v in changes.items() if "__" not in k}
-        for table, values in nested.items():
-            top[table] = dataclasses.replace(getattr(self, table), **values)
-        return dataclasses.replace(self, **top)
+    def replace(self, values=None, *, name=None):
+        """A copy with parameters changed by key, e.g. ``sc.replace({"controller.delay": 0.1})``."""
+        return unflatten({**flatten(self), **(values or {})}, name=self.name if name is None else name)
+
+
+def _check_grid(settings, prefix, sample_time):
+    for path, f, spec, _ in walk(type(settings), prefix):
+        value = getattr(settings, f.name)
+        if spec is not None and spec["on_grid"] and value is not None:
+            steps_of(path, value, sample_time)
+
+
+#: Every parameter of a Scenario, by key.
+PARAMETERS = register(Scenario)
+
+
+# --- keys: flatten and unflatten -----------------------------------------------------------------
+
+def flatten(scenario):
+    """Key -> value of every parameter of ``scenario`` (None for an unset optional one)."""
+    out = {}
+
+    def visit(obj, prefix):
+        for path, f, spec, sub in walk(type(obj), prefix):
+            if sub is not None:
+                visit(getattr(obj, f.name), path + ".")
+            else:
+                out[path] = getattr(obj, f.name)
+    visit(scenario, "")
+    return out
+
+
+def unflatten(values, name="scenario"):
+    """The :class:`Scenario` of key -> value pairs; missing keys take their defaults.
+
+    Raises :class:`ParameterError` for an unknown key or a value that breaks its rule.
+    """
+    for key in values:
+        parameter_of(key)
+
+    def build(cls, prefix):
+        kwargs = {}
+        for path, f, spec, sub in walk(cls, prefix):
+            if sub is not None:
+                kwargs[f.name] = build(sub, path + ".")
+            elif path in values:
+                kwargs[f.name] = values[path]
+        return cls(**kwargs) if cls is not Scenario else cls(name=name, **kwargs)
+    return build(Scenario, "")
+
+
+def fmu_parameters(fmu):
+    """The :class:`~.schema.Parameter` s of the FMU ``fmu`` ("controller", "plant" or "road")."""
+    return [p for p in PARAMETERS.values() if fmu in p.fmus]
+
+
+def fmu_start_values(scenario, fmu):
+    """Key -> value for the FMU ``fmu`` to run ``scenario`` (unset optional ones encoded)."""
+    values = flatten(scenario)
+    out = {}
+    for p in fmu_parameters(fmu):
+        value = values[p.key]
+        if value is None:
+            value = values[p.fmu_none.key] if isinstance(p.fmu_none, Same) else p.fmu_none
+        out[p.key] = value
+    return out
+
+
+def scenario_of_fmu(values, fmu, source):
+    """The :class:`Scenario` that the parameter values of FMU ``fmu`` describe.
+
+    Parameters the FMU does not have take their defaults, except lengths of time on the sample
+    grid, which take the one value every grid holds (0, and one sample for the duration), so that
+    the FMU's own sample time is never judged against a value it cannot set. Raises
+    :class:`ScenarioError` naming ``source``, the parameter, its value and the rule.
+    """
+    data = {}
+    own = {p.key for p in fmu_parameters(fmu)}
+    sample_time = values.get("controller.sample_time", PARAMETERS["controller.sample_time"].default)
+    for p in PARAMETERS.values():
+        if p.key in own:
+            value = values.get(p.key, p.fmu_start())
+            data[p.key] = None if p.optional and not isinstance(p.fmu_none, Same) and value == p.fmu_none else value
+        elif p.on_grid and not p.optional:
+            data[p.key] = sample_time if p.key == "simulation.duration" else 0.0
+    try:
+        return unflatten(data, name=source)
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
 
 
 # --- reading TOML ------------------------------------------------------------------------------
 
-_FLOAT, _INT, _STR = "a number", "an integer", "a string"
-_SCHEMA = {
-    "vehicle": {f.name: _FLOAT for f in dataclasses.fields(QuarterCar)},
-    "road": {"profile": _STR, "speed": _FLOAT, "iso_class": _STR, "roughness": _FLOAT, "seed": _INT,
-             "bump_height": _FLOAT, "bump_length": _FLOAT, "bump_start": _FLOAT, "path": _STR},
-    "controller": {"sample_time": _FLOAT, "delay": _FLOAT, "preview": _FLOAT, "weights": "table"},
-    "weights": {f.name: _FLOAT for f in dataclasses.fields(CostWeights)},
-    "noise": {"suspension_travel": _FLOAT, "body_acceleration": _FLOAT, "preview": _FLOAT, "seed": _INT},
-    "plant": {"delay": _FLOAT},
-    "simulation": {"duration": _FLOAT},
-}
+_KINDS = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
 
 
 def load_scenario(path):
@@ -193,32 +287,17 @@ def load_scenario(path):
 
 def scenario_from_dict(data, source="scenario", base=None, name="scenario"):
     """Build a :class:`Scenario` from nested dicts shaped like the TOML file."""
-    tables = {}
-    for table, values in data.items():
-        if table not in _SCHEMA or table == "weights":
-            known = ", ".join(t for t in _SCHEMA if t != "weights")
-            raise ScenarioError(f"{source}: unknown table [{table}] (known: {known})")
-        if not isinstance(values, dict):
-            raise ScenarioError(f"{source}: {table} must be a table, got {values!r}")
-        tables[table] = _typed(source, table, values)
-    if "weights" in tables.get("controller", {}):
-        tables["controller"]["weights"] = _typed(source, "controller.weights", tables["controller"]["weights"],
-                                                 schema="weights")
-    road = dict(tables.get("road", {}))
-    if road.get("path") and base is not None and not Path(road["path"]).is_absolute():
-        road["path"] = str(Path(base) / road["path"])
-    controller = dict(tables.get("controller", {}))
+    values = {}
+    _read_table(data, Scenario, "", source, values)
+    if "road.roughness" in values and "road.iso_class" in values:
+        raise ScenarioError(f"{source}: road.roughness and road.iso_class are both given: give one "
+                            f"(roughness = {values['road.roughness']!r} m^3 would override class "
+                            f"{values['road.iso_class']!r})")
+    path = values.get("road.path")
+    if path and base is not None and not Path(path).is_absolute():
+        values["road.path"] = str(Path(base) / path)
     try:
-        weights = CostWeights(**controller.pop("weights", {}))
-        scenario = Scenario(
-            vehicle=QuarterCar(**tables.get("vehicle", {})),
-            road=RoadSettings(**road),
-            controller=ControllerSettings(weights=weights, **controller),
-            noise=NoiseSettings(**tables.get("noise", {})),
-            plant_delay=tables.get("plant", {}).get("delay"),
-            duration=tables.get("simulation", {}).get("duration", 10.0),
-            name=name,
-        )
+        scenario = unflatten(values, name=name)
         if scenario.road.profile == "file":
             scenario.road.make_profile()  # a missing or malformed file is an input error, now
     except ParameterError as exc:
@@ -226,26 +305,27 @@ def scenario_from_dict(data, source="scenario", base=None, name="scenario"):
     return scenario
 
 
-def _typed(source, table, values, schema=None):
-    allowed = _SCHEMA[schema or table]
-    for key, value in values.items():
-        if key not in allowed:
-            raise ScenarioError(f"{source}: unknown key {table}.{key} (known: {', '.join(allowed)})")
-        kind = allowed[key]
-        ok = {
-            _FLOAT: isinstance(value, (int, float)) and not isinstance(value, bool),
-            _INT: isinstance(value, int) and not isinstance(value, bool),
-            _STR: isinstance(value, str),
-            "table": isinstance(value, dict),
-        }[kind]
+def _read_table(data, cls, prefix, source, values):
+    """Check the keys and types of one TOML table against the schema; collect values by key."""
+    fields = {f.name: (path, spec, sub) for path, f, spec, sub in walk(cls, prefix)}
+    for key, value in data.items():
+        if key not in fields:
+            if not prefix:
+                raise ScenarioError(f"{source}: unknown table [{key}] (known: {', '.join(fields)})")
+            raise ScenarioError(f"{source}: unknown key {prefix}{key} (known: {', '.join(fields)})")
+        path, spec, sub = fields[key]
+        if sub is not None:
+            if not isinstance(value, dict):
+                raise ScenarioError(f"{source}: {path} must be a table, got {value!r}")
+            _read_table(value, sub, path + ".", source, values)
+            continue
+        kind = spec["rule"].type
+        ok = isinstance(value, kind) and not (isinstance(value, bool) and kind is not bool)
+        if kind is float:
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
         if not ok:
-            raise ScenarioError(f"{source}: {table}.{key} must be {kind}, got {value!r}")
-    return dict(values)
-
-
-def _check_seed(name, seed):
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ParameterError(f"{name} must be a non-negative integer, got {seed!r}")
+            raise ScenarioError(f"{source}: {path} must be {_KINDS[kind]}, got {value!r}")
+        values[path] = value
 
 
 def paper_bump():
@@ -254,5 +334,6 @@ def paper_bump():
     10 m/s over the bump of eq. 53 (Am = 0.1 m, L = 5 m) after 1 s of flat road, Tp = 0.1 s,
     lambda = 0.05 s, 5 s simulated; the design assumes the class-C road at 10 m/s.
     """
-    return Scenario(road=RoadSettings(profile="bump", speed=10.0, bump_height=0.1, bump_length=5.0, bump_start=1.0),
-                    controller=ControllerSettings(delay=0.05, preview=0.1), duration=5.0, name="paper_bump")
+    return unflatten({"road.profile": "bump", "road.speed": 10.0, "road.bump_height": 0.1, "road.bump_length": 5.0,
+                      "road.bump_start": 1.0, "controller.delay": 0.05, "controller.preview": 0.1,
+                      "simulation.duration": 5.0}, name="paper_bump")

@@ -13,45 +13,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import check_nonnegative, check_positive
+from .schema import NONNEGATIVE, POSITIVE, Settings, parameter
 
 #: Order of the plant state, for readers of index arithmetic.
 STATE_NAMES = ("suspension_travel", "tire_deflection", "body_velocity", "wheel_velocity")
 
+_FMUS = ("controller", "plant")  # the FMUs that model the car
+
 
 @dataclass(frozen=True)
-class QuarterCar:
-    """Quarter-car parameters in SI units; the defaults are the paper's.
+class QuarterCar(Settings):
+    """Quarter-car parameters in SI units; the defaults are the paper's (see the schema below)."""
 
-    Parameters
-    ----------
-    sprung_mass : float
-        Body mass ms (kg), > 0.
-    unsprung_mass : float
-        Wheel mass mu (kg), > 0.
-    suspension_stiffness : float
-        ks (N/m), > 0.
-    suspension_damping : float
-        cs (N s/m), >= 0.
-    tire_stiffness : float
-        kt (N/m), > 0.
-    rattle_space : float
-        Suspension travel available each way (m), > 0; used only to judge results.
-    """
+    TABLE = "vehicle"
 
-    sprung_mass: float = 250.0
-    unsprung_mass: float = 30.0
-    suspension_stiffness: float = 1.0e4
-    suspension_damping: float = 1000.0
-    tire_stiffness: float = 1.0e5
-    rattle_space: float = 0.08
-
-    def __post_init__(self):
-        for name in ("sprung_mass", "unsprung_mass", "suspension_stiffness", "tire_stiffness",
-                     "rattle_space"):
-            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
-        object.__setattr__(self, "suspension_damping",
-                           check_nonnegative("suspension_damping", self.suspension_damping))
+    sprung_mass: float = parameter(250.0, "kg", "Body (sprung) mass ms", POSITIVE, fmus=_FMUS)
+    unsprung_mass: float = parameter(30.0, "kg", "Wheel (unsprung) mass mu", POSITIVE, fmus=_FMUS)
+    suspension_stiffness: float = parameter(1.0e4, "N/m", "Suspension spring stiffness ks", POSITIVE, fmus=_FMUS)
+    suspension_damping: float = parameter(1000.0, "N.s/m", "Suspension damping cs", NONNEGATIVE, fmus=_FMUS)
+    tire_stiffness: float = parameter(1.0e5, "N/m", "Tire stiffness kt", POSITIVE, fmus=_FMUS)
+    rattle_space: float = parameter(0.08, "m", "Suspension travel available each way; used only to judge results",
+                                    POSITIVE)
 
     @property
     def body_acceleration_row(self):

@@ -12,7 +12,7 @@ def paper():
 def with_steps(scenario, delay_steps, preview_steps):
     """The scenario with the design's delay and preview given in samples."""
     ts = scenario.controller.sample_time
-    return scenario.replace(controller__delay=delay_steps * ts, controller__preview=preview_steps * ts)
+    return scenario.replace({"controller.delay": delay_steps * ts, "controller.preview": preview_steps * ts})
 
 
 @pytest.fixture(scope="session")

@@ -17,9 +17,9 @@ def test_ignoring_a_large_delay_is_worse_than_passive(paper, preview, delay):
     """The paper's headline (Tables 3-4): designed for l = 0 on a 0.3-0.4 s plant, the body
     acceleration RMS exceeds the passive car's; designed with the delay it is below."""
     base = passive(paper)["body_acceleration"]
-    ignoring = analyze(design(paper.replace(controller__delay=0.0, controller__preview=preview)),
+    ignoring = analyze(design(paper.replace({"controller.delay": 0.0, "controller.preview": preview})),
                        plant_delay=delay)
-    aware = analyze(design(paper.replace(controller__delay=delay, controller__preview=preview)))
+    aware = analyze(design(paper.replace({"controller.delay": delay, "controller.preview": preview})))
     assert ignoring.rms["body_acceleration"] > base
     assert aware.rms["body_acceleration"] < base
 
@@ -65,8 +65,8 @@ def test_spectral_radius_bound_sees_through_a_long_shift_block():
 def test_unstable_closed_loop_is_reported(paper):
     """An undamped suspension (cs = 0) left to the controller's damping: the design that ignores
     a 0.05 s delay goes unstable on the delayed plant; the delay-aware one does not."""
-    sc = paper.replace(vehicle__suspension_damping=0.0, controller__preview=0.0)
-    ignoring = analyze(design(sc.replace(controller__delay=0.0)), plant_delay=0.05)
+    sc = paper.replace({"vehicle.suspension_damping": 0.0, "controller.preview": 0.0})
+    ignoring = analyze(design(sc.replace({"controller.delay": 0.0})), plant_delay=0.05)
     assert not ignoring.stable
     assert ignoring.spectral_radius > 1.0
     assert math.isinf(ignoring.rms["body_acceleration"])

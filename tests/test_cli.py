@@ -20,7 +20,7 @@ def run_cli(*args):
 def test_design_json_matches_the_library(capsys):
     assert main(["design", "--delay", "0", "--preview", "0.3", "--plant-delay", "0.4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    sc = Scenario().replace(controller__delay=0.0, plant_delay=0.4)
+    sc = Scenario().replace({"controller.delay": 0.0, "plant.delay": 0.4})
     d = design(sc)
     assert out["performance_index"] == pytest.approx(d.performance_index, rel=1e-12)
     assert out["augmented_state_dimension"] == 4 + 0 + 30 + 1

@@ -47,7 +47,7 @@ def test_components_equal_the_simulator(paper, l, Np, plant_delay):
 
 
 def test_bump_components_equal_the_simulator(paper):
-    sc = paper.replace(road__profile="bump", road__speed=10.0, controller__preview=0.1, duration=3.0)
+    sc = paper.replace({"road.profile": "bump", "road.speed": 10.0, "controller.preview": 0.1, "simulation.duration": 3.0})
     ours = step_components(sc, 300)
     ref = simulate(design(sc))
     for name in SIGNALS:
@@ -58,7 +58,7 @@ def test_bump_components_equal_the_simulator(paper):
 def test_state_round_trip_is_bit_identical(paper):
     d = design(paper)
     ctrl = PreviewController(d)
-    plant = QuarterCarPlant(paper.vehicle, 0.01, 0.05)
+    plant = QuarterCarPlant.from_scenario(paper)
     for k in range(50):
         ctrl.step(0.001 * k, 0.1, 0.01)
         plant.step(ctrl.command, 0.01)
@@ -98,7 +98,7 @@ def test_dropout_skips_the_channel_and_counts(paper):
 def test_measured_profile_ends(tmp_path):
     path = tmp_path / "short.csv"
     path.write_text("0,0\n10,0.01\n")  # 10 m at 20 m/s: 0.5 s, 50 samples
-    road = RoadWithLookahead(MeasuredRoad.from_csv(path, 20.0), 0.01, 0.1)
+    road = RoadWithLookahead(MeasuredRoad.from_csv(path, 20.0), 0.01, 0.1, 5.06e-4, 2)
     for _ in range(39):
         road.step()
     assert road.outputs()["road_height"] == pytest.approx(0.01 * 39 / 50, rel=1e-12)

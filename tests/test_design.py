@@ -49,7 +49,7 @@ def test_preview_helps_once_it_covers_the_delay_then_saturates(paper, l):
 
 def test_design_is_cached_on_its_inputs(paper):
     a = design(paper)
-    b = design(paper.replace(duration=20.0, road__seed=7))  # not design inputs
+    b = design(paper.replace({"simulation.duration": 20.0, "road.seed": 7}))  # not design inputs
     assert a.Kc is b.Kc
-    c = design(paper.replace(noise__preview=1e-3))
+    c = design(paper.replace({"noise.preview": 1e-3}))
     assert c.Kc is not a.Kc

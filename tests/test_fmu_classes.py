@@ -9,7 +9,7 @@ import pytest
 from suspension_preview import design
 from suspension_preview.fmi.build import FMUS, source_dir
 from suspension_preview.fmi.slave import FmuError
-from suspension_preview.fmi.system import fmu_parameters
+from suspension_preview.fmi.parameters import start_values
 from suspension_preview.simulate import SIGNALS, simulate
 
 from conftest import with_steps
@@ -37,8 +37,8 @@ def start(name, values, instance="t"):
 def test_direct_classes_equal_the_simulator(paper):
     """The contract by hand: road -> controller -> plant -> measurements, then step, to 1e-12."""
     for l, Np in [(0, 10), (5, 30)]:
-        sc = with_steps(paper, l, Np).replace(duration=2.0)
-        params = fmu_parameters(sc)
+        sc = with_steps(paper, l, Np).replace({"simulation.duration": 2.0})
+        params = start_values(sc)
         (road, rr), (ctrl, cr), (plant, pr) = (start(n, params[n]) for n in ("road", "controller", "plant"))
         log = {name: [] for name in SIGNALS}
         for k in range(sc.steps):
@@ -64,7 +64,7 @@ def test_direct_classes_equal_the_simulator(paper):
 
 
 def test_plant_outputs_follow_the_command_when_there_is_no_delay():
-    plant, refs = start("plant", {"delay": 0.0})
+    plant, refs = start("plant", {"plant.delay": 0.0})
     plant.set_real([refs["control_command"]], [250.0])
     assert plant.get_real([refs["body_acceleration"]])[0] == pytest.approx(1.0, rel=1e-15)  # u / ms
     plant.set_real([refs["control_command"]], [-500.0])
@@ -82,8 +82,8 @@ def test_outputs_are_defined_in_initialization_mode():
 
 def test_parameters_are_fixed_after_initialization():
     ctrl, refs = start("controller", {})
-    with pytest.raises(FmuError, match="parameter delay is fixed"):
-        ctrl.set_real([refs["delay"]], [0.1])
+    with pytest.raises(FmuError, match=r"parameter controller\.delay is fixed"):
+        ctrl.set_real([refs["controller.delay"]], [0.1])
 
 
 def test_do_step_failure_is_discard_and_sticks():
@@ -100,8 +100,10 @@ def test_design_is_shared_between_instances():
     assert a.controller is not b.controller
 
 
-def test_bad_value_in_a_getter_does_not_raise():
+def test_a_nan_measurement_is_a_counted_dropout_not_a_failure():
     ctrl, refs = start("controller", {})
     ctrl.set_real([refs["measured_body_acceleration"]], [math.nan])
     assert ctrl.do_step(0.0, 0.01) is True
     assert math.isfinite(ctrl.get_real([refs["control_command"]])[0])
+    assert ctrl.get_integer([refs["dropped_measurements"]]) == [1]
+    assert any("measured_body_acceleration is not finite" in m.msg for m in ctrl.log_queue)

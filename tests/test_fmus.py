@@ -15,7 +15,8 @@ from fmpy.validation import validate_fmu
 from suspension_preview import design, simulate
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.master import FmuInstance
-from suspension_preview.fmi.system import cosimulate, fmu_parameters
+from suspension_preview.fmi.parameters import start_values
+from suspension_preview.fmi.system import cosimulate
 from suspension_preview.simulate import SIGNALS
 
 from conftest import with_steps
@@ -58,7 +59,7 @@ CASES = [(0, 10, None), (5, 30, None), (30, 10, None), (0, 30, 0.3)]
 
 @pytest.mark.parametrize("l, Np, plant_delay", CASES)
 def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay):
-    sc = with_steps(paper, l, Np).replace(plant_delay=plant_delay, duration=3.0)
+    sc = with_steps(paper, l, Np).replace({"plant.delay": plant_delay, "simulation.duration": 3.0})
     result = cosimulate(sc, fmu_dir)
     ref = simulate(design(sc))
     assert result.complete
@@ -68,7 +69,7 @@ def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay):
 
 
 def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
-    sc = paper.replace(road__profile="bump", road__speed=10.0, controller__preview=0.1, duration=3.0)
+    sc = paper.replace({"road.profile": "bump", "road.speed": 10.0, "controller.preview": 0.1, "simulation.duration": 3.0})
     for passive in (False, True):
         result = cosimulate(sc, fmu_dir, passive=passive)
         ref = simulate(design(sc), passive=passive)
@@ -80,15 +81,15 @@ def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
 # --- bad parameters: in a subprocess, whose exit code shows that the host survived --------------
 
 BAD = [
-    ("plant", {"sprung_mass": -250.0}, "sprung_mass must be > 0, got -250.0"),
-    ("plant", {"delay": 0.055}, "delay must be a whole number of samples of sample_time=0.01 s"),
+    ("plant", {"vehicle.sprung_mass": -250.0}, "vehicle.sprung_mass must be > 0, got -250.0"),
+    ("plant", {"plant.delay": 0.055}, "plant.delay must be a whole number of samples of sample_time=0.01 s"),
     ("plant", {"noise.body_acceleration": 0.0}, "noise.body_acceleration must be > 0, got 0.0"),
-    ("controller", {"delay": 0.033}, "delay must be a whole number of samples"),
-    ("controller", {"weights.control_force": 0.0}, "weights.control_force must be > 0, got 0.0"),
-    ("controller", {"tire_stiffness": -1.0}, "tire_stiffness must be > 0, got -1.0"),
-    ("road", {"iso_class": "Q"}, "road.iso_class must be one of A-H, got 'Q'"),
-    ("road", {"profile": "file", "path": "/no/such/profile.csv"}, "road.path must name an existing file"),
-    ("road", {"preview": -0.1}, "preview must be >= 0, got -0.1"),
+    ("controller", {"controller.delay": 0.033}, "controller.delay must be a whole number of samples"),
+    ("controller", {"controller.weights.control_force": 0.0}, "controller.weights.control_force must be > 0, got 0.0"),
+    ("controller", {"vehicle.tire_stiffness": -1.0}, "vehicle.tire_stiffness must be > 0, got -1.0"),
+    ("road", {"road.iso_class": "Q"}, "road.iso_class must be one of A-H, got 'Q'"),
+    ("road", {"road.profile": "file", "road.path": "/no/such/profile.csv"}, "road.path must name an existing file"),
+    ("road", {"controller.preview": -0.1}, "controller.preview must be >= 0, got -0.1"),
 ]
 
 _HOST = textwrap.dedent("""
@@ -142,8 +143,8 @@ def _initialized(fmu_dir, kind, name, params):
     return inst
 
 
-def _controller(fmu_dir, name="c", **params):
-    return _initialized(fmu_dir, "controller", name, params)
+def _controller(fmu_dir, name="c", params=None):
+    return _initialized(fmu_dir, "controller", name, params or {})
 
 
 def _drive(inst, inputs):
@@ -202,7 +203,7 @@ def test_state_save_step_restore_step_is_bit_identical(fmu_dir):
 
 
 def test_plant_and_road_state_round_trip(paper, fmu_dir):
-    params = fmu_parameters(paper)
+    params = start_values(paper)
     for name in ("plant", "road"):
         inst = _initialized(fmu_dir, name, name, params[name])
         try:
@@ -226,14 +227,14 @@ def test_plant_and_road_state_round_trip(paper, fmu_dir):
 
 def test_two_instances_are_independent(fmu_dir):
     a = _controller(fmu_dir, "a")
-    b = _controller(fmu_dir, "b", delay=0.3)
+    b = _controller(fmu_dir, "b", {"controller.delay": 0.3})
     try:
         rows = _inputs(30)
         ca, cb = _drive(a, rows), _drive(b, rows)
     finally:
         a.free()
         b.free()
-    alone = _controller(fmu_dir, "alone", delay=0.3)
+    alone = _controller(fmu_dir, "alone", {"controller.delay": 0.3})
     try:
         assert _drive(alone, rows).tolist() == cb.tolist()
         assert not np.allclose(ca, cb)
@@ -289,10 +290,10 @@ def test_fmu_code_needs_only_numpy_and_scipy(fmu_dir, tmp_path):
     assert proc.stdout.strip() == "40"
 
 
-@pytest.mark.parametrize("kind, other", [("plant", {"noise.seed": 7, "delay": 0.1}), ("road", {"seed": 9})])
+@pytest.mark.parametrize("kind, other", [("plant", {"noise.seed": 7, "plant.delay": 0.1}), ("road", {"road.seed": 9})])
 def test_plant_and_road_instances_are_independent(paper, fmu_dir, kind, other):
     """Two instances stepped in turn give what each gives alone."""
-    params = fmu_parameters(paper)[kind]
+    params = start_values(paper)[kind]
 
     def outputs(inst, k):
         inst.slave.doStep(k * 0.01, 0.01)

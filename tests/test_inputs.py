@@ -4,24 +4,25 @@ import pytest
 
 from suspension_preview.cost import CostWeights
 from suspension_preview.errors import ParameterError, ScenarioError
-from suspension_preview.scenario import ControllerSettings, NoiseSettings, RoadSettings, Scenario, load_scenario
+from suspension_preview.scenario import (ControllerSettings, NoiseSettings, PlantSettings, RoadSettings, Scenario,
+                                         load_scenario)
 from suspension_preview.vehicle import QuarterCar
 
 BAD = [
-    (lambda: QuarterCar(sprung_mass=-250.0), r"^sprung_mass must be > 0, got -250\.0$"),
-    (lambda: QuarterCar(unsprung_mass=0.0), r"^unsprung_mass must be > 0, got 0\.0$"),
-    (lambda: QuarterCar(suspension_stiffness=-1.0), r"^suspension_stiffness must be > 0, got -1\.0$"),
-    (lambda: QuarterCar(tire_stiffness=0), r"^tire_stiffness must be > 0, got 0\.0$"),
-    (lambda: QuarterCar(suspension_damping=-5.0), r"^suspension_damping must be >= 0, got -5\.0$"),
-    (lambda: QuarterCar(sprung_mass=float("nan")), r"^sprung_mass must be finite, got nan$"),
-    (lambda: ControllerSettings(sample_time=0.0), r"^sample_time must be > 0, got 0\.0$"),
-    (lambda: ControllerSettings(delay=-0.01), r"^delay must be >= 0, got -0\.01$"),
-    (lambda: ControllerSettings(preview=-0.1), r"^preview must be >= 0, got -0\.1$"),
+    (lambda: QuarterCar(sprung_mass=-250.0), r"^vehicle\.sprung_mass must be > 0, got -250\.0$"),
+    (lambda: QuarterCar(unsprung_mass=0.0), r"^vehicle\.unsprung_mass must be > 0, got 0\.0$"),
+    (lambda: QuarterCar(suspension_stiffness=-1.0), r"^vehicle\.suspension_stiffness must be > 0, got -1\.0$"),
+    (lambda: QuarterCar(tire_stiffness=0), r"^vehicle\.tire_stiffness must be > 0, got 0\.0$"),
+    (lambda: QuarterCar(suspension_damping=-5.0), r"^vehicle\.suspension_damping must be >= 0, got -5\.0$"),
+    (lambda: QuarterCar(sprung_mass=float("nan")), r"^vehicle\.sprung_mass must be finite, got nan$"),
+    (lambda: ControllerSettings(sample_time=0.0), r"^controller\.sample_time must be > 0, got 0\.0$"),
+    (lambda: ControllerSettings(delay=-0.01), r"^controller\.delay must be >= 0, got -0\.01$"),
+    (lambda: ControllerSettings(preview=-0.1), r"^controller\.preview must be >= 0, got -0\.1$"),
     (lambda: ControllerSettings(delay=0.055),
-     r"^delay must be a whole number of samples of sample_time=0\.01 s, got 0\.055 s \(5\.5\d* samples\)$"),
-    (lambda: ControllerSettings(preview=0.305), r"^preview must be a whole number of samples"),
-    (lambda: CostWeights(body_acceleration=-1.0), r"^weights\.body_acceleration must be >= 0, got -1\.0$"),
-    (lambda: CostWeights(control_force=0.0), r"^weights\.control_force must be > 0, got 0\.0$"),
+     r"^controller\.delay must be a whole number of samples of sample_time=0\.01 s, got 0\.055 s \(5\.5\d* samples\)$"),
+    (lambda: ControllerSettings(preview=0.305), r"^controller\.preview must be a whole number of samples"),
+    (lambda: CostWeights(body_acceleration=-1.0), r"^controller\.weights\.body_acceleration must be >= 0, got -1\.0$"),
+    (lambda: CostWeights(control_force=0.0), r"^controller\.weights\.control_force must be > 0, got 0\.0$"),
     (lambda: NoiseSettings(body_acceleration=0.0), r"^noise\.body_acceleration must be > 0, got 0\.0$"),
     (lambda: NoiseSettings(preview=-1e-4), r"^noise\.preview must be > 0, got -0\.0001$"),
     (lambda: RoadSettings(iso_class="Z"), r"^road\.iso_class must be one of A-H, got 'Z'$"),
@@ -29,7 +30,7 @@ BAD = [
     (lambda: RoadSettings(speed=0.0), r"^road\.speed must be > 0, got 0\.0$"),
     (lambda: RoadSettings(profile="file", path="/no/such/profile.csv").make_profile(),
      r"^road\.path must name an existing file, got '/no/such/profile\.csv'$"),
-    (lambda: Scenario(plant_delay=0.033), r"^plant\.delay must be a whole number of samples"),
+    (lambda: Scenario(plant=PlantSettings(delay=0.033)), r"^plant\.delay must be a whole number of samples"),
 ]
 
 
@@ -50,18 +51,22 @@ def _write(tmp_path, text):
 
 
 BAD_FILES = [
-    ("[vehicle]\nsprung_mass = -250.0\n", r"s\.toml: sprung_mass must be > 0, got -250\.0$"),
+    ("[vehicle]\nsprung_mass = -250.0\n", r"s\.toml: vehicle\.sprung_mass must be > 0, got -250\.0$"),
     ("[vehicle]\nmass = 250.0\n", r"s\.toml: unknown key vehicle\.mass \(known: sprung_mass, "),
     ("[wheels]\n", r"s\.toml: unknown table \[wheels\]"),
     ("[controller]\ndelay = \"fast\"\n", r"s\.toml: controller\.delay must be a number, got 'fast'$"),
     ("[road]\nseed = 1.5\n", r"s\.toml: road\.seed must be an integer, got 1\.5$"),
     ("[road]\niso_class = \"Q\"\n", r"s\.toml: road\.iso_class must be one of A-H, got 'Q'$"),
     ("[road]\nprofile = \"file\"\npath = \"missing.csv\"\n", r"s\.toml: road\.path must name an existing file"),
-    ("[controller]\nweights = { control_force = 0.0 }\n", r"weights\.control_force must be > 0, got 0\.0$"),
+    ("[controller]\nweights = { control_force = 0.0 }\n", r"controller\.weights\.control_force must be > 0, got 0\.0$"),
     ("[controller]\nweights = { comfort = 1.0 }\n", r"unknown key controller\.weights\.comfort"),
     ("[noise]\nseed = true\n", r"s\.toml: noise\.seed must be an integer, got True$"),
     ("[vehicle\nsprung_mass = 1\n", r"s\.toml: malformed TOML: "),
     ("[plant]\ndelay = 0.015\n", r"s\.toml: plant\.delay must be a whole number of samples"),
+    ("[road]\niso_class = \"B\"\nroughness = 1e-4\n", r"s\.toml: road\.roughness and road\.iso_class are both given"),
+    ("[controller.weights]\nbody_acceleration = \"x\"\n",
+     r"s\.toml: controller\.weights\.body_acceleration must be a number, got 'x'$"),
+    ("[simulation]\nduration = 1.005\n", r"s\.toml: simulation\.duration must be a whole number of samples"),
 ]
 
 

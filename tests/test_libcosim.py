@@ -14,7 +14,7 @@ import pytest
 
 from suspension_preview import design, simulate
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.fmi.system import fmu_parameters
+from suspension_preview.fmi.parameters import start_values
 
 from conftest import with_steps
 
@@ -75,9 +75,9 @@ def run_libcosim(paths, parameters, steps, step_ns=10_000_000):
 
 @pytest.mark.parametrize("l, Np", [(5, 30), (30, 10)])
 def test_libcosim_equals_the_core(paper, fmu_dir, l, Np):
-    sc = with_steps(paper, l, Np).replace(duration=2.0)
-    params = fmu_parameters(sc)
-    params["road"].pop("path")  # an empty string: the start value already
+    sc = with_steps(paper, l, Np).replace({"simulation.duration": 2.0})
+    params = start_values(sc)
+    params["road"].pop("road.path")  # an empty string: the start value already
     out = run_libcosim(fmu_paths(fmu_dir), params, sc.steps)
     ref = simulate(design(sc), steps=sc.steps + 1)
     for signal in SIGNALS:
@@ -90,9 +90,9 @@ def test_libcosim_equals_the_core(paper, fmu_dir, l, Np):
 
 def test_libcosim_differs_at_zero_delay_as_a_jacobi_master_must(paper, fmu_dir):
     """With l = 0 the Jacobi master feeds the plant u(k-1) where the contract has u(k)."""
-    sc = with_steps(paper, 0, 10).replace(duration=1.0)
-    params = fmu_parameters(sc)
-    params["road"].pop("path")
+    sc = with_steps(paper, 0, 10).replace({"simulation.duration": 1.0})
+    params = start_values(sc)
+    params["road"].pop("road.path")
     steps, values = run_libcosim(fmu_paths(fmu_dir), params, sc.steps)["body_acceleration"]
     ref = simulate(design(sc), steps=sc.steps + 1)["body_acceleration"][0][steps]
     assert np.max(np.abs(values - ref)) > 0.01 * np.abs(ref).max()
@@ -100,9 +100,9 @@ def test_libcosim_differs_at_zero_delay_as_a_jacobi_master_must(paper, fmu_dir):
 
 def test_libcosim_run_is_not_trivial(paper, fmu_dir):
     """The comparison above is between moving signals: the command and the sensors vary."""
-    sc = paper.replace(duration=1.0)
-    params = fmu_parameters(sc)
-    params["road"].pop("path")
+    sc = paper.replace({"simulation.duration": 1.0})
+    params = start_values(sc)
+    params["road"].pop("road.path")
     out = run_libcosim(fmu_paths(fmu_dir), params, sc.steps)
     assert np.std(out["control_command"][1]) > 10.0  # N
     assert np.std(out["measured_body_acceleration"][1]) > 0.1  # m/s^2

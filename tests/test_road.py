@@ -62,4 +62,4 @@ def test_bad_profile_file(tmp_path, text, message):
     path = tmp_path / "p.csv"
     path.write_text(text)
     with pytest.raises(ValueError, match=message):
-        MeasuredRoad.from_csv(path)
+        MeasuredRoad.from_csv(path, 20.0)

@@ -63,7 +63,7 @@ def test_paper_bump_file_is_the_builtin_default():
 def test_long_random_run_matches_the_analytic_rms(fmu_dir):
     """120 s co-simulated: mean square within 4 standard errors of 24 batch means (~99.99 %)
     plus 1 % for the start from rest."""
-    sc = load_scenario(SCENARIOS / "long_run.toml").replace(duration=120.0)
+    sc = load_scenario(SCENARIOS / "long_run.toml").replace({"simulation.duration": 120.0})
     result = cosimulate(sc, fmu_dir)
     expected = analyze(design(sc)).rms
     for name in ("body_acceleration", "suspension_travel", "tire_deflection", "control_force"):
@@ -106,19 +106,19 @@ def test_parameter_only_the_fmu_rejects(monkeypatch, tmp_path, fmu_dir):
     """An FMU that refuses its parameters at initialization: no rows, complete false, the FMU's reason."""
     import suspension_preview.fmi.system as system
 
-    real = system.fmu_parameters
+    real = system.start_values
 
     def bad(scenario):
         params = real(scenario)
-        params["plant"]["sprung_mass"] = -1.0
+        params["plant"]["vehicle.sprung_mass"] = -1.0
         return params
 
-    monkeypatch.setattr(system, "fmu_parameters", bad)
+    monkeypatch.setattr(system, "start_values", bad)
     from suspension_preview.run import run_scenario
 
     report = run_scenario(paper_bump(), tmp_path / "out", fmu_dir)
     assert not report.complete
-    assert "sprung_mass must be > 0, got -1.0" in report.summary["reason"]
+    assert "vehicle.sprung_mass must be > 0, got -1.0" in report.summary["reason"]
     assert report.summary["controlled"]["completed_steps"] == 0
 
 
@@ -139,7 +139,7 @@ def test_algebraic_loop_is_named(fmu_dir):
 
 
 def test_metrics_tire_lift_off_and_rattle_space():
-    sc = paper_bump().replace(vehicle__rattle_space=0.05)
+    sc = paper_bump().replace({"vehicle.rattle_space": 0.05})
     static = sc.vehicle.static_tire_load
     lift = 1.5 * static / sc.vehicle.tire_stiffness
     values = {"body_acceleration": np.zeros(4), "control_force": np.zeros(4),

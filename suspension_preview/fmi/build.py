@@ -190,7 +190,7 @@ def _complete_xml(xml, slave):
 
     experiment = root.find("DefaultExperiment")
     attributes = dict(experiment.attrib) if experiment is not None else {}
-    attributes["stepSize"] = repr(float(slave.values["sample_time"]))
+    attributes["stepSize"] = repr(float(slave.values["controller.sample_time"]))
     _insert(root, ET.Element("DefaultExperiment", attributes))
 
     structure = ET.Element("ModelStructure")

@@ -26,12 +26,25 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 from ..errors import SuspensionPreviewError
+from ..signals import SIGNALS
 
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
 
 
 class FmuError(Exception):
     """A user-facing failure inside an FMU: logged without a traceback."""
+
+
+def signal_input(name, note=""):
+    """An ``INPUTS`` row for the signal ``name`` of :mod:`~suspension_preview.signals` (start 0)."""
+    signal = SIGNALS[name]
+    return (name, 0.0, signal.unit, signal.description + note)
+
+
+def signal_output(name, note=""):
+    """An ``OUTPUTS`` row for the signal ``name`` of :mod:`~suspension_preview.signals`."""
+    signal = SIGNALS[name]
+    return (name, signal.unit, signal.description + note)
 
 
 class ProjectSlave(Fmi2Slave):
@@ -82,7 +95,7 @@ class ProjectSlave(Fmi2Slave):
                             getter=self._output_getter(name))
             self.register_variable(variable)
             self._getters[kind][variable.value_reference] = variable.getter
-        self.sample_time = self.values.get("sample_time", 0.0)
+        self.sample_time = self.values.get("controller.sample_time", 0.0)
 
     def _declare(self, name, start, unit, description, causality, variability, setter):
         self.values[name] = start
@@ -122,7 +135,7 @@ class ProjectSlave(Fmi2Slave):
         return getter
 
     def _start(self):
-        self.sample_time = self.values.get("sample_time", 0.0)
+        self.sample_time = self.values.get("controller.sample_time", 0.0)
         self.start()
         self._started = True
         self.inputs_changed = True

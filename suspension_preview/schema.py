@@ -1,0 +1,257 @@
+"""The parameter schema: every parameter's default, unit, description and rule, written once.
+
+A parameter is a field of one of the settings dataclasses (``QuarterCar``, ``CostWeights``,
+``RoadSettings``, ...), declared with :func:`parameter`; a nested table with :func:`table`.
+Its key is its dotted path in a :class:`~suspension_preview.scenario.Scenario`
+(``vehicle.sprung_mass``, ``controller.weights.control_force``). From these declarations come:
+
+* the validation of every settings object (:class:`Settings`), with messages that name the key,
+  the value and the rule;
+* the TOML reading (types and keys) and the flatten/unflatten pair of :mod:`.scenario`;
+* the FMUs' parameters: names (the keys), start values, units, descriptions and causality.
+
+Adding a parameter is one edit: a field with :func:`parameter`.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar, Optional
+
+from .errors import ParameterError, check_seed, real_number
+
+_SPEC = "suspension_preview.parameter"
+_TABLE = "suspension_preview.table"
+
+
+# --- rules ---------------------------------------------------------------------------------------
+
+class Rule:
+    """What a value must be. ``check(key, value)`` returns the value in its canonical type or
+    raises :class:`ParameterError` naming the key, the value and the rule; ``text`` completes
+    "must be ..." and ``type`` is the Python type of the checked value."""
+
+    type = object
+    text = ""
+
+    def check(self, key, value):
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Number(Rule):
+    """A finite real number within ``[minimum, maximum]`` (``minimum`` itself excluded if ``strict``)."""
+
+    minimum: float = -math.inf
+    strict: bool = False
+    maximum: float = math.inf
+
+    type = float
+
+    @property
+    def text(self):
+        parts = []
+        if self.minimum > -math.inf:
+            parts.append(f"{'>' if self.strict else '>='} {self.minimum:g}")
+        if self.maximum < math.inf:
+            parts.append(f"<= {self.maximum:g}")
+        return " and ".join(parts) or "a finite real number"
+
+    def check(self, key, value):
+        value = real_number(key, value)
+        low_ok = value > self.minimum if self.strict else value >= self.minimum
+        if not (low_ok and value <= self.maximum):
+            raise ParameterError(f"{key} must be {self.text}, got {value!r}")
+        return value
+
+
+@dataclass(frozen=True)
+class Seed(Rule):
+    """A seed of the random streams: a non-negative integer."""
+
+    type = int
+    text = "a non-negative integer"
+
+    def check(self, key, value):
+        return check_seed(key, value)
+
+
+@dataclass(frozen=True)
+class Choice(Rule):
+    """One of a few strings (compared without case when ``fold_case``; stored as listed)."""
+
+    options: tuple
+    fold_case: bool = False
+    shown: str = ""  # how the options are named in messages (default: listed)
+
+    type = str
+
+    @property
+    def text(self):
+        return f"one of {self.shown or ', '.join(self.options)}"
+
+    def check(self, key, value):
+        if isinstance(value, str):
+            for option in self.options:
+                if value == option or (self.fold_case and value.upper() == option.upper()):
+                    return option
+        raise ParameterError(f"{key} must be {self.text}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Text(Rule):
+    """Any string (``path``: a file name, relative to the scenario file it is read from)."""
+
+    path: bool = False
+
+    type = str
+    text = "a string"
+
+    def check(self, key, value):
+        if not isinstance(value, str):
+            raise ParameterError(f"{key} must be a string, got {value!r}")
+        return value
+
+
+@dataclass(frozen=True)
+class Flag(Rule):
+    """True or false."""
+
+    type = bool
+    text = "true or false"
+
+    def check(self, key, value):
+        if not isinstance(value, bool):
+            raise ParameterError(f"{key} must be true or false, got {value!r}")
+        return value
+
+
+POSITIVE = Number(0.0, strict=True)
+NONNEGATIVE = Number(0.0)
+
+
+# --- declarations --------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Same:
+    """In an FMU, an unset optional parameter takes the value of the parameter ``key``."""
+
+    key: str
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter of the schema.
+
+    Attributes
+    ----------
+    key : str               dotted path in a Scenario, also the FMU variable name
+    default : object        the paper's value (None: unset, see ``optional``)
+    unit : str or None      FMI unit string of a real parameter
+    description : str
+    rule : Rule
+    fmus : tuple of str     the FMUs that have this parameter ("controller", "plant", "road")
+    on_grid : bool          a length of time that must be a whole number of samples
+    optional : bool         None is allowed (and is the default)
+    fmu_none : object       what an FMU shows for None: a value, or :class:`Same`
+    """
+
+    key: str
+    default: object
+    unit: Optional[str]
+    description: str
+    rule: Rule
+    fmus: tuple = ()
+    on_grid: bool = False
+    optional: bool = False
+    fmu_none: object = None
+
+    @property
+    def type(self):
+        """Python type of a value: float, int, str or bool."""
+        return self.rule.type
+
+    @property
+    def name(self):
+        """The field name: the last part of the key."""
+        return self.key.rpartition(".")[2]
+
+    def fmu_start(self):
+        """Start value in an FMU (the default, with None encoded as ``fmu_none``)."""
+        if self.default is not None:
+            return self.default
+        if isinstance(self.fmu_none, Same):
+            return parameter_of(self.fmu_none.key).fmu_start()
+        return self.fmu_none
+
+
+def parameter(default, unit, description, rule, *, fmus=(), on_grid=False, fmu_none=None):
+    """A dataclass field that is a parameter of the schema (see :class:`Parameter`)."""
+    spec = dict(unit=unit, description=description, rule=rule, fmus=tuple(fmus), on_grid=on_grid,
+                optional=default is None, fmu_none=fmu_none)
+    return field(default=default, metadata={_SPEC: spec})
+
+
+def table(cls):
+    """A dataclass field holding a nested settings table of class ``cls``."""
+    return field(default_factory=cls, metadata={_TABLE: cls})
+
+
+class Settings:
+    """Base of the settings dataclasses: validates every parameter field on construction.
+
+    Subclasses set ``TABLE``, the dotted path of the table in a Scenario, so that messages
+    name the full key (``vehicle.sprung_mass must be > 0, got -250.0``).
+    """
+
+    TABLE: ClassVar[str] = ""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            spec = f.metadata.get(_SPEC)
+            value = getattr(self, f.name)
+            if spec is None or (value is None and spec["optional"]):
+                continue
+            object.__setattr__(self, f.name, spec["rule"].check(f"{self.TABLE}.{f.name}", value))
+
+
+# --- the tree ------------------------------------------------------------------------------------
+
+def walk(cls, prefix=""):
+    """Yield ``(path, field, spec or None, table class or None)`` over the fields of ``cls``."""
+    for f in dataclasses.fields(cls):
+        if _TABLE in f.metadata:
+            yield prefix + f.name, f, None, f.metadata[_TABLE]
+        elif _SPEC in f.metadata:
+            yield prefix + f.name, f, f.metadata[_SPEC], None
+
+
+def collect(cls, prefix=""):
+    """Every :class:`Parameter` below settings class ``cls``, in declaration order."""
+    out = []
+    for path, f, spec, sub in walk(cls, prefix):
+        if sub is not None:
+            if sub.TABLE != path:
+                raise TypeError(f"{sub.__name__}.TABLE is {sub.TABLE!r} but the table sits at {path!r}")
+            out.extend(collect(sub, path + "."))
+        else:
+            out.append(Parameter(key=path, default=f.default, **spec))
+    return out
+
+
+_REGISTRY = {}
+
+
+def register(root):
+    """Record the parameters of the root settings class (the Scenario); returns them by key."""
+    _REGISTRY.clear()
+    _REGISTRY.update({p.key: p for p in collect(root)})
+    return dict(_REGISTRY)
+
+
+def parameter_of(key):
+    """The :class:`Parameter` of ``key``; raises ParameterError for an unknown key."""
+    try:
+        return _REGISTRY[key]
+    except KeyError:
+        raise ParameterError(f"unknown parameter {key!r}") from None
