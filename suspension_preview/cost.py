@@ -10,7 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .schema import NONNEGATIVE, POSITIVE, Settings, parameter
+from .schema import Number, Settings, parameter
+
+_WEIGHT = Number(0.0, False, 1e12)  # the bound keeps the Riccati equations in floating-point range
 
 
 @dataclass(frozen=True)
@@ -23,13 +25,13 @@ class CostWeights(Settings):
     TABLE = "controller.weights"
 
     body_acceleration: float = parameter(300.0, "s4/m2", "Cost weight rho1 on the squared body acceleration",
-                                         NONNEGATIVE, fmus=("controller",))
+                                         _WEIGHT, fmus=("controller",))
     suspension_travel: float = parameter(2.0, "1/m2", "Cost weight rho2 on the squared suspension travel",
-                                         NONNEGATIVE, fmus=("controller",))
+                                         _WEIGHT, fmus=("controller",))
     tire_deflection: float = parameter(2.0, "1/m2", "Cost weight rho3 on the squared tire deflection",
-                                       NONNEGATIVE, fmus=("controller",))
+                                       _WEIGHT, fmus=("controller",))
     control_force: float = parameter(1.0e-4, "1/N2", "Cost weight rho4 on the squared control force",
-                                     POSITIVE, fmus=("controller",))
+                                     Number(0.0, True, 1e12), fmus=("controller",))
 
 
 def cost_matrices(car, weights):

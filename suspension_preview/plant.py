@@ -12,8 +12,9 @@ import numpy as np
 
 from .cost import CostWeights
 from .discretize import discretize
-from .errors import ParameterError, check_positive, check_seed, steps_of
+from .errors import ParameterError, check_seed, steps_of
 from .noise import SENSOR_STREAM, generator
+from .schema import check
 
 OUTPUTS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force",
            "measured_suspension_travel", "measured_body_acceleration", "body_displacement",
@@ -38,9 +39,9 @@ class QuarterCarPlant:
 
     def __init__(self, car, sample_time, delay, sensor_intensity, noise_seed):
         self.car = car
-        self.sample_time = check_positive("controller.sample_time", sample_time)
-        self.delay_steps = steps_of("plant.delay", delay, self.sample_time)
-        rv = [check_positive(f"noise.{name}", value)
+        self.sample_time = check("controller.sample_time", sample_time)
+        self.delay_steps = steps_of("plant.delay", check("plant.delay", delay), self.sample_time)
+        rv = [check(f"noise.{name}", value)
               for name, value in zip(("suspension_travel", "body_acceleration"), sensor_intensity)]
         self.noise_scale = np.sqrt(np.array(rv) / self.sample_time)
         self.noise_seed = check_seed("noise.seed", noise_seed)

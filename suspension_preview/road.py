@@ -14,8 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, SuspensionPreviewError, check_nonnegative, check_positive, check_seed, steps_of
+from .errors import ParameterError, SuspensionPreviewError, check_seed, steps_of
 from .noise import PREVIEW_STREAM, ROAD_STREAM, generator
+from .schema import check
+
+#: Largest road height (m) a profile may reach, either way.
+MAX_ROAD_HEIGHT = 10.0
 
 #: Gd(n0) (m^3) of the ISO 8608 class means, n0 = 0.1 cycle/m.
 ISO_8608_ROUGHNESS = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
@@ -42,8 +46,8 @@ def road_rate_intensity(roughness, speed):
     speed : float
         Vehicle speed v, m/s, > 0.
     """
-    roughness = check_positive("road.roughness", roughness)
-    speed = check_positive("road.speed", speed)
+    roughness = check("road.roughness", roughness)
+    speed = check("road.speed", speed)
     return math.pi * (0.02 * math.pi * roughness * speed)
 
 
@@ -87,10 +91,10 @@ class BumpRoad:
     start: float
 
     def __post_init__(self):
-        check_nonnegative("road.bump_height", self.height)
-        check_positive("road.bump_length", self.length)
-        check_positive("road.speed", self.speed)
-        check_nonnegative("road.bump_start", self.start)
+        check("road.bump_height", self.height)
+        check("road.bump_length", self.length)
+        check("road.speed", self.speed)
+        check("road.bump_start", self.start)
 
     def height_at(self, time):
         """Road height (m) under the wheel at ``time`` (s), array-like."""
@@ -117,7 +121,7 @@ class MeasuredRoad:
     path: str = ""
 
     def __post_init__(self):
-        check_positive("road.speed", self.speed)
+        check("road.speed", self.speed)
         d = np.asarray(self.distance, dtype=float)
         h = np.asarray(self.height, dtype=float)
         where = f" in {self.path}" if self.path else ""
@@ -126,6 +130,10 @@ class MeasuredRoad:
                                  f"got {d.size}")
         if not (np.all(np.isfinite(d)) and np.all(np.isfinite(h))):
             raise ParameterError(f"road profile{where} must hold finite numbers only")
+        if np.any(np.abs(h) > MAX_ROAD_HEIGHT):
+            row = int(np.argmax(np.abs(h) > MAX_ROAD_HEIGHT)) + 1
+            raise ParameterError(f"road profile{where}: heights must lie within +-{MAX_ROAD_HEIGHT:g} m, "
+                                 f"data row {row} has {float(h[row - 1])!r} m")
         if np.any(np.diff(d) <= 0.0):
             row = int(np.argmax(np.diff(d) <= 0.0)) + 2
             raise ParameterError(f"road profile{where}: distance must increase strictly, "
@@ -203,9 +211,9 @@ class RoadWithLookahead:
 
     def __init__(self, profile, sample_time, preview, preview_intensity, noise_seed):
         self.profile = profile
-        self.sample_time = check_positive("controller.sample_time", sample_time)
-        self.preview_steps = steps_of("controller.preview", preview, self.sample_time)
-        self.eta_scale = math.sqrt(check_positive("noise.preview", preview_intensity) / self.sample_time)
+        self.sample_time = check("controller.sample_time", sample_time)
+        self.preview_steps = steps_of("controller.preview", check("controller.preview", preview), self.sample_time)
+        self.eta_scale = math.sqrt(check("noise.preview", preview_intensity) / self.sample_time)
         self.noise_seed = check_seed("noise.seed", noise_seed)
         self._heights = np.zeros(1)
         self._rates = np.zeros(0)

@@ -15,12 +15,19 @@ from typing import Optional
 
 from .cost import CostWeights
 from .errors import ParameterError, ScenarioError, steps_of
-from .road import ISO_8608_ROUGHNESS, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
-from .schema import (NONNEGATIVE, POSITIVE, Choice, Same, Seed, Settings, Text, parameter, parameter_of,
-                     register, table, walk)
+from .road import ISO_8608_ROUGHNESS, MAX_ROAD_HEIGHT, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
+from .schema import (Choice, Number, Same, Seed, Settings, Text, parameter, parameter_of, register, table,
+                     walk)
 from .vehicle import QuarterCar
 
 PROFILES = ("random", "bump", "file")
+
+#: Limits that keep a design and a run within this machine's reach (checked before any work).
+MAX_AUGMENTED_DIMENSION = 1000   # 5 + l + Np: the design's cost grows as its cube
+MAX_STEPS = 100_000_000          # simulation.duration / controller.sample_time
+MAX_DURATION = 1.0e6             # s, simulated time
+
+_INTENSITY = Number(0.0, True, 1e6)  # white-noise intensities
 
 _ROAD_FMUS = ("road",)
 _DESIGN = ("controller", "road")  # what the design assumes of the road, and the road itself
@@ -37,16 +44,20 @@ class RoadSettings(Settings):
 
     profile: str = parameter("random", None, "Road profile: random (ISO 8608), bump (eq. 53) or file (CSV of "
                              "distance, height)", Choice(PROFILES), fmus=_ROAD_FMUS)
-    speed: float = parameter(20.0, "m/s", "Vehicle speed (the design assumes it too)", POSITIVE, fmus=_DESIGN)
+    speed: float = parameter(20.0, "m/s", "Vehicle speed (the design assumes it too)", Number(0.0, True, 200.0),
+                             fmus=_DESIGN)
     iso_class: str = parameter("C", None, "ISO 8608 class A-H of the random road (used when roughness is unset)",
                                Choice(tuple(ISO_8608_ROUGHNESS), fold_case=True, shown="A-H"), fmus=_DESIGN)
     roughness: Optional[float] = parameter(None, "m3", "Road roughness Gd(n0) at n0 = 0.1 cycle/m; unset (in an "
-                                           "FMU: 0) means the iso_class value", POSITIVE, fmus=_DESIGN, fmu_none=0.0)
+                                           "FMU: 0) means the iso_class value", Number(0.0, True, 1.0), fmus=_DESIGN,
+                                           fmu_none=0.0)
     seed: int = parameter(1, None, "Seed of the random road", Seed(), fmus=_ROAD_FMUS)
-    bump_height: float = parameter(0.1, "m", "Bump height Am (profile = bump)", NONNEGATIVE, fmus=_ROAD_FMUS)
-    bump_length: float = parameter(5.0, "m", "Bump length L (profile = bump)", POSITIVE, fmus=_ROAD_FMUS)
-    bump_start: float = parameter(1.0, "s", "Time of flat road before the bump (profile = bump)", NONNEGATIVE,
-                                  fmus=_ROAD_FMUS)
+    bump_height: float = parameter(0.1, "m", "Bump height Am (profile = bump)", Number(0.0, False, MAX_ROAD_HEIGHT),
+                                   fmus=_ROAD_FMUS)
+    bump_length: float = parameter(5.0, "m", "Bump length L (profile = bump)", Number(0.0, True, 1e4),
+                                   fmus=_ROAD_FMUS)
+    bump_start: float = parameter(1.0, "s", "Time of flat road before the bump (profile = bump)",
+                                  Number(0.0, False, MAX_DURATION), fmus=_ROAD_FMUS)
     path: str = parameter("", None, "CSV file of distance (m), height (m) for profile = file (relative to the "
                           "scenario file; in an FMU, to its resources)", Text(path=True), fmus=_ROAD_FMUS)
 
@@ -75,12 +86,12 @@ class ControllerSettings(Settings):
 
     TABLE = "controller"
 
-    sample_time: float = parameter(0.01, "s", "Sample time Ts; the communication step must equal it", POSITIVE,
-                                   fmus=("controller", "plant", "road"))
+    sample_time: float = parameter(0.01, "s", "Sample time Ts; the communication step must equal it",
+                                   Number(1e-5, False, 1.0), fmus=("controller", "plant", "road"))
     delay: float = parameter(0.05, "s", "Actuator delay the design assumes (a whole number of samples)",
-                             NONNEGATIVE, fmus=("controller",), on_grid=True)
+                             Number(0.0, False, 10.0), fmus=("controller",), on_grid=True)
     preview: float = parameter(0.3, "s", "Preview time Tp of the look-ahead sensor (a whole number of samples); "
-                               "the road's and the controller's must be equal", NONNEGATIVE,
+                               "the road's and the controller's must be equal", Number(0.0, False, 10.0),
                                fmus=("controller", "road"), on_grid=True)
     weights: CostWeights = table(CostWeights)
 
@@ -106,10 +117,10 @@ class NoiseSettings(Settings):
     TABLE = "noise"
 
     suspension_travel: float = parameter(4.76e-4, "m2.s", "White-noise intensity of the suspension travel sensor",
-                                         POSITIVE, fmus=("controller", "plant"))
+                                         _INTENSITY, fmus=("controller", "plant"))
     body_acceleration: float = parameter(0.25, "m2/s3", "White-noise intensity of the body acceleration sensor",
-                                         POSITIVE, fmus=("controller", "plant"))
-    preview: float = parameter(5.06e-4, "m2/s", "White-noise intensity of the look-ahead sensor", POSITIVE,
+                                         _INTENSITY, fmus=("controller", "plant"))
+    preview: float = parameter(5.06e-4, "m2/s", "White-noise intensity of the look-ahead sensor", _INTENSITY,
                                fmus=("controller", "road"))
     seed: int = parameter(2, None, "Seed of the sensor noise streams (the plant's sensors and the look-ahead "
                           "sensor)", Seed(), fmus=("plant", "road"))
@@ -123,7 +134,7 @@ class PlantSettings(Settings):
 
     delay: Optional[float] = parameter(None, "s", "True actuator delay lambda of the plant (a whole number of "
                                        "samples); the controller's delay is the one its design assumes",
-                                       NONNEGATIVE, fmus=("plant",), on_grid=True,
+                                       Number(0.0, False, 10.0), fmus=("plant",), on_grid=True,
                                        fmu_none=Same("controller.delay"))
 
 
@@ -133,7 +144,8 @@ class SimulationSettings(Settings):
 
     TABLE = "simulation"
 
-    duration: float = parameter(10.0, "s", "Simulated time (a whole number of samples)", POSITIVE, on_grid=True)
+    duration: float = parameter(10.0, "s", "Simulated time (a whole number of samples)",
+                                Number(0.0, True, MAX_DURATION), on_grid=True)
 
 
 @dataclass(frozen=True)
@@ -152,6 +164,19 @@ class Scenario:
     def __post_init__(self):
         for name in ("plant", "simulation"):
             _check_grid(getattr(self, name), f"{name}.", self.controller.sample_time)
+        c = self.controller
+        n = 5 + c.delay_steps + c.preview_steps
+        if n > MAX_AUGMENTED_DIMENSION:
+            megabytes = 256 * n * n / 1e6  # the closed-loop analysis holds a few (2n x 2n) matrices
+            raise ParameterError(
+                f"controller.delay + controller.preview = {c.delay!r} s + {c.preview!r} s "
+                f"({c.delay_steps} + {c.preview_steps} samples of {c.sample_time!r} s) make an augmented state of "
+                f"{n}, over the limit of {MAX_AUGMENTED_DIMENSION} (the design would need about {megabytes:.0f} MB "
+                f"and a time growing as its cube)")
+        steps = self.steps
+        if steps > MAX_STEPS:
+            raise ParameterError(f"simulation.duration / controller.sample_time = {steps} samples, over the limit "
+                                 f"of {MAX_STEPS}")
 
     @property
     def true_delay(self):

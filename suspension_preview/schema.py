@@ -59,9 +59,10 @@ class Number(Rule):
 
     def check(self, key, value):
         value = real_number(key, value)
-        low_ok = value > self.minimum if self.strict else value >= self.minimum
-        if not (low_ok and value <= self.maximum):
-            raise ParameterError(f"{key} must be {self.text}, got {value!r}")
+        if not (value > self.minimum if self.strict else value >= self.minimum):
+            raise ParameterError(f"{key} must be {'>' if self.strict else '>='} {self.minimum:g}, got {value!r}")
+        if not value <= self.maximum:
+            raise ParameterError(f"{key} must be <= {self.maximum:g}, got {value!r}")
         return value
 
 
@@ -247,6 +248,11 @@ def register(root):
     _REGISTRY.clear()
     _REGISTRY.update({p.key: p for p in collect(root)})
     return dict(_REGISTRY)
+
+
+def check(key, value):
+    """``value`` checked against the rule of parameter ``key`` (for code outside the settings classes)."""
+    return parameter_of(key).rule.check(key, value)
 
 
 def parameter_of(key):

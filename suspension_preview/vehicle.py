@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .schema import NONNEGATIVE, POSITIVE, Settings, parameter
+from .schema import Number, Settings, parameter
 
 #: Order of the plant state, for readers of index arithmetic.
 STATE_NAMES = ("suspension_travel", "tire_deflection", "body_velocity", "wheel_velocity")
@@ -27,13 +27,16 @@ class QuarterCar(Settings):
 
     TABLE = "vehicle"
 
-    sprung_mass: float = parameter(250.0, "kg", "Body (sprung) mass ms", POSITIVE, fmus=_FMUS)
-    unsprung_mass: float = parameter(30.0, "kg", "Wheel (unsprung) mass mu", POSITIVE, fmus=_FMUS)
-    suspension_stiffness: float = parameter(1.0e4, "N/m", "Suspension spring stiffness ks", POSITIVE, fmus=_FMUS)
-    suspension_damping: float = parameter(1000.0, "N.s/m", "Suspension damping cs", NONNEGATIVE, fmus=_FMUS)
-    tire_stiffness: float = parameter(1.0e5, "N/m", "Tire stiffness kt", POSITIVE, fmus=_FMUS)
+    # The upper bounds lie far beyond any road vehicle; they keep the numerics finite.
+    sprung_mass: float = parameter(250.0, "kg", "Body (sprung) mass ms", Number(0.0, True, 1e5), fmus=_FMUS)
+    unsprung_mass: float = parameter(30.0, "kg", "Wheel (unsprung) mass mu", Number(0.0, True, 1e4), fmus=_FMUS)
+    suspension_stiffness: float = parameter(1.0e4, "N/m", "Suspension spring stiffness ks", Number(0.0, True, 1e8),
+                                            fmus=_FMUS)
+    suspension_damping: float = parameter(1000.0, "N.s/m", "Suspension damping cs", Number(0.0, False, 1e7),
+                                          fmus=_FMUS)
+    tire_stiffness: float = parameter(1.0e5, "N/m", "Tire stiffness kt", Number(0.0, True, 1e9), fmus=_FMUS)
     rattle_space: float = parameter(0.08, "m", "Suspension travel available each way; used only to judge results",
-                                    POSITIVE)
+                                    Number(0.0, True, 10.0))
 
     @property
     def body_acceleration_row(self):

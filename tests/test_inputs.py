@@ -15,7 +15,7 @@ BAD = [
     (lambda: QuarterCar(tire_stiffness=0), r"^vehicle\.tire_stiffness must be > 0, got 0\.0$"),
     (lambda: QuarterCar(suspension_damping=-5.0), r"^vehicle\.suspension_damping must be >= 0, got -5\.0$"),
     (lambda: QuarterCar(sprung_mass=float("nan")), r"^vehicle\.sprung_mass must be finite, got nan$"),
-    (lambda: ControllerSettings(sample_time=0.0), r"^controller\.sample_time must be > 0, got 0\.0$"),
+    (lambda: ControllerSettings(sample_time=0.0), r"^controller\.sample_time must be >= 1e-05, got 0\.0$"),
     (lambda: ControllerSettings(delay=-0.01), r"^controller\.delay must be >= 0, got -0\.01$"),
     (lambda: ControllerSettings(preview=-0.1), r"^controller\.preview must be >= 0, got -0\.1$"),
     (lambda: ControllerSettings(delay=0.055),
@@ -31,6 +31,19 @@ BAD = [
     (lambda: RoadSettings(profile="file", path="/no/such/profile.csv").make_profile(),
      r"^road\.path must name an existing file, got '/no/such/profile\.csv'$"),
     (lambda: Scenario(plant=PlantSettings(delay=0.033)), r"^plant\.delay must be a whole number of samples"),
+    # Bounds before work: nothing absurd reaches the design or the simulator.
+    (lambda: QuarterCar(sprung_mass=1e300), r"^vehicle\.sprung_mass must be <= 100000, got 1e\+300$"),
+    (lambda: RoadSettings(speed=1e300), r"^road\.speed must be <= 200, got 1e\+300$"),
+    (lambda: RoadSettings(profile="bump", bump_height=1e300), r"^road\.bump_height must be <= 10, got 1e\+300$"),
+    (lambda: ControllerSettings(delay=100.0), r"^controller\.delay must be <= 10, got 100\.0$"),
+    (lambda: ControllerSettings(sample_time=1e-7), r"^controller\.sample_time must be >= 1e-05, got 1e-07$"),
+    (lambda: Scenario().replace({"controller.delay": 6.0, "controller.preview": 5.0}),
+     r"^controller\.delay \+ controller\.preview = 6\.0 s \+ 5\.0 s \(600 \+ 500 samples of 0\.01 s\) make an "
+     r"augmented state of 1105, over the limit of 1000 \(the design would need about 313 MB"),
+    (lambda: Scenario().replace({"simulation.duration": 1e9}), r"^simulation\.duration must be <= 1e\+06, got 1000000000\.0$"),
+    (lambda: Scenario().replace({"controller.sample_time": 1e-5, "controller.delay": 0.0, "controller.preview": 0.0,
+                                 "simulation.duration": 1e4}),
+     r"^simulation\.duration / controller\.sample_time = 1000000000 samples, over the limit of 100000000$"),
 ]
 
 
