@@ -139,7 +139,7 @@ def test_a_parameter_added_to_the_schema_alone(tmp_path):
     text = scenario_py.read_text()
     assert text.count(anchor) == 1
     scenario_py.write_text(text.replace(anchor, anchor + '\n    spare_gain: float = parameter(1.5, "1", "A throwaway '
-                                        'parameter", POSITIVE, fmus=("controller",))\n'))
+                                        'parameter", Number(0.0, True), fmus=("controller",))\n'))
     code = textwrap.dedent("""
         import json, sys, zipfile
         from xml.etree import ElementTree as ET
