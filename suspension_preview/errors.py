@@ -19,11 +19,25 @@ class ScenarioError(ParameterError):
     """A scenario file is malformed, or one of its keys is unknown or of the wrong type."""
 
 
+def shown(value, limit=60):
+    """``repr(value)``, shortened to about ``limit`` characters for messages (a value may be megabytes long)."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit - 20]}...{text[-12:]} ({len(text)} characters)"
+
+
+def shown_name(text, limit=60):
+    """A name (a key, a path) as it stands, shortened to about ``limit`` characters for messages."""
+    text = str(text)
+    return text if len(text) <= limit else f"{text[:limit - 20]}...{text[-12:]} ({len(text)} characters)"
+
+
 def check_positive(name, value):
     """Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError`."""
     value = real_number(name, value)
     if not value > 0.0:
-        raise ParameterError(f"{name} must be > 0, got {value!r}")
+        raise ParameterError(f"{name} must be > 0, got {shown(value)}")
     return value
 
 
@@ -31,27 +45,27 @@ def check_nonnegative(name, value):
     """Return ``value`` as a float if it is finite and >= 0, else raise :class:`ParameterError`."""
     value = real_number(name, value)
     if not value >= 0.0:
-        raise ParameterError(f"{name} must be >= 0, got {value!r}")
+        raise ParameterError(f"{name} must be >= 0, got {shown(value)}")
     return value
 
 
 def real_number(name, value):
     """Return ``value`` as a float if it is a finite real number, else raise :class:`ParameterError`."""
     if isinstance(value, bool):
-        raise ParameterError(f"{name} must be a real number, got {value!r}")
+        raise ParameterError(f"{name} must be a real number, got {shown(value)}")
     try:
         value = float(value)
     except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a real number, got {value!r}") from None
+        raise ParameterError(f"{name} must be a real number, got {shown(value)}") from None
     if value != value or value in (float("inf"), float("-inf")):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
+        raise ParameterError(f"{name} must be finite, got {shown(value)}")
     return value
 
 
 def check_seed(name, seed):
     """Return ``seed`` if it is a non-negative integer (not a bool), else raise :class:`ParameterError`."""
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise ParameterError(f"{name} must be a non-negative integer, got {seed!r}")
+        raise ParameterError(f"{name} must be a non-negative integer, got {shown(seed)}")
     return int(seed)
 
 

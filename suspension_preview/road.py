@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, SuspensionPreviewError, check_seed, steps_of
+from .errors import ParameterError, SuspensionPreviewError, check_seed, shown, steps_of
 from .noise import PREVIEW_STREAM, ROAD_STREAM, generator
 from .schema import check
 
@@ -144,7 +144,7 @@ class MeasuredRoad:
         """Read a CSV of ``distance, height`` (m), with or without a header line."""
         path = Path(path)
         if not path.is_file():
-            raise ParameterError(f"road.path must name an existing file, got {str(path)!r}")
+            raise ParameterError(f"road.path must name an existing file, got {shown(str(path))}")
         rows, header = [], False
         with path.open(newline="") as f:
             for number, row in enumerate(csv.reader(f), start=1):
@@ -155,7 +155,7 @@ class MeasuredRoad:
                 except (ValueError, IndexError):
                     if rows or header:  # one header line is allowed, before the data
                         raise ParameterError(f"road profile {path}: row {number} must be two numbers "
-                                             f"(distance, height), got {row!r}") from None
+                                             f"(distance, height), got {shown(row)}") from None
                     header = True
         distance, height = zip(*rows) if rows else ((), ())
         return cls(distance=distance, height=height, speed=speed, path=str(path))

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Optional
 
 from .cost import CostWeights
-from .errors import ParameterError, ScenarioError, steps_of
+from .errors import ParameterError, ScenarioError, shown, shown_name, steps_of
 from .road import ISO_8608_ROUGHNESS, MAX_ROAD_HEIGHT, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
 from .schema import (Choice, Number, Same, Seed, Settings, Text, parameter, parameter_of, register, table,
                      walk)
@@ -302,11 +302,15 @@ def load_scenario(path):
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror})") from None
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: a scenario file must be UTF-8 text (TOML), byte {exc.start} is not") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: malformed TOML: arrays or tables nested too deeply") from None
     return scenario_from_dict(data, source=str(path), base=path.parent, name=path.stem)
 
 
@@ -336,12 +340,12 @@ def _read_table(data, cls, prefix, source, values):
     for key, value in data.items():
         if key not in fields:
             if not prefix:
-                raise ScenarioError(f"{source}: unknown table [{key}] (known: {', '.join(fields)})")
-            raise ScenarioError(f"{source}: unknown key {prefix}{key} (known: {', '.join(fields)})")
+                raise ScenarioError(f"{source}: unknown table [{shown_name(key)}] (known: {', '.join(fields)})")
+            raise ScenarioError(f"{source}: unknown key {prefix}{shown_name(key)} (known: {', '.join(fields)})")
         path, spec, sub = fields[key]
         if sub is not None:
             if not isinstance(value, dict):
-                raise ScenarioError(f"{source}: {path} must be a table, got {value!r}")
+                raise ScenarioError(f"{source}: {path} must be a table, got {shown(value)}")
             _read_table(value, sub, path + ".", source, values)
             continue
         kind = spec["rule"].type
@@ -349,7 +353,7 @@ def _read_table(data, cls, prefix, source, values):
         if kind is float:
             ok = isinstance(value, (int, float)) and not isinstance(value, bool)
         if not ok:
-            raise ScenarioError(f"{source}: {path} must be {_KINDS[kind]}, got {value!r}")
+            raise ScenarioError(f"{source}: {path} must be {_KINDS[kind]}, got {shown(value)}")
         values[path] = value
 
 

@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar, Optional
 
-from .errors import ParameterError, check_seed, real_number
+from .errors import ParameterError, check_seed, real_number, shown
 
 _SPEC = "suspension_preview.parameter"
 _TABLE = "suspension_preview.table"
@@ -60,9 +60,9 @@ class Number(Rule):
     def check(self, key, value):
         value = real_number(key, value)
         if not (value > self.minimum if self.strict else value >= self.minimum):
-            raise ParameterError(f"{key} must be {'>' if self.strict else '>='} {self.minimum:g}, got {value!r}")
+            raise ParameterError(f"{key} must be {'>' if self.strict else '>='} {self.minimum:g}, got {shown(value)}")
         if not value <= self.maximum:
-            raise ParameterError(f"{key} must be <= {self.maximum:g}, got {value!r}")
+            raise ParameterError(f"{key} must be <= {self.maximum:g}, got {shown(value)}")
         return value
 
 
@@ -96,7 +96,7 @@ class Choice(Rule):
             for option in self.options:
                 if value == option or (self.fold_case and value.upper() == option.upper()):
                     return option
-        raise ParameterError(f"{key} must be {self.text}, got {value!r}")
+        raise ParameterError(f"{key} must be {self.text}, got {shown(value)}")
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,7 @@ class Text(Rule):
 
     def check(self, key, value):
         if not isinstance(value, str):
-            raise ParameterError(f"{key} must be a string, got {value!r}")
+            raise ParameterError(f"{key} must be a string, got {shown(value)}")
         return value
 
 
@@ -123,7 +123,7 @@ class Flag(Rule):
 
     def check(self, key, value):
         if not isinstance(value, bool):
-            raise ParameterError(f"{key} must be true or false, got {value!r}")
+            raise ParameterError(f"{key} must be true or false, got {shown(value)}")
         return value
 
 
@@ -260,4 +260,4 @@ def parameter_of(key):
     try:
         return _REGISTRY[key]
     except KeyError:
-        raise ParameterError(f"unknown parameter {key!r}") from None
+        raise ParameterError(f"unknown parameter {shown(key)}") from None

@@ -117,3 +117,28 @@ duration = 5
     assert sc.controller.delay_steps == 10 and sc.controller.preview_steps == 30
     assert sc.controller.weights == CostWeights(body_acceleration=100.0)
     assert sc.true_delay == 0.2 and sc.steps == 500 and sc.name == "s"
+
+
+def test_binary_garbage_is_one_line(tmp_path):
+    path = tmp_path / "garbage.toml"
+    path.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(ScenarioError, match=r"garbage\.toml: a scenario file must be UTF-8 text \(TOML\), byte 128 is not$"):
+        load_scenario(path)
+
+
+def test_deep_nesting_is_one_line(tmp_path):
+    path = _write(tmp_path, "x = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ScenarioError, match=r"s\.toml: malformed TOML: arrays or tables nested too deeply$"):
+        load_scenario(path)
+
+
+@pytest.mark.parametrize("text, shortened", [
+    (f'[road]\nprofile = "{"x" * 1_000_000}"\n', "(1000002 characters)"),
+    (f'[{"y" * 100_000}]\n', "(100000 characters)"),
+])
+def test_long_values_are_shortened(tmp_path, text, shortened):
+    """A megabyte-long value or key is not echoed back: the message stays one short line."""
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(_write(tmp_path, text))
+    message = str(caught.value)
+    assert len(message) < 300 and "\n" not in message and shortened in message
