@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from .errors import SuspensionPreviewError
+from .signals import PASSIVE, PERFORMANCE, SIGNALS, label
 
 EXIT_USAGE = 2
 EXIT_INCOMPLETE = 1
@@ -103,20 +104,18 @@ def _run(args):
     c, p = s["controlled"], s["passive"]
     print(f"{scenario.name}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
     print(f"{'peak':<26}{'controlled':>12}{'passive':>12}{'reduction':>11}")
-    units = {"body_acceleration": "m/s^2", "suspension_travel": "m", "tire_deflection": "m"}
-    for name, unit in units.items():
+    for name in PASSIVE:
         r = s["reduction_percent"]["peak"][name]
-        print(f"{name + ' (' + unit + ')':<26}{c['peak'][name]:>12.5g}{p['peak'][name]:>12.5g}"
+        print(f"{label(name):<26}{c['peak'][name]:>12.5g}{p['peak'][name]:>12.5g}"
               f"{(f'{r:+.1f}%' if r is not None else '-'):>11}")
-    print(f"{'control_force (N)':<26}{c['peak']['control_force']:>12.5g}{'-':>12}")
-    print(f"ISO 2631-1 weighted RMS body acceleration: {c['comfort']['weighted_rms']:.4g} m/s^2 controlled, "
-          f"{p['comfort']['weighted_rms']:.4g} passive")
+    print(f"{label('control_force'):<26}{c['peak']['control_force']:>12.5g}{'-':>12}")
+    print(f"ISO 2631-1 weighted RMS body acceleration: {c['comfort']['weighted_rms']:.4g} "
+          f"{SIGNALS['body_acceleration'].label} controlled, {p['comfort']['weighted_rms']:.4g} passive")
     return 0
 
 
 def _design(args):
-    from .analysis import analyze, passive
-    from .lqg import design
+    from .summary import design_summary
 
     scenario = _load(args)
     changes = {}
@@ -127,42 +126,26 @@ def _design(args):
     if args.plant_delay is not None:
         changes["plant_delay"] = args.plant_delay
     scenario = scenario.replace(**changes) if changes else scenario
-    d = design(scenario)
-    loop = analyze(d)
-    base = passive(scenario)
-    result = {
-        "performance_index": d.performance_index,
-        "augmented_state_dimension": d.system.dimension,
-        "stable": loop.stable,
-        "spectral_radius": loop.spectral_radius,
-        "delay": scenario.controller.delay,
-        "preview": scenario.controller.preview,
-        "plant_delay": scenario.true_delay,
-        "closed_loop_performance_index": loop.performance_index,
-        "rms": loop.rms,
-        "passive_rms": base,
-    }
+    result = design_summary(scenario)
     if args.json:
         from .results import json_ready
 
         json.dump(json_ready(result), sys.stdout, indent=2)
         print()
         return 0
-    print(f"design for delay {scenario.controller.delay:g} s, preview {scenario.controller.preview:g} s, "
-          f"plant delay {scenario.true_delay:g} s "
-          f"(augmented state dimension {d.system.dimension})")
-    print(f"performance index J (eq. 51): {d.performance_index:.6g}")
-    print(f"closed loop: {'stable' if loop.stable else 'UNSTABLE'} "
-          f"(spectral radius {loop.spectral_radius:.6f})")
-    units = {"body_acceleration": "m/s^2", "suspension_travel": "m", "tire_deflection": "m",
-             "control_force": "N"}
+    print(f"design for delay {result['delay']:g} s, preview {result['preview']:g} s, "
+          f"plant delay {result['plant_delay']:g} s "
+          f"(augmented state dimension {result['augmented_state_dimension']})")
+    print(f"performance index J (eq. 51): {result['performance_index']:.6g}")
+    print(f"closed loop: {'stable' if result['stable'] else 'UNSTABLE'} "
+          f"(spectral radius {result['spectral_radius']:.6f})")
     print(f"{'steady-state RMS':<26}{'active':>12}{'passive':>12}{'change':>10}")
-    for name, unit in units.items():
-        active = loop.rms[name]
-        ref = base.get(name)
+    for name in PERFORMANCE:
+        active = result["rms"][name]
+        ref = result["passive_rms"].get(name)
         change = f"{100.0 * (active / ref - 1.0):+.1f}%" if ref and math.isfinite(ref * active) else ""
         ref_text = f"{ref:.5g}" if ref is not None else "-"
-        print(f"{name + ' (' + unit + ')':<26}{active:>12.5g}{ref_text:>12}{change:>10}")
+        print(f"{label(name):<26}{active:>12.5g}{ref_text:>12}{change:>10}")
     return 0
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import plots
-from .analysis import analyze, passive
+from .analysis import passive
 from .lqg import design
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
@@ -26,6 +26,7 @@ from .results import write_json
 from .run import run_scenario
 from .scenario import Scenario, paper_bump
 from .simulate import simulate
+from .summary import design_summary
 
 TABLES = ("table1", "table2", "table3", "table4")
 BAND = (5.0, 95.0)  # percentiles of the 90 % band
@@ -60,15 +61,14 @@ class _Evaluator:
     def controlled(self, sc):
         key = (sc.controller.delay, sc.controller.preview, sc.true_delay)
         if key not in self.cache:
-            d = design(sc)
+            ds = design_summary(sc)
             run = cosimulate(sc, self.fmu_dir)
-            batch = simulate(d, road_seeds=self.road_seeds, noise_seeds=self.noise_seeds)
+            batch = simulate(design(sc), road_seeds=self.road_seeds, noise_seeds=self.noise_seeds)
             median, band = _peaks_band({s: batch.peak(s) for s in SIGNALS})
-            loop = analyze(d)
             self.cache[key] = {
                 "peak": {s: float(np.max(np.abs(run[s]))) for s in SIGNALS},
-                "peak_median": median, "peak_band": band, "rms": loop.rms, "stable": loop.stable,
-                "performance_index": d.performance_index,
+                "peak_median": median, "peak_band": band, "rms": ds["rms"], "stable": ds["stable"],
+                "performance_index": ds["performance_index"],
             }
         return self.cache[key]
 

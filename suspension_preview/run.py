@@ -10,13 +10,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import plots
-from .analysis import analyze, passive
-from .lqg import design
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError, CosimInterrupted
 from .fmi.system import cosimulate
 from .metrics import reductions, ride_metrics
 from .results import write_csv, write_json
+from .summary import design_summary
 
 OUTPUTS = ("result.csv", "passive.csv", "summary.json", "time_histories.png", "acceleration_psd.png")
 
@@ -41,7 +40,7 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
 
     Returns a :class:`RunReport`. Scenario errors raise before anything is written.
     """
-    d = design(scenario)  # design errors are input errors: raise before any FMU runs
+    ds = design_summary(scenario)  # design errors are input errors: raise before any FMU runs
     out_dir = Path(out_dir)
     replaced = any((out_dir / name).exists() for name in OUTPUTS)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -60,17 +59,15 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
         if result is not None:
             write_csv(out_dir / name, result.time, result.values)
 
-    loop = analyze(d)
     summary = {
         "scenario": scenario.name,
         "complete": not failures,
         "reason": "; ".join(failures),
         "steps": scenario.steps,
         "sample_time": scenario.controller.sample_time,
-        "design": {"delay": scenario.controller.delay, "preview": scenario.controller.preview,
-                   "plant_delay": scenario.true_delay, "performance_index": d.performance_index,
-                   "augmented_state_dimension": d.system.dimension, "stable": loop.stable},
-        "analytic_rms": {"controlled": loop.rms, "passive": passive(scenario),
+        "design": {k: ds[k] for k in ("delay", "preview", "plant_delay", "performance_index",
+                                      "augmented_state_dimension", "stable")},
+        "analytic_rms": {"controlled": ds["rms"], "passive": ds["passive_rms"],
                          "note": "steady state on the random road the design assumes"},
     }
     for label, result in runs.items():
