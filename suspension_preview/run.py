@@ -11,7 +11,7 @@ from pathlib import Path
 
 from . import plots
 from .fmi.build import DEFAULT_DIR
-from .fmi.master import CosimError, CosimInterrupted
+from .fmi.master import CosimError
 from .fmi.system import cosimulate
 from .metrics import reductions, ride_metrics
 from .results import write_csv, write_json
@@ -22,7 +22,7 @@ OUTPUTS = ("result.csv", "passive.csv", "summary.json", "time_histories.png", "a
 
 @dataclass
 class RunReport:
-    """What a run wrote: its folder, the summary, and whether it replaced earlier results."""
+    """What a run wrote: its folder, the summary, whether it replaced earlier results and was interrupted."""
 
     out_dir: Path
     summary: dict
@@ -44,14 +44,15 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
     out_dir = Path(out_dir)
     replaced = any((out_dir / name).exists() for name in OUTPUTS)
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs, failures = {}, []
+    runs, failures, interrupted = {}, [], False
     for label, is_passive in (("controlled", False), ("passive", True)):
         try:
             runs[label] = cosimulate(scenario, fmu_dir, passive=is_passive, progress=progress)
         except CosimError as exc:
             runs[label] = exc.result
             failures.append(f"{label}: {exc}")
-            if isinstance(exc, CosimInterrupted):
+            if exc.interrupted:
+                interrupted = True
                 runs.setdefault("passive", None)
                 break
     controlled, base = runs["controlled"], runs["passive"]
@@ -80,7 +81,7 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
     title = f"{scenario.name}: delay {scenario.controller.delay:g} s, preview {scenario.controller.preview:g} s"
     plots.time_histories(out_dir / "time_histories.png", controlled, base, title)
     plots.acceleration_psd(out_dir / "acceleration_psd.png", controlled, base, scenario.controller.sample_time, title)
-    return RunReport(out_dir, summary, replaced, any("interrupted by the user" in f for f in failures))
+    return RunReport(out_dir, summary, replaced, interrupted)
 
 
 def _with_zero_force(result):

@@ -13,7 +13,7 @@ from fmpy.util import read_csv
 
 from suspension_preview import analyze, design, load_scenario
 from suspension_preview.cli import main
-from suspension_preview.fmi.master import AlgebraicLoopError, Master
+from suspension_preview.fmi.master import AlgebraicLoopError, CosimError, Master
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.system import cosimulate
 from suspension_preview.metrics import ride_metrics
@@ -122,6 +122,39 @@ def test_parameter_only_the_fmu_rejects(monkeypatch, tmp_path, fmu_dir):
     assert report.summary["controlled"]["completed_steps"] == 0
 
 
+def test_cosim_error_says_which_fmu_failed_where(fmu_dir):
+    """A step the FMUs refuse (0.02 s against their 0.01 s): the first one stepped, at t = 0, with its log."""
+    paths = fmu_paths(fmu_dir)
+    with Master({n: paths[n] for n in ("road", "plant")}, 0.02) as master:
+        with pytest.raises(CosimError) as caught:
+            master.run(10)
+    exc = caught.value
+    assert (exc.instance, exc.phase, exc.time, exc.interrupted) == ("road", "doStep", 0.0, False)
+    assert exc.log and {instance for instance, _, _ in exc.log} == {"road"}
+    assert any("communication step must equal sample_time=0.01 s, got 0.02 s" in m for _, _, m in exc.log)
+    assert str(exc).startswith("road: doStep at t=0.0 s: ") and exc.result.time.size == 1
+
+
+def test_cosim_error_of_an_exchange_carries_every_fmus_log(monkeypatch, fmu_dir):
+    """The plant refuses its mass when first read: no single instance, the plant's reason in the log."""
+    import suspension_preview.fmi.system as system
+
+    real = system.fmu_parameters
+
+    def bad(scenario):
+        params = real(scenario)
+        params["plant"]["sprung_mass"] = -1.0
+        return params
+
+    monkeypatch.setattr(system, "fmu_parameters", bad)
+    with pytest.raises(CosimError) as caught:
+        cosimulate(paper_bump(), fmu_dir)
+    exc = caught.value
+    assert (exc.instance, exc.phase, exc.time, exc.interrupted) == (None, "initial exchange", None, False)
+    assert ("plant", "Error", "get Real: plant plant: sprung_mass must be > 0, got -1.0") in exc.log
+    assert exc.result.time.size == 0
+
+
 def test_scenario_error_exits_2_naming_file_and_key(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text("[vehicle]\nsprung_mas = 250\n")
@@ -168,3 +201,19 @@ def test_interrupted_run_keeps_its_rows(monkeypatch, tmp_path, fmu_dir, capsys):
     assert read_csv(str(out / "result.csv")).size == 50
     assert not (out / "passive.csv").exists()
     assert "incomplete" in capsys.readouterr().err
+
+
+def test_interruption_is_an_attribute_of_the_error(monkeypatch, fmu_dir):
+    """Ctrl-C after the 50th step: interrupted, at the plant's step at t = 0.49 s, 50 rows kept."""
+    import suspension_preview.fmi.master as master
+
+    def interrupt(self, done):
+        if done == 50:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(master.Progress, "update", interrupt)
+    with pytest.raises(CosimError) as caught:
+        cosimulate(paper_bump(), fmu_dir, progress=True)
+    exc = caught.value
+    assert exc.interrupted is True and (exc.instance, exc.phase) == ("plant", "doStep")
+    assert exc.time == pytest.approx(0.49, abs=1e-12) and exc.result.time.size == 50

@@ -28,15 +28,35 @@ STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
 
 class CosimError(SuspensionPreviewError):
-    """A co-simulation stopped; ``result`` holds the rows computed before it did."""
+    """A co-simulation stopped.
 
-    def __init__(self, message, result=None):
+    Attributes
+    ----------
+    result : Result or None   the rows computed before it stopped
+    instance : str or None    the FMU instance that failed; None when no single one did (an exchange)
+    phase : str or None       what was running: ``fmi2Instantiate``, ``initialization``, ``initial exchange``,
+                              ``exitInitializationMode``, ``exchange``, ``doStep``, ``terminate``
+    time : float or None      communication point of the failing exchange or step (s)
+    interrupted : bool        the user interrupted the run (Ctrl-C)
+    log : list of (instance, status, message)
+                              the FMUs' own non-OK messages logged while the run failed
+    """
+
+    interrupted = False
+
+    def __init__(self, message, result=None, instance=None, phase=None, time=None, log=()):
         super().__init__(message)
         self.result = result
+        self.instance = instance
+        self.phase = phase
+        self.time = time
+        self.log = list(log)
 
 
 class CosimInterrupted(CosimError):
     """The user interrupted a co-simulation (Ctrl-C); ``result`` holds the completed rows."""
+
+    interrupted = True
 
 
 class AlgebraicLoopError(SuspensionPreviewError):
@@ -84,23 +104,27 @@ class FmuInstance:
         try:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception as exc:  # fmpy raises a bare Exception here
-            raise CosimError(f"{name}: fmi2Instantiate failed: {exc}{self.log_text()}") from None
+            raise CosimError(f"{name}: fmi2Instantiate failed: {exc}{self.log_text()}", instance=name,
+                             phase="fmi2Instantiate", log=self.log_lines()) from None
         self._freed = False
 
     def _log(self, env: c_void_p, instance, status, category, message):
         label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
         self.messages.append((label, (category or b"").decode(), message.decode(errors="replace")))
 
+    def log_lines(self, since=0):
+        """The FMU's own non-OK messages (from index ``since``): a list of (instance, status, message)."""
+        return [(self.name, s, m) for s, _, m in self.messages[since:] if s != "OK"]
+
     def log_text(self, since=0):
-        """The FMU's own messages (from index ``since``), as an indented block."""
-        lines = [f"\n  [{s}] {m}" for s, _, m in self.messages[since:] if s != "OK"]
-        return "".join(lines)
+        """The FMU's own non-OK messages (from index ``since``), as an indented block."""
+        return _log_text(self.log_lines(since))
 
     def vr(self, name):
         try:
             return self.variables[name].valueReference
         except KeyError:
-            raise CosimError(f"{self.name} has no variable {name!r}") from None
+            raise CosimError(f"{self.name} has no variable {name!r}", instance=self.name) from None
 
     def set(self, values):
         """Set variables by name; the type follows the model description."""
@@ -108,7 +132,7 @@ class FmuInstance:
         for name, value in values.items():
             variable = self.variables.get(name)
             if variable is None:
-                raise CosimError(f"{self.name} has no variable {name!r}")
+                raise CosimError(f"{self.name} has no variable {name!r}", instance=self.name)
             vrs, vals = by_type.setdefault(variable.type, ([], []))
             vrs.append(variable.valueReference)
             vals.append(value)
@@ -255,46 +279,48 @@ class Master:
         logged = np.full((steps, len(self.log_variables)), np.nan)
         values = {}
         rows = 0
-        where = "initialization"
+        where = (None, "initialization", None)  # (instance, phase, time) of the call under way
         marks = {n: len(i.messages) for n, i in self.instances.items()}
         bar = Progress(steps, "co-simulation ") if progress else None
         try:
             for name, inst in self.instances.items():
-                where = f"{name}: initialization"
+                where = (name, "initialization", None)
                 stop = start_time + steps * h
                 inst.slave.setupExperiment(startTime=start_time, stopTime=stop)
                 inst.slave.enterInitializationMode()
                 inst.set(self.parameters.get(name, {}))
-            where = "initial exchange"
+            where = (None, "initial exchange", None)
             self._exchange(values)
             for name, inst in self.instances.items():
-                where = f"{name}: exitInitializationMode"
+                where = (name, "exitInitializationMode", None)
                 inst.slave.exitInitializationMode()
             for k in range(steps):
                 t = start_time + k * h
-                where = f"exchange at t={t!r} s"
+                where = (None, "exchange", t)
                 if k:
                     self._exchange(values)
                 logged[k] = [values[key] for key in self.log_variables]
                 rows = k + 1
                 for name, inst in self.instances.items():
-                    where = f"{name}: doStep at t={t!r} s"
+                    where = (name, "doStep", t)
                     inst.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
                 if bar:
                     bar.update(k + 1)
             for name, inst in self.instances.items():
-                where = f"{name}: terminate"
+                where = (name, "terminate", None)
                 inst.slave.terminate()
         except (FMICallException, SuspensionPreviewError) as exc:
             # The row of the failing step was recorded before the step: keep it.
-            culprit = where.split(":")[0]
-            log = "".join(inst.log_text(marks[n]) for n, inst in self.instances.items()
-                          if n == culprit or culprit not in self.instances)
-            reason = f"{where}: {exc}{log}"
-            raise CosimError(reason, self._result(start_time, logged[:rows], False, reason)) from None
+            instance, phase, time = where
+            # A failing instance explains itself; a failed exchange may be any of them.
+            log = [line for n, inst in self.instances.items() if instance in (None, n)
+                   for line in inst.log_lines(marks[n])]
+            reason = f"{_where_text(*where)}: {exc}{_log_text(log)}"
+            raise CosimError(reason, self._result(start_time, logged[:rows], False, reason),
+                             instance, phase, time, log) from None
         except KeyboardInterrupt:
-            reason = f"interrupted by the user ({where})"
-            raise CosimInterrupted(reason, self._result(start_time, logged[:rows], False, reason)) from None
+            reason = f"interrupted by the user ({_where_text(*where)})"
+            raise CosimInterrupted(reason, self._result(start_time, logged[:rows], False, reason), *where) from None
         finally:
             if bar:
                 bar.close()
@@ -317,3 +343,14 @@ class Master:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _where_text(instance, phase, time):
+    """``plant: doStep at t=0.5 s``, ``exchange at t=0.01 s``, ``initial exchange``."""
+    text = phase if time is None else f"{phase} at t={time!r} s"
+    return text if instance is None else f"{instance}: {text}"
+
+
+def _log_text(lines):
+    """FMU log lines (instance, status, message) as an indented block, one line each."""
+    return "".join(f"\n  [{status}] {message}" for _, status, message in lines)
