@@ -1,5 +1,6 @@
 """The run command: result files, scenarios, metrics, faults with partial results."""
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -48,12 +49,35 @@ def test_default_run_writes_everything(tmp_path, fmu_dir, capsys):
     assert "paper_bump" in capsys.readouterr().out
 
 
+def _loaded(scenario, table, key):
+    """The value a scenario holds for ``[table] key`` of its file."""
+    if table == "plant":
+        return {"delay": scenario.plant_delay}[key]
+    if table == "simulation":
+        return {"duration": scenario.duration}[key]
+    if table == "controller" and key == "weights":
+        return dataclasses.asdict(scenario.controller.weights)
+    return getattr(getattr(scenario, table), key)
+
+
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.stem)
 def test_shipped_scenarios_load_and_say_what_they_show(path):
-    assert path.read_text().startswith("# ")
+    """The first line is a sentence saying what the scenario shows; loaded, it holds every value the file sets."""
+    text = path.read_text()
+    first = text.splitlines()[0]
+    assert first.startswith("# ") and first.endswith(".") and len(first.split()) >= 6
     sc = load_scenario(path)
     assert sc.name == path.stem
-    tomllib.loads(path.read_text())
+    data = tomllib.loads(text)
+    assert data  # a shipped scenario sets something
+    for table, values in data.items():
+        for key, value in values.items():
+            if (table, key) == ("road", "path"):  # relative to the scenario file
+                value = str(path.parent / value)
+            held = _loaded(sc, table, key)
+            if isinstance(value, dict):  # controller.weights: only the keys the file sets
+                held = {k: held[k] for k in value}
+            assert held == value, f"{table}.{key}: file {value!r}, loaded {held!r}"
 
 
 def test_paper_bump_file_is_the_builtin_default():
