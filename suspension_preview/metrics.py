@@ -5,10 +5,7 @@ import math
 import numpy as np
 
 from .comfort import vibration_dose_value, weighted_rms
-from .signals import PERFORMANCE
-
-#: The four signals of the paper's tables.
-SIGNALS = PERFORMANCE
+from .signals import PASSIVE, PERFORMANCE
 
 
 def _finite(x):
@@ -18,7 +15,7 @@ def _finite(x):
 def ride_metrics(values, scenario):
     """Metrics of one logged run (a dict of 1-D arrays at the sampling instants).
 
-    Returns a dict with ``peak`` and ``rms`` of :data:`SIGNALS`; ``comfort`` (ISO 2631-1 W_k-weighted
+    Returns a dict with ``peak`` and ``rms`` of :data:`~.signals.PERFORMANCE`; ``comfort`` (ISO 2631-1 W_k-weighted
     RMS body acceleration ``weighted_rms`` in m/s^2 and ``vdv`` in m/s^1.75); ``tire_load``
     (dynamic tire load ``kt |zu - z0|`` as a fraction of the static load ``(ms + mu) g``: ``peak_fraction``,
     ``rms_fraction``, and ``lifts_off``, true when the tire would leave the road); and ``rattle``
@@ -27,8 +24,8 @@ def ride_metrics(values, scenario):
     car, ts = scenario.vehicle, scenario.controller.sample_time
     n = len(values["body_acceleration"])
     out = {"samples": n,
-           "peak": {s: _finite(np.max(np.abs(values[s]))) if n else None for s in SIGNALS},
-           "rms": {s: _finite(np.sqrt(np.mean(values[s] ** 2))) if n else None for s in SIGNALS}}
+           "peak": {s: _finite(np.max(np.abs(values[s]))) if n else None for s in PERFORMANCE},
+           "rms": {s: _finite(np.sqrt(np.mean(values[s] ** 2))) if n else None for s in PERFORMANCE}}
     acc = values["body_acceleration"]
     if n >= 2 and np.all(np.isfinite(acc)):
         out["comfort"] = {"weighted_rms": float(weighted_rms(acc, ts)), "vdv": float(vibration_dose_value(acc, ts))}
@@ -60,7 +57,7 @@ def reductions(controlled, passive):
     out = {}
     for kind in ("peak", "rms"):
         out[kind] = {}
-        for s in SIGNALS[:3]:
+        for s in PASSIVE:
             a, b = controlled[kind].get(s), passive[kind].get(s)
             out[kind][s] = 100.0 * (1.0 - a / b) if a is not None and b else None
     return out

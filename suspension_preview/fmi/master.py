@@ -6,8 +6,9 @@
   output dependencies, and each value is set into the inputs it feeds before any output that
   depends on them is read; a cycle of direct dependencies (an algebraic loop) is an error that
   names the variables. The same exchange runs once in initialization mode.
-* Any non-OK status stops the run with :class:`CosimError`, which carries the FMU's logged
-  reason and the rows computed so far.
+* Any non-OK status stops the run with :class:`CosimError`, which says where it stopped (the
+  instance, the phase and the communication point), carries the FMUs' logged reason and the rows
+  computed so far, and whether the user interrupted the run.
 
 With the project's FMUs, which follow the timing contract (README, "The FMUs"), a co-simulation
 equals the core's discrete simulator to rounding.
