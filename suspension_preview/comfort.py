@@ -18,7 +18,7 @@ at any sample time. Two consequences of that choice:
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, check_positive
 
 __all__ = [
     "vibration_dose_value",
@@ -174,13 +174,7 @@ def vibration_dose_value(acceleration, sample_time):
 
 
 def _checked_signal(acceleration, sample_time):
-    if isinstance(sample_time, (bool, np.bool_)) or np.ndim(sample_time) != 0:
-        raise ParameterError(f"sample_time must be a real scalar, got {sample_time!r}")
-    dt = float(sample_time)
-    if not np.isfinite(dt):
-        raise ParameterError(f"sample_time must be finite, got {dt!r}")
-    if not dt > 0.0:
-        raise ParameterError(f"sample_time must be > 0, got {dt!r}")
+    dt = check_positive("sample_time", sample_time)
     a = np.asarray(acceleration, dtype=float)
     if a.ndim not in (1, 2):
         raise ParameterError(

@@ -1,10 +1,13 @@
-"""Exceptions raised for bad input.
+"""The project's exceptions, all under :class:`SuspensionPreviewError`, and the shared input checks.
 
-Every message names the parameter, the value and the rule, e.g.
-``sprung_mass must be > 0, got -250.0``.
+Built-in types are kept where they fit: a bad value is a :class:`ParameterError`, which is a
+``ValueError``. Every message names the parameter, the value and the rule, e.g.
+``vehicle.sprung_mass must be > 0, got -250.0``.
 """
 
 import numbers
+
+import numpy as np
 
 
 class SuspensionPreviewError(Exception):
@@ -17,6 +20,58 @@ class ParameterError(SuspensionPreviewError, ValueError):
 
 class ScenarioError(ParameterError):
     """A scenario file is malformed, or one of its keys is unknown or of the wrong type."""
+
+
+class ProfileEndError(SuspensionPreviewError):
+    """A measured profile is shorter than the distance the run needs."""
+
+
+class FmuBuildError(SuspensionPreviewError):
+    """An FMU could not be built, or a built FMU fails validation."""
+
+
+class FmuError(SuspensionPreviewError):
+    """A user-facing failure inside an FMU: logged without a traceback."""
+
+
+class CosimError(SuspensionPreviewError):
+    """A co-simulation stopped.
+
+    Attributes
+    ----------
+    result : Result or None   the rows computed before it stopped
+    instance : str or None    the FMU instance that failed; None when no single one did (an exchange)
+    phase : str or None       what was running: ``fmi2Instantiate``, ``initialization``, ``initial exchange``,
+                              ``exitInitializationMode``, ``exchange``, ``doStep``, ``terminate``
+    time : float or None      communication point of the failing exchange or step (s)
+    interrupted : bool        the user interrupted the run (Ctrl-C)
+    log : list of (instance, status, message)
+                              the FMUs' own non-OK messages logged while the run failed
+    """
+
+    interrupted = False
+
+    def __init__(self, message, result=None, instance=None, phase=None, time=None, log=()):
+        super().__init__(message)
+        self.result = result
+        self.instance = instance
+        self.phase = phase
+        self.time = time
+        self.log = list(log)
+
+
+class CosimInterrupted(CosimError):
+    """The user interrupted a co-simulation (Ctrl-C); ``result`` holds the completed rows."""
+
+    interrupted = True
+
+
+class WiringError(SuspensionPreviewError):
+    """A system's connections name an unknown instance or variable, or cannot be ordered."""
+
+
+class AlgebraicLoopError(WiringError):
+    """Outputs that depend on each other through direct feedthrough."""
 
 
 def shown(value, limit=60):
@@ -51,7 +106,7 @@ def check_nonnegative(name, value):
 
 def real_number(name, value):
     """Return ``value`` as a float if it is a finite real number, else raise :class:`ParameterError`."""
-    if isinstance(value, bool):
+    if isinstance(value, (bool, np.bool_)) or np.ndim(value) != 0:
         raise ParameterError(f"{name} must be a real number, got {shown(value)}")
     try:
         value = float(value)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, SuspensionPreviewError, check_seed, shown, steps_of
+from .errors import ParameterError, ProfileEndError, check_seed, shown, steps_of
 from .noise import PREVIEW_STREAM, ROAD_STREAM, generator
 from .schema import check
 
@@ -23,10 +23,6 @@ MAX_ROAD_HEIGHT = 10.0
 
 #: Gd(n0) (m^3) of the ISO 8608 class means, n0 = 0.1 cycle/m.
 ISO_8608_ROUGHNESS = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
-
-
-class ProfileEndError(SuspensionPreviewError):
-    """A measured profile is shorter than the distance the run needs."""
 
 
 def roughness_of_class(iso_class):

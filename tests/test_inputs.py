@@ -142,3 +142,28 @@ def test_long_values_are_shortened(tmp_path, text, shortened):
         load_scenario(_write(tmp_path, text))
     message = str(caught.value)
     assert len(message) < 300 and "\n" not in message and shortened in message
+
+
+def test_one_error_hierarchy():
+    """Every exception the project raises for its own reasons derives from one base, in errors.py."""
+    import inspect
+
+    import suspension_preview
+    from suspension_preview import errors
+    from suspension_preview.fmi import build, master, slave
+    from suspension_preview import road
+
+    ours = [c for c in vars(errors).values() if inspect.isclass(c) and issubclass(c, Exception)]
+    assert len(ours) >= 9 and all(issubclass(c, errors.SuspensionPreviewError) for c in ours)
+    for module in (suspension_preview, road, build, master, slave):
+        defined_here = [c for c in vars(module).values() if inspect.isclass(c) and issubclass(c, Exception)
+                        and c.__module__ == module.__name__]
+        assert defined_here == [], module.__name__
+    assert issubclass(errors.ParameterError, ValueError)
+
+
+def test_a_bad_step_size_is_a_parameter_error():
+    from suspension_preview.fmi.master import Master
+
+    with pytest.raises(ParameterError, match=r"^step_size must be a finite number > 0 \(s\), got -0\.01$"):
+        Master({}, -0.01)

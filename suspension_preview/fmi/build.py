@@ -16,7 +16,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..errors import SuspensionPreviewError
+from ..errors import FmuBuildError
 
 #: FMU name -> (script, class).
 FMUS = {
@@ -38,10 +38,6 @@ BASE_UNITS = {
 
 _ROOT_ORDER = ["ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions", "LogCategories",
                "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure"]
-
-
-class FmuBuildError(SuspensionPreviewError):
-    """An FMU could not be built, or a built FMU fails validation."""
 
 
 def package_dir():

@@ -21,47 +21,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SuspensionPreviewError
+from ..errors import (AlgebraicLoopError, CosimError, CosimInterrupted, ParameterError, SuspensionPreviewError,
+                      WiringError)
 from ..progress import Progress
 from . import exit_guard
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-
-
-class CosimError(SuspensionPreviewError):
-    """A co-simulation stopped.
-
-    Attributes
-    ----------
-    result : Result or None   the rows computed before it stopped
-    instance : str or None    the FMU instance that failed; None when no single one did (an exchange)
-    phase : str or None       what was running: ``fmi2Instantiate``, ``initialization``, ``initial exchange``,
-                              ``exitInitializationMode``, ``exchange``, ``doStep``, ``terminate``
-    time : float or None      communication point of the failing exchange or step (s)
-    interrupted : bool        the user interrupted the run (Ctrl-C)
-    log : list of (instance, status, message)
-                              the FMUs' own non-OK messages logged while the run failed
-    """
-
-    interrupted = False
-
-    def __init__(self, message, result=None, instance=None, phase=None, time=None, log=()):
-        super().__init__(message)
-        self.result = result
-        self.instance = instance
-        self.phase = phase
-        self.time = time
-        self.log = list(log)
-
-
-class CosimInterrupted(CosimError):
-    """The user interrupted a co-simulation (Ctrl-C); ``result`` holds the completed rows."""
-
-    interrupted = True
-
-
-class AlgebraicLoopError(SuspensionPreviewError):
-    """Outputs that depend on each other through direct feedthrough."""
 
 
 @dataclass
@@ -168,7 +133,7 @@ class Master:
 
     def __init__(self, fmus, step_size, parameters=None, connections=None, log=None, logging_on=True):
         if not (isinstance(step_size, (int, float)) and step_size > 0 and math.isfinite(step_size)):
-            raise SuspensionPreviewError(f"step_size must be > 0, got {step_size!r}")
+            raise ParameterError(f"step_size must be a finite number > 0 (s), got {step_size!r}")
         self.step_size = float(step_size)
         self.parameters = parameters or {}
         self.instances = {}
@@ -198,9 +163,9 @@ class Master:
                             connections.append(((src, v.name), (dst, v.name)))
         for (src, out), (dst, inp) in connections:
             if src not in self.instances or dst not in self.instances:
-                raise SuspensionPreviewError(f"connection {src}.{out} -> {dst}.{inp} names an unknown instance")
+                raise WiringError(f"connection {src}.{out} -> {dst}.{inp} names an unknown instance")
             if self.instances[src].variables.get(out) is None or self.instances[dst].variables.get(inp) is None:
-                raise SuspensionPreviewError(f"connection {src}.{out} -> {dst}.{inp} names an unknown variable")
+                raise WiringError(f"connection {src}.{out} -> {dst}.{inp} names an unknown variable")
         return list(connections)
 
     def _plan(self):

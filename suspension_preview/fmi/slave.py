@@ -25,14 +25,10 @@ import traceback
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from ..errors import SuspensionPreviewError
+from ..errors import FmuError, SuspensionPreviewError
 from ..signals import SIGNALS
 
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
-
-
-class FmuError(Exception):
-    """A user-facing failure inside an FMU: logged without a traceback."""
 
 
 def signal_input(name, note=""):
