@@ -73,9 +73,10 @@ def analyze(design, plant_delay=None):
     # Rows over p of the signals at t_k; u(k) = -Kc xh.
     command = np.concatenate([np.zeros(nt), -Kc])
     force = np.concatenate([truth.force_row, np.zeros(ctrl.dimension)]) + truth.force_direct * command
-    car = sc.vehicle
+    # The plant part of p is its head, so the rows of the car's outputs are their values at the
+    # columns of I (p, 4).
     rows = {
-        "body_acceleration": _pad(car.body_acceleration_row, Aq.shape[0]) + force / car.sprung_mass,
+        "body_acceleration": sc.vehicle.body_acceleration(np.eye(Aq.shape[0], 4), force),
         "suspension_travel": _unit(0, Aq.shape[0]),
         "tire_deflection": _unit(1, Aq.shape[0]),
         "control_force": force,
@@ -159,8 +160,3 @@ def _unit(i, n):
     e[i] = 1.0
     return e
 
-
-def _pad(row, n):
-    out = np.zeros(n)
-    out[: len(row)] = row
-    return out

@@ -8,11 +8,33 @@
 with ``ya = [y; yw]``, ``yw(k) = w1(k+Np) + eta``. The force in effect on ``[t_k, t_k+1]`` is
 ``u(k-l)``. For ``l = 0`` there is no command block, the input acts at once, and ``D_y`` carries
 the direct term ``D u(k)`` of the body-acceleration sensor (zero for ``l > 0``).
+
+:class:`AugmentedSystem` holds the one definition of this structure: the layout of ``xa``, the
+force in effect (:meth:`~AugmentedSystem.force`) and the measurements
+(:meth:`~AugmentedSystem.outputs`). The dense ``Ca, Dy`` are the matrices of ``outputs``, and the
+predictor, the simulator and the analysis read the same methods.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from .discretize import Discretization
+from .vehicle import SENSORS, STATE_NAMES, QuarterCar
+
+#: The measured outputs ``ya``, in the order of ``Ca``'s rows: the car's sensors (eq. 9), then
+#: the look-ahead sensor (eq. 12).
+CHANNELS = tuple(f"measured_{name}" for name in SENSORS) + ("preview_measurement",)
+
+
+_PLANT = len(STATE_NAMES)  # x heads xa
+
+
+def _layout(delay_steps, preview_steps):
+    """``(iu, iw, n)``: index of the first command u(k-l), of the first road element w1(k), dimension."""
+    iu = _PLANT
+    iw = iu + delay_steps
+    return iu, iw, iw + preview_steps + 1
 
 
 @dataclass(frozen=True)
@@ -22,40 +44,67 @@ class AugmentedSystem:
     Attributes
     ----------
     Fa : (n, n), Ga : (n,)      state transition and command input
-    Ca : (3, n), Dy : (3,)      outputs [suspension travel, body acceleration, look-ahead]
-    road_index : int            index of w1(k) in xa
     Wa : float                  variance (m^2/s^2) of the newest preview element, Rw/Ts (eq. 49)
-    Va : (3, 3)                 measurement noise covariance diag(Rv, R_eta)/Ts (eq. 50)
+    Va : (m, m)                 measurement noise covariance diag(Rv, R_eta)/Ts (eq. 50)
     Qa : (n, n), Ra : float, Na : (n,)   per-step cost xa'Qa xa + 2 xa'Na u + Ra u^2
-    force_row : (n,), force_direct : float   the force in effect, ``u(k-l) = force_row xa + force_direct u``
-    delay_steps, preview_steps : int         l and Np
-    sample_time : float                      Ts (s)
+    delay_steps, preview_steps : int     l and Np
+    sample_time : float                  Ts (s)
+    disc : Discretization       the sampled car, whose F, G, H are blocks of Fa and Ga
+    car : QuarterCar            the car, whose sensors are the first channels of ya
+    channels : tuple of str     names of the m measured channels of ya, :data:`CHANNELS`
+    Ca : (m, n), Dy : (m,)      outputs [suspension travel, body acceleration, look-ahead]: the
+                                matrices of :meth:`outputs`
+    force_row : (n,), force_direct : float   the force in effect, ``u(k-l) = force_row xa + force_direct u``:
+                                             the matrices of :meth:`force`
     """
 
     Fa: np.ndarray
     Ga: np.ndarray
-    Ca: np.ndarray
-    Dy: np.ndarray
     Wa: float
     Va: np.ndarray
     Qa: np.ndarray
     Ra: float
     Na: np.ndarray
-    force_row: np.ndarray
-    force_direct: float
     delay_steps: int
     preview_steps: int
     sample_time: float
+    disc: Discretization
+    car: QuarterCar
+    channels: tuple = CHANNELS
+    Ca: np.ndarray = field(init=False)
+    Dy: np.ndarray = field(init=False)
+    force_row: np.ndarray = field(init=False)
+    force_direct: float = field(init=False)
+
+    def __post_init__(self):
+        # Column i of a linear map is its value at the unit vector e_i; the direct term its value
+        # at u = 1 (exact: each entry is one product by 1.0 plus zeros).
+        n = self.dimension
+        units, zero, none, one = np.eye(n), np.zeros((1, n)), np.zeros(n), np.ones(1)
+        object.__setattr__(self, "Ca", np.ascontiguousarray(self.outputs(units, none).T))
+        object.__setattr__(self, "Dy", self.outputs(zero, one)[0])
+        object.__setattr__(self, "force_row", np.ascontiguousarray(self.force(units, none)))
+        object.__setattr__(self, "force_direct", float(self.force(zero, one)[0]))
 
     @property
     def dimension(self):
         """``n = 4 + l + Np + 1``."""
-        return self.Fa.shape[0]
+        return _layout(self.delay_steps, self.preview_steps)[2]
+
+    @property
+    def command_index(self):
+        """Index of the oldest command ``u(k-l)`` in ``xa`` (the command block exists for l > 0 only)."""
+        return _layout(self.delay_steps, self.preview_steps)[0]
 
     @property
     def road_index(self):
         """Index of ``w1(k)`` in ``xa``; the preview block runs from here to the end."""
-        return 4 + self.delay_steps
+        return _layout(self.delay_steps, self.preview_steps)[1]
+
+    @property
+    def lookahead_index(self):
+        """Index of ``w1(k+Np)``, the newest preview element, which the look-ahead sensor reads."""
+        return self.dimension - 1
 
     @property
     def process_noise(self):
@@ -64,9 +113,56 @@ class AugmentedSystem:
         W[-1, -1] = self.Wa
         return W
 
+    def force(self, xa, u):
+        """Force in effect on ``[t_k, t_k+1]`` (N): the oldest command ``u(k-l)``, or ``u(k)`` when l = 0.
 
-def augment(disc, delay_steps, preview_steps, road_intensity, sensor_intensity, preview_intensity,
-            body_acceleration_row, sprung_mass):
+        Parameters
+        ----------
+        xa : (..., n) array     augmented states
+        u : (...) array         commands u(k) (N)
+        """
+        return xa[..., self.command_index] if self.delay_steps else u
+
+    def outputs(self, xa, u):
+        """Noise-free measurements ``ya = Ca xa + Dy u``, shape (..., m), columns :attr:`channels`.
+
+        The car's sensors at the plant part of ``xa`` with the force in effect, then the
+        look-ahead reading ``w1(k+Np)``.
+
+        Parameters
+        ----------
+        xa : (..., n) array     augmented states
+        u : (...) array         commands u(k) (N)
+        """
+        sensors = self.car.outputs(xa[..., :_PLANT], self.force(xa, u))
+        lookahead = xa[..., self.lookahead_index:]
+        return np.concatenate([sensors, lookahead], axis=-1)
+
+    def transition(self, xa, u):
+        """``Fa xa + Ga u`` for a batch, through the shift structure of ``Fa``.
+
+        Parameters
+        ----------
+        xa : (runs, n) array    augmented states xa(k)
+        u : (runs,) array       commands u(k) (N)
+
+        Returns
+        -------
+        (runs, n) array, the noise-free xa(k+1). Cost O(runs n) instead of O(runs n^2).
+        """
+        disc = self.disc
+        iu, iw, n = _layout(self.delay_steps, self.preview_steps)
+        new = np.empty_like(xa)
+        new[:, :iu] = xa[:, :iu] @ disc.F.T + np.outer(self.force(xa, u), disc.G) + np.outer(xa[:, iw], disc.H)
+        if self.delay_steps:
+            new[:, iu:iw - 1] = xa[:, iu + 1:iw]
+            new[:, iw - 1] = u
+        new[:, iw:n - 1] = xa[:, iw + 1:n]
+        new[:, n - 1] = 0.0
+        return new
+
+
+def augment(disc, delay_steps, preview_steps, road_intensity, sensor_intensity, preview_intensity, car):
     """Build the :class:`AugmentedSystem` of a :class:`~.discretize.Discretization`.
 
     Parameters
@@ -80,51 +176,35 @@ def augment(disc, delay_steps, preview_steps, road_intensity, sensor_intensity, 
         Rv diagonal: suspension travel (m^2 s), body acceleration (m^2/s^3).
     preview_intensity : float
         R_eta (m^2/s).
-    body_acceleration_row : (4,) array
-        ``ca`` of ``zs'' = ca x + u / ms``.
-    sprung_mass : float
-        ms (kg).
+    car : QuarterCar
+        The car ``disc`` samples; its sensors are the first channels of ``ya``.
     """
     l, Np, Ts = delay_steps, preview_steps, disc.sample_time
-    n = 4 + l + Np + 1
-    iu, iw = 4, 4 + l  # first command, first road element
+    iu, iw, n = _layout(l, Np)
 
     Fa = np.zeros((n, n))
-    Fa[:4, :4] = disc.F
-    Fa[:4, iw] = disc.H
+    Fa[:iu, :iu] = disc.F
+    Fa[:iu, iw] = disc.H
     Ga = np.zeros(n)
-    force_row = np.zeros(n)
     if l:
-        Fa[:4, iu] = disc.G
+        Fa[:iu, iu] = disc.G
         Fa[iu:iw - 1, iu + 1:iw] = np.eye(l - 1)
         Ga[iw - 1] = 1.0
-        force_row[iu] = 1.0
     else:
-        Ga[:4] = disc.G
+        Ga[:iu] = disc.G
     Fa[iw:n - 1, iw + 1:n] = np.eye(Np)
 
-    Ca = np.zeros((3, n))
-    Ca[0, 0] = 1.0
-    Ca[1, :4] = body_acceleration_row
-    Ca[2, n - 1] = 1.0
-    Dy = np.zeros(3)
-    if l:
-        Ca[1, iu] = 1.0 / sprung_mass
-    else:
-        Dy[1] = 1.0 / sprung_mass
-
     Qa = np.zeros((n, n))
-    Qa[:4, :4] = disc.Q1
+    Qa[:iu, :iu] = disc.Q1
     Na = np.zeros(n)
     if l:
-        Qa[:4, iu] = Qa[iu, :4] = disc.Q12
+        Qa[:iu, iu] = Qa[iu, :iu] = disc.Q12
         Qa[iu, iu] = disc.Q21
         Ra = disc.Q22
     else:
-        Na[:4] = disc.Q12
+        Na[:iu] = disc.Q12
         Ra = disc.Q22 + disc.Q21
 
     Va = np.diag(np.append(np.asarray(sensor_intensity, dtype=float), preview_intensity)) / Ts
-    return AugmentedSystem(Fa=Fa, Ga=Ga, Ca=Ca, Dy=Dy, Wa=road_intensity / Ts, Va=Va, Qa=Qa, Ra=Ra, Na=Na,
-                           force_row=force_row, force_direct=0.0 if l else 1.0,
-                           delay_steps=l, preview_steps=Np, sample_time=Ts)
+    return AugmentedSystem(Fa=Fa, Ga=Ga, Wa=road_intensity / Ts, Va=Va, Qa=Qa, Ra=Ra, Na=Na,
+                           delay_steps=l, preview_steps=Np, sample_time=Ts, disc=disc, car=car)

@@ -6,69 +6,42 @@ feedthrough). :meth:`PreviewController.step` takes ``ya(k)`` and advances the pr
 gain is that of the steady-state predictor for the channels that did arrive.
 """
 
-import weakref
 from math import isfinite
 
 import numpy as np
-import scipy.linalg
 
+from .augment import CHANNELS
 from .errors import ParameterError
 
-_PARTIAL_GAINS = weakref.WeakKeyDictionary()  # design -> {channels: gain}
 
-CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
-
-
-def predict_step(xh, u, y, design, available=None):
+def predict_step(xh, u, y, lqg, available=None, gain=None):
     """One step of eq. 46 for a batch of estimates, using the shift structure of ``Fa``.
 
     Parameters
     ----------
     xh : (runs, n) array      estimates xh(k)
     u : (runs,) array         commands u(k) (N)
-    y : (runs, 3) array       measurements ya(k): travel (m), body acceleration (m/s^2), look-ahead (m/s)
-    design : Design
-    available : (3,) bool array, optional    channels that arrived (default: all)
+    y : (runs, m) array       measurements ya(k) of the channels of ``lqg.system.channels``:
+                              travel (m), body acceleration (m/s^2), look-ahead (m/s)
+    lqg : Design
+    available : (m,) bool array, optional    channels that arrived (default: all)
+    gain : (n, k) array, optional
+        Predictor gain of the ``k`` available channels, if already at hand (default:
+        ``lqg.predictor_gain(available)``).
 
     Returns
     -------
     (runs, n) array, xh(k+1). Cost O(runs n) instead of O(runs n^2).
     """
-    disc, system = design.disc, design.system
-    car = design.scenario.vehicle
-    l, n = system.delay_steps, system.dimension
-    iw = 4 + l
-    plant = xh[:, :4]
-    applied = xh[:, 4] if l else u  # force the model believes in effect on [t_k, t_k+1]
-    predicted = np.stack([plant[:, 0], plant @ car.body_acceleration_row + applied / car.sprung_mass,
-                          xh[:, n - 1]], axis=1)
-    new = np.empty_like(xh)
-    new[:, :4] = plant @ disc.F.T + np.outer(applied, disc.G) + np.outer(xh[:, iw], disc.H)
-    if l:
-        new[:, 4:iw - 1] = xh[:, 5:iw]
-        new[:, iw - 1] = u
-    new[:, iw:n - 1] = xh[:, iw + 1:n]
-    new[:, n - 1] = 0.0
+    system = lqg.system
+    new = system.transition(xh, u)
+    innovation = y - system.outputs(xh, u)
     if available is None or available.all():
-        return new + (y - predicted) @ design.Ke.T
+        return new + innovation @ lqg.Ke.T
     if not available.any():
         return new
-    return new + (y[:, available] - predicted[:, available]) @ _partial_gain(design, available).T
-
-
-def _partial_gain(design, available):
-    """Predictor gain ``Fa Pe Cs' (Cs Pe Cs' + Vs)^-1`` for the subset ``available`` of channels."""
-    cache = _PARTIAL_GAINS.setdefault(design, {})
-    key = tuple(bool(a) for a in available)
-    if key not in cache:
-        s = design.system
-        Cs = s.Ca[available]
-        PeCt = design.Pe @ Cs.T
-        gain = s.Fa @ scipy.linalg.solve(Cs @ PeCt + s.Va[np.ix_(available, available)], PeCt.T,
-                                         assume_a="pos").T
-        gain.setflags(write=False)
-        cache[key] = gain
-    return cache[key]
+    gain = lqg.predictor_gain(available) if gain is None else gain
+    return new + innovation[:, available] @ gain.T
 
 
 class PreviewController:
@@ -98,6 +71,7 @@ class PreviewController:
         self._spare = np.zeros(n + 3)
         self._heads = {id(self._z): self._z[:n + 1], id(self._spare): self._spare[:n + 1]}
         self._product = self._W.dot
+        self._gains = {}  # available channels -> predictor gain, for the steps with a dropout
         self.reset()
 
     def reset(self):
@@ -132,7 +106,11 @@ class PreviewController:
         y = (measured_suspension_travel, measured_body_acceleration, preview_measurement)
         available = np.isfinite(np.array(y, dtype=float))
         measured = np.where(available, np.array(y, dtype=float), 0.0)
-        xh = predict_step(z[None, :n], np.array([self.command]), measured[None, :], self.design, available)[0]
+        key = tuple(available.tolist())
+        if key not in self._gains:
+            self._gains[key] = self.design.predictor_gain(available)
+        xh = predict_step(z[None, :n], np.array([self.command]), measured[None, :], self.design, available,
+                          self._gains[key])[0]
         z[:n] = xh
         self.command = -float(self.design.Kc @ xh)
         for i, ok in enumerate(available):

@@ -58,6 +58,11 @@ class Design:
         """``Np``."""
         return self.system.preview_steps
 
+    def predictor_gain(self, channels=None):
+        """The predictor gain for the measured ``channels`` only (default all: :attr:`Ke`); see
+        :func:`predictor_gain`."""
+        return predictor_gain(self.system, self.Pe, channels)
+
 
 def design(scenario=None):
     """Design the delay-aware preview LQG for ``scenario`` (default: the paper's values).
@@ -86,7 +91,7 @@ def system_for(scenario, delay_steps, disc=None):
     disc = discretize(scenario.vehicle, c.weights, c.sample_time) if disc is None else disc
     rw = road_rate_intensity(scenario.road.roughness_value, scenario.road.speed)
     return augment(disc, delay_steps, c.preview_steps, rw, (n.suspension_travel, n.body_acceleration),
-                   n.preview, scenario.vehicle.body_acceleration_row, scenario.vehicle.sprung_mass)
+                   n.preview, scenario.vehicle)
 
 
 def lqg_gains(system):
@@ -101,9 +106,30 @@ def lqg_gains(system):
     PcGa = Pc @ Ga
     Kc = (PcGa.T @ Fa + system.Na[None, :]).ravel() / (system.Ra + (Ga.T @ PcGa).item())
     Pe = scipy.linalg.solve_discrete_are(Fa.T, Ca.T, system.process_noise, system.Va)
-    PeCt = Pe @ Ca.T
-    Ke = Fa @ scipy.linalg.solve(Ca @ PeCt + system.Va, PeCt.T, assume_a="pos").T
-    return Kc, Ke, Pc, Pe
+    return Kc, predictor_gain(system, Pe), Pc, Pe
+
+
+def predictor_gain(system, Pe, channels=None):
+    """Predictor gain ``Fa Pe Cs' (Cs Pe Cs' + Vs)^-1`` (eq. 47) for a subset of the measured channels.
+
+    Parameters
+    ----------
+    system : AugmentedSystem
+    Pe : (n, n) array
+        Filter DARE solution (the predicted error covariance).
+    channels : (m,) bool array or sequence of int, optional
+        The rows of ``Ca`` that are measured (``Cs``, ``Vs`` their rows and columns of ``Ca``
+        and ``Va``); default all: the design's ``Ke``.
+
+    Returns
+    -------
+    (n, len(channels)) array
+    """
+    Cs, Vs = system.Ca, system.Va
+    if channels is not None:
+        Cs, Vs = Cs[channels], Vs[np.ix_(channels, channels)]
+    PeCt = Pe @ Cs.T
+    return system.Fa @ scipy.linalg.solve(Cs @ PeCt + Vs, PeCt.T, assume_a="pos").T
 
 
 def performance_index(system, Kc, Pc, Pe):

@@ -64,15 +64,16 @@ class QuarterCarPlant:
         """Truth and sensors at ``t_k`` (SI units), as a dict keyed by :data:`OUTPUTS`."""
         x = self.state
         force = self.force(command)
-        acceleration = float(self.car.body_acceleration_row @ x) + force / self.car.sprung_mass
+        truth = self.car.outputs(x, force)  # the sensors' readings without noise
+        readings = truth + self.noise
         wheel = x[1] + road_height
         return {
-            "body_acceleration": acceleration,
+            "body_acceleration": float(truth[1]),
             "suspension_travel": float(x[0]),
             "tire_deflection": float(x[1]),
             "control_force": force,
-            "measured_suspension_travel": float(x[0] + self.noise[0]),
-            "measured_body_acceleration": acceleration + float(self.noise[1]),
+            "measured_suspension_travel": float(readings[0]),
+            "measured_body_acceleration": float(readings[1]),
             "body_displacement": float(x[0] + wheel),
             "wheel_displacement": float(wheel),
         }

@@ -108,33 +108,33 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
     return _run(design, lt, heights, rates, sensors, eta, steps, passive)
 
 
-def _run(design, lt, heights, rates, sensors, eta, steps, passive):
-    disc, car = design.disc, design.scenario.vehicle
+def _run(lqg, lt, heights, rates, sensors, eta, steps, passive):
+    disc, car = lqg.disc, lqg.scenario.vehicle
     F, G, H = disc.F, disc.G, disc.H
-    ca, ms = car.body_acceleration_row, car.sprung_mass
-    Kc, Np = design.Kc, design.preview_steps
+    Kc, Np = lqg.Kc, lqg.preview_steps
     runs = rates.shape[0]
 
     x = np.zeros((runs, 4))
     commands = np.zeros((runs, lt))      # u(k-lt) ... u(k-1) of the plant's actuator
-    xh = np.zeros((runs, design.system.dimension))
+    xh = np.zeros((runs, lqg.system.dimension))
     out = {name: np.empty((runs, steps)) for name in SIGNALS}
     preview = rates[:, Np:Np + steps] + eta
     for k in range(steps):
         u = np.zeros(runs) if passive else -(xh @ Kc)
         force = commands[:, 0] if lt else u
-        acceleration = x @ ca + force / ms
-        y = np.stack([x[:, 0] + sensors[:, k, 0], acceleration + sensors[:, k, 1], preview[:, k]], axis=1)
+        truth = car.outputs(x, force)
+        readings = truth + sensors[:, k]
         out["control_command"][:, k] = u
         out["control_force"][:, k] = force
-        out["body_acceleration"][:, k] = acceleration
+        out["body_acceleration"][:, k] = truth[:, 1]
         out["suspension_travel"][:, k] = x[:, 0]
         out["tire_deflection"][:, k] = x[:, 1]
-        out["measured_suspension_travel"][:, k] = y[:, 0]
-        out["measured_body_acceleration"][:, k] = y[:, 1]
+        out["measured_suspension_travel"][:, k] = readings[:, 0]
+        out["measured_body_acceleration"][:, k] = readings[:, 1]
 
         if not passive:
-            xh = predict_step(xh, u, y, design)
+            y = np.column_stack([readings, preview[:, k]])  # ya, in the order of CHANNELS
+            xh = predict_step(xh, u, y, lqg)
         x = x @ F.T + np.outer(force, G) + np.outer(rates[:, k], H)
         if lt:
             commands[:, :-1] = commands[:, 1:]
@@ -142,4 +142,4 @@ def _run(design, lt, heights, rates, sensors, eta, steps, passive):
     out["road_height"][:] = heights[:, :steps]
     out["road_rate"][:] = rates[:, :steps]
     out["preview_measurement"][:] = preview
-    return Trajectories(time=design.sample_time * np.arange(steps), signals=out)
+    return Trajectories(time=lqg.sample_time * np.arange(steps), signals=out)

@@ -6,7 +6,8 @@ acts ``lambda`` seconds after it was commanded:
 
 .. math::  \\dot x = A x + B u(t - \\lambda) + E w_1, \\qquad w_1 = \\dot z_0
 
-Measurements ``y = [zs - zu, zs''] + v = C x + D u(t - lambda) + v``.
+Measurements ``y = [zs - zu, zs''] + v = C x + D u(t - lambda) + v`` (:meth:`QuarterCar.outputs`,
+the one definition of the sensors: ``C`` and ``D`` are its matrices).
 """
 
 from dataclasses import dataclass
@@ -17,6 +18,9 @@ from .errors import check_nonnegative, check_positive
 
 #: Order of the plant state, for readers of index arithmetic.
 STATE_NAMES = ("suspension_travel", "tire_deflection", "body_velocity", "wheel_velocity")
+
+#: What the car's sensors measure (eq. 9), in the order of :meth:`QuarterCar.outputs` and of ``C``'s rows.
+SENSORS = ("suspension_travel", "body_acceleration")
 
 
 @dataclass(frozen=True)
@@ -55,9 +59,25 @@ class QuarterCar:
 
     @property
     def body_acceleration_row(self):
-        """``ca`` with ``zs'' = ca x + u(t - lambda) / ms``, shape (4,)."""
+        """``ca``, the state part of the body acceleration (:meth:`body_acceleration`), shape (4,) (1/s^2, 1/s)."""
         ms, ks, cs = self.sprung_mass, self.suspension_stiffness, self.suspension_damping
         return np.array([-ks / ms, 0.0, -cs / ms, cs / ms])
+
+    def body_acceleration(self, x, force):
+        """``zs'' = ca x + force / ms`` (m/s^2) for states ``x`` (..., 4) and forces in effect (...) (N)."""
+        return x @ self.body_acceleration_row + force / self.sprung_mass
+
+    def outputs(self, x, force):
+        """Noise-free sensor outputs ``y = C x + D force`` (eq. 11), shape (..., 2), columns :data:`SENSORS`.
+
+        Parameters
+        ----------
+        x : (..., 4) array
+            Plant states (m, m, m/s, m/s).
+        force : float or (...) array
+            Force in effect, ``u(t - lambda)`` (N).
+        """
+        return np.stack([x[..., 0], self.body_acceleration(x, force)], axis=-1)
 
     def matrices(self):
         """Continuous-time ``A (4, 4), B (4,), E (4,), C (2, 4), D (2,)`` of eqs. 3 and 11."""
@@ -72,8 +92,9 @@ class QuarterCar:
         ])
         B = np.array([0.0, 0.0, 1.0 / ms, -1.0 / mu])
         E = np.array([0.0, -1.0, 0.0, 0.0])
-        C = np.vstack([[1.0, 0.0, 0.0, 0.0], ca])
-        D = np.array([0.0, 1.0 / ms])
+        # The matrices of outputs(): columns at the unit states, the direct term at a unit force.
+        C = np.ascontiguousarray(self.outputs(np.eye(4), 0.0).T)
+        D = self.outputs(np.zeros(4), 1.0)
         return A, B, E, C, D
 
     @property

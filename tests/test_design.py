@@ -53,3 +53,38 @@ def test_design_is_cached_on_its_inputs(paper):
     assert a.Kc is b.Kc
     c = design(paper.replace(noise__preview=1e-3))
     assert c.Kc is not a.Kc
+
+
+@pytest.mark.parametrize("l, Np", [(0, 0), (0, 10), (1, 0), (5, 30)])
+def test_measurement_matrices_are_those_of_eqs_9_to_12(paper, l, Np):
+    """Ca, Dy (derived from the one measurement model) against the equations written out."""
+    s = design(with_steps(paper, l, Np)).system
+    car = paper.vehicle
+    ca, ms = car.body_acceleration_row, car.sprung_mass
+    Ca, Dy = np.zeros((3, s.dimension)), np.zeros(3)
+    Ca[0, 0] = 1.0
+    Ca[1, :4] = ca
+    Ca[2, 4 + l + Np] = 1.0
+    if l:
+        Ca[1, 4] = 1.0 / ms
+    else:
+        Dy[1] = 1.0 / ms
+    np.testing.assert_array_equal(s.Ca, Ca)
+    np.testing.assert_array_equal(s.Dy, Dy)
+    _, _, _, C, D = car.matrices()
+    np.testing.assert_array_equal(C, [[1.0, 0.0, 0.0, 0.0], ca])
+    np.testing.assert_array_equal(D, [0.0, 1.0 / ms])
+
+
+@pytest.mark.parametrize("l, Np", [(0, 0), (0, 10), (1, 0), (5, 30)])
+def test_structured_steps_equal_the_dense_matrices(paper, l, Np):
+    """What the predictor uses (shift structure) against Fa, Ga, Ca, Dy, to rounding (1e-14 of the
+    largest term: the two sum the same products in another order)."""
+    s = design(with_steps(paper, l, Np)).system
+    rng = np.random.default_rng(1)
+    xa, u = rng.standard_normal((7, s.dimension)), 1e3 * rng.standard_normal(7)
+    dense = xa @ s.Fa.T + np.outer(u, s.Ga)
+    np.testing.assert_allclose(s.transition(xa, u), dense, rtol=0, atol=1e-14 * np.abs(dense).max())
+    dense = xa @ s.Ca.T + np.outer(u, s.Dy)
+    np.testing.assert_allclose(s.outputs(xa, u), dense, rtol=0, atol=1e-14 * np.abs(dense).max())
+    np.testing.assert_array_equal(s.force(xa, u), xa @ s.force_row + s.force_direct * u)
