@@ -1,7 +1,7 @@
 """Benchmark: the whole design against the bare scipy DARE pair, and the batched simulator.
 
 Run ``python benchmarks/design.py``. Prints, for (l, Np) = (5, 30), (30, 100), (60, 100), the best
-of several runs of our design (discretization, augmentation, both DAREs, gains, J; cache bypassed)
+of several runs of our design (discretization, augmentation, both DAREs, gains, J; uncached, ``design_lqg``)
 and of the two ``scipy.linalg.solve_discrete_are`` calls alone on the same matrices, and their
 ratio; then 1000 seeds of the paper's 10 s scenario through the batched simulator.
 """
@@ -12,7 +12,7 @@ import numpy as np
 import scipy.linalg
 
 from suspension_preview import Scenario, design, simulate
-from suspension_preview.lqg import _design_cached, _design_key
+from suspension_preview.lqg import design_lqg
 
 
 def best_of_interleaved(a, b, repeat):
@@ -31,7 +31,6 @@ def main():
     print(f"{'(l, Np)':>10} {'n':>4} {'design (s)':>11} {'DARE pair (s)':>14} {'ratio':>6}")
     for l, Np in [(5, 30), (30, 100), (60, 100)]:
         sc = paper.replace(controller__delay=l * 0.01, controller__preview=Np * 0.01)
-        key = _design_key(sc)
         s = design(sc).system
         repeat = 21 if s.dimension < 100 else 11
 
@@ -39,8 +38,8 @@ def main():
             scipy.linalg.solve_discrete_are(s.Fa, s.Ga[:, None], s.Qa, np.array([[s.Ra]]))
             scipy.linalg.solve_discrete_are(s.Fa.T, s.Ca.T, s.process_noise, s.Va)
 
-        def whole_design(key=key):
-            return _design_cached.__wrapped__(key)
+        def whole_design(sc=sc):
+            return design_lqg(sc)
 
         ours, bare = best_of_interleaved(whole_design, dare_pair, repeat)
         print(f"{str((l, Np)):>10} {s.dimension:>4} {ours:>11.4f} {bare:>14.4f} {ours / bare:>6.2f}")

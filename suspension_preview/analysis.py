@@ -15,8 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lqg import system_for
+from .discretize import discretize
 from .errors import steps_of
+from .lqg import system_for
+from .road import road_rate_intensity
 from .scenario import Scenario
 from .signals import PERFORMANCE
 
@@ -47,19 +49,28 @@ class ClosedLoop:
     covariance: np.ndarray = None
 
 
-def analyze(design, plant_delay=None):
-    """Closed loop of ``design`` on a plant whose actuator delay is ``plant_delay`` (s).
+def analyze(lqg, plant_delay=None):
+    """Closed loop of the design ``lqg`` on a plant whose actuator delay is ``plant_delay`` (s).
 
     ``plant_delay`` defaults to the scenario's true delay (``plant.delay``, itself defaulting
     to the design's delay).
+
+    Parameters
+    ----------
+    lqg : Design
+    plant_delay : float, optional
+
+    Returns
+    -------
+    ClosedLoop
     """
-    sc = design.scenario
-    ts = design.sample_time
+    sc = lqg.scenario
+    ts = lqg.sample_time
     plant_delay = sc.true_delay if plant_delay is None else plant_delay
     lt = steps_of("plant.delay", plant_delay, ts)
-    truth = design.system if lt == design.delay_steps else system_for(sc, lt, design.disc)
-    ctrl = design.system
-    Kc, Ke = design.Kc, design.Ke
+    truth = lqg.system if lt == lqg.delay_steps else system_for(sc, lt, lqg.disc)
+    ctrl = lqg.system
+    Kc, Ke = lqg.Kc, lqg.Ke
     nt = truth.dimension
 
     Aq = np.block([
@@ -88,30 +99,34 @@ def analyze(design, plant_delay=None):
     except ArithmeticError:  # marginal: the bound is just below 1 but the sum does not settle
         P = None
     if P is None:
-        return ClosedLoop(False, radius, {s: math.inf for s in SIGNALS}, math.inf, design.delay_steps, lt)
+        return ClosedLoop(False, radius, {s: math.inf for s in SIGNALS}, math.inf, lqg.delay_steps, lt)
     rms = {name: math.sqrt(max(float(r @ P @ r), 0.0)) for name, r in rows.items()}
     # True cost in the plant's own coordinates (eq. 42): E[xt'Qa xt + 2 xt'Na u + Ra u^2] / Ts.
     Pxx = P[:nt, :nt]
     Pxu = P[:nt] @ command
     Puu = float(command @ P @ command)
     cost = (np.sum(truth.Qa * Pxx) + 2.0 * truth.Na @ Pxu + truth.Ra * Puu) / ts
-    return ClosedLoop(True, radius, rms, float(cost), design.delay_steps, lt, P)
+    return ClosedLoop(True, radius, rms, float(cost), lqg.delay_steps, lt, P)
 
 
 def passive(scenario=None):
     """Steady-state RMS of the passive car (u = 0) on the same discrete road model.
 
+    Only the sampled car and the road are needed: ``x(k+1) = F x + H w1(k)`` with ``w1(k)`` of
+    variance ``Wa = Rw / Ts`` (eq. 49), as in the augmented model.
+
     Returns a dict of ``body_acceleration`` (m/s^2), ``suspension_travel`` and
     ``tire_deflection`` (m); inf for an undamped car, whose response grows without bound.
     """
-    from .lqg import design
-
-    d = design(Scenario() if scenario is None else scenario)
-    F, H = d.disc.F, d.disc.H
+    sc = Scenario() if scenario is None else scenario
+    c, r = sc.controller, sc.road
+    disc = discretize(sc.vehicle, c.weights, c.sample_time)
+    F, H = disc.F, disc.H
     if max(abs(np.linalg.eigvals(F))) >= 1.0 - 1e-12:  # an undamped car: no steady state
         return {name: math.inf for name in SIGNALS[:3]}
-    P = steady_covariance(F, np.outer(H, H) * d.system.Wa)
-    ca = d.scenario.vehicle.body_acceleration_row
+    variance = road_rate_intensity(r.roughness_value, r.speed) / disc.sample_time  # Wa of eq. 49
+    P = steady_covariance(F, np.outer(H, H) * variance)
+    ca = sc.vehicle.body_acceleration_row
     return {
         "body_acceleration": math.sqrt(float(ca @ P @ ca)),
         "suspension_travel": math.sqrt(P[0, 0]),

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .discretize import Discretization
+from .readonly import freeze_arrays
 from .vehicle import SENSORS, STATE_NAMES, QuarterCar
 
 #: The measured outputs ``ya``, in the order of ``Ca``'s rows: the car's sensors (eq. 9), then
@@ -56,6 +57,8 @@ class AugmentedSystem:
                                 matrices of :meth:`outputs`
     force_row : (n,), force_direct : float   the force in effect, ``u(k-l) = force_row xa + force_direct u``:
                                              the matrices of :meth:`force`
+
+    The arrays are read-only (copies of those given).
     """
 
     Fa: np.ndarray
@@ -85,6 +88,7 @@ class AugmentedSystem:
         object.__setattr__(self, "Dy", self.outputs(zero, one)[0])
         object.__setattr__(self, "force_row", np.ascontiguousarray(self.force(units, none)))
         object.__setattr__(self, "force_direct", float(self.force(zero, one)[0]))
+        freeze_arrays(self)
 
     @property
     def dimension(self):
@@ -108,9 +112,10 @@ class AugmentedSystem:
 
     @property
     def process_noise(self):
-        """Full process-noise covariance ``Wa`` (n, n), nonzero on the newest preview element."""
+        """Full process-noise covariance ``Wa`` (n, n), nonzero on the newest preview element (read-only)."""
         W = np.zeros((self.dimension, self.dimension))
         W[-1, -1] = self.Wa
+        W.setflags(write=False)
         return W
 
     def force(self, xa, u):

@@ -54,13 +54,13 @@ class PreviewController:
 
     Parameters
     ----------
-    design : Design
-        The designed controller (see :func:`suspension_preview.design`).
+    lqg : Design
+        The designed controller (see :func:`suspension_preview.design`), kept as :attr:`design`.
     """
 
-    def __init__(self, design):
-        self.design = design
-        s, Kc, Ke = design.system, design.Kc, design.Ke
+    def __init__(self, lqg):
+        self.design = lqg
+        s, Kc, Ke = lqg.system, lqg.Kc, lqg.Ke
         n = s.dimension
         M = s.Fa - np.outer(s.Ga, Kc) - Ke @ (s.Ca - np.outer(s.Dy, Kc))
         self._W = np.vstack([np.hstack([M, Ke]), np.hstack([-Kc @ M, -Kc @ Ke])[None, :]])

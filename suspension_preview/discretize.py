@@ -14,6 +14,7 @@ import numpy as np
 
 from .cost import cost_matrices
 from .errors import ParameterError, check_positive
+from .readonly import freeze_arrays
 
 #: Taylor terms kept on tau; with ||A tau|| <= 0.1 the first dropped term is below 1e-18.
 _TAYLOR_ORDER = 12
@@ -35,6 +36,8 @@ class Discretization:
     Q21 : float     int G' Q G + 2 B' Z' N + R21 Ts
     Q22 : float     R22 Ts
     sample_time : float   Ts (s)
+
+    The arrays are read-only (copies of those given).
     """
 
     F: np.ndarray
@@ -47,6 +50,9 @@ class Discretization:
     Q21: float
     Q22: float
     sample_time: float
+
+    def __post_init__(self):
+        freeze_arrays(self)
 
 
 def precise_integration(A, Q, sample_time, doublings=10):

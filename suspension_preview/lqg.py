@@ -2,6 +2,10 @@
 
 ``u(k) = -Kc xh(k)`` with the one-step Kalman predictor
 ``xh(k+1) = Fa xh + Ga u + Ke (ya - Ca xh - Dy u)``, ``xh(0) = 0``.
+
+:func:`design_lqg` is the computation, a pure function of the scenario; :func:`design` is the
+same with a cache on the inputs that matter. A design's arrays are read-only, so the cached
+design that many callers share cannot be changed by one of them.
 """
 
 import dataclasses
@@ -13,6 +17,7 @@ import scipy.linalg
 
 from .augment import AugmentedSystem, augment
 from .discretize import Discretization, discretize
+from .readonly import freeze_arrays, read_only
 from .road import road_rate_intensity
 from .scenario import ControllerSettings, NoiseSettings, RoadSettings, Scenario
 
@@ -31,6 +36,8 @@ class Design:
     Pc, Pe : (n, n)               control and filter DARE solutions
     performance_index : float     J of eq. 51 (cost units per second)
     road_intensity : float        Rw (m^2/s)
+
+    The arrays are read-only (here and in ``disc`` and ``system``).
     """
 
     scenario: Scenario
@@ -42,6 +49,9 @@ class Design:
     Pe: np.ndarray
     performance_index: float
     road_intensity: float
+
+    def __post_init__(self):
+        freeze_arrays(self)
 
     @property
     def sample_time(self):
@@ -65,11 +75,12 @@ class Design:
 
 
 def design(scenario=None):
-    """Design the delay-aware preview LQG for ``scenario`` (default: the paper's values).
+    """Design the delay-aware preview LQG for ``scenario`` (default: the paper's values), cached.
 
-    The result is cached on the inputs that matter to the design (vehicle, road roughness and
-    speed, sample time, delay, preview, weights, noise intensities), so a second call with the
-    same inputs does not solve the Riccati equations again.
+    The same as :func:`design_lqg`, cached on the inputs that matter to the design (vehicle,
+    road roughness and speed, sample time, delay, preview, weights, noise intensities): a second
+    call with the same inputs does not solve the Riccati equations again. The result's
+    ``scenario`` is the one given.
 
     Parameters
     ----------
@@ -80,9 +91,32 @@ def design(scenario=None):
     Design
     """
     scenario = Scenario() if scenario is None else scenario
-    key = _design_key(scenario)
-    cached = _design_cached(key)
-    return cached if cached.scenario == scenario else _with_scenario(cached, scenario)
+    cached = _cached_design(_design_inputs(scenario))
+    return cached if cached.scenario == scenario else dataclasses.replace(cached, scenario=scenario)
+
+
+def design_lqg(scenario=None):
+    """Design the delay-aware preview LQG for ``scenario`` (default: the paper's values), uncached.
+
+    Discretization (eqs. 20-39), augmentation (eqs. 40-42), both DAREs and the gains (eqs.
+    43-48) and J (eq. 51). Only the design's inputs of ``scenario`` are used (see :func:`design`).
+
+    Parameters
+    ----------
+    scenario : Scenario, optional
+
+    Returns
+    -------
+    Design
+    """
+    scenario = Scenario() if scenario is None else scenario
+    c, r = scenario.controller, scenario.road
+    disc = discretize(scenario.vehicle, c.weights, c.sample_time)
+    system = system_for(scenario, c.delay_steps, disc)
+    Kc, Ke, Pc, Pe = lqg_gains(system)
+    return Design(scenario=scenario, disc=disc, system=system, Kc=Kc, Ke=Ke, Pc=Pc, Pe=Pe,
+                  performance_index=performance_index(system, Kc, Pc, Pe),
+                  road_intensity=road_rate_intensity(r.roughness_value, r.speed))
 
 
 def system_for(scenario, delay_steps, disc=None):
@@ -129,7 +163,7 @@ def predictor_gain(system, Pe, channels=None):
     if channels is not None:
         Cs, Vs = Cs[channels], Vs[np.ix_(channels, channels)]
     PeCt = Pe @ Cs.T
-    return system.Fa @ scipy.linalg.solve(Cs @ PeCt + Vs, PeCt.T, assume_a="pos").T
+    return read_only(system.Fa @ scipy.linalg.solve(Cs @ PeCt + Vs, PeCt.T, assume_a="pos").T)
 
 
 def performance_index(system, Kc, Pc, Pe):
@@ -138,30 +172,20 @@ def performance_index(system, Kc, Pc, Pe):
     return (Pc[-1, -1] * system.Wa + weight * float(Kc @ Pe @ Kc)) / system.sample_time
 
 
-def _design_key(scenario):
+def _design_inputs(scenario):
+    """What a design depends on, as a hashable key."""
     c, n, r = scenario.controller, scenario.noise, scenario.road
     return (scenario.vehicle, c.weights, c.sample_time, c.delay_steps, c.preview_steps,
             r.roughness_value, r.speed, n.suspension_travel, n.body_acceleration, n.preview)
 
 
 @functools.lru_cache(maxsize=32)
-def _design_cached(key):
-    car, weights, ts, l, np_steps, roughness, speed, rv1, rv2, reta = key
-    scenario = Scenario(
+def _cached_design(inputs):
+    """:func:`design_lqg` of the scenario made of ``inputs`` alone (the defaults elsewhere)."""
+    car, weights, ts, l, np_steps, roughness, speed, rv1, rv2, reta = inputs
+    return design_lqg(Scenario(
         vehicle=car,
         road=RoadSettings(speed=speed, roughness=roughness),
         controller=ControllerSettings(sample_time=ts, delay=l * ts, preview=np_steps * ts, weights=weights),
         noise=NoiseSettings(suspension_travel=rv1, body_acceleration=rv2, preview=reta),
-    )
-    disc = discretize(car, weights, ts)
-    system = system_for(scenario, l, disc)
-    Kc, Ke, Pc, Pe = lqg_gains(system)
-    for array in (Kc, Ke, Pc, Pe):
-        array.setflags(write=False)
-    return Design(scenario=scenario, disc=disc, system=system, Kc=Kc, Ke=Ke, Pc=Pc, Pe=Pe,
-                  performance_index=performance_index(system, Kc, Pc, Pe),
-                  road_intensity=road_rate_intensity(roughness, speed))
-
-
-def _with_scenario(cached, scenario):
-    return dataclasses.replace(cached, scenario=scenario)
+    ))

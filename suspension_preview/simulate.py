@@ -72,12 +72,12 @@ def road_samples(scenario, seeds, count):
     return np.tile(heights, (len(seeds), 1)), np.tile(rates, (len(seeds), 1))
 
 
-def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False):
-    """Simulate runs of ``design``'s controller on its scenario's plant and road.
+def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False):
+    """Simulate runs of the design ``lqg``'s controller on its scenario's plant and road.
 
     Parameters
     ----------
-    design : Design
+    lqg : Design
     steps : int, optional
         Number of samples (default: the scenario's duration / Ts).
     road_seeds, noise_seeds : sequences of int, optional
@@ -91,7 +91,7 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
     -------
     Trajectories
     """
-    sc = design.scenario
+    sc = lqg.scenario
     steps = sc.steps if steps is None else steps
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"steps must be an integer >= 1, got {steps!r}")
@@ -100,12 +100,12 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
     if len(noise_seeds) != len(road_seeds):
         raise ParameterError(f"noise_seeds must have one seed per road seed ({len(road_seeds)}), "
                              f"got {len(noise_seeds)}")
-    ts = design.sample_time
+    ts = lqg.sample_time
     lt = steps_of("plant.delay", sc.true_delay if plant_delay is None else plant_delay, ts)
-    Np = design.preview_steps
+    Np = lqg.preview_steps
     heights, rates = road_samples(sc, road_seeds, steps + Np)
     sensors, eta = sensor_noise(sc, noise_seeds, steps)
-    return _run(design, lt, heights, rates, sensors, eta, steps, passive)
+    return _run(lqg, lt, heights, rates, sensors, eta, steps, passive)
 
 
 def _run(lqg, lt, heights, rates, sensors, eta, steps, passive):

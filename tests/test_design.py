@@ -1,11 +1,14 @@
 """LQG design: gains against python-control, eq. 51 against the closed-loop covariance, Tp trends."""
 
+import dataclasses
+
 import numpy as np
 import pytest
+import scipy.linalg
 
 import control
 from suspension_preview.analysis import analyze
-from suspension_preview.lqg import design
+from suspension_preview.lqg import design, design_lqg
 
 from conftest import with_steps
 
@@ -47,12 +50,55 @@ def test_preview_helps_once_it_covers_the_delay_then_saturates(paper, l):
     assert J[previews.index(previews[-1] - 40)] - J[-1] <= 0.02 * J[0]
 
 
-def test_design_is_cached_on_its_inputs(paper):
-    a = design(paper)
-    b = design(paper.replace(duration=20.0, road__seed=7))  # not design inputs
-    assert a.Kc is b.Kc
-    c = design(paper.replace(noise__preview=1e-3))
-    assert c.Kc is not a.Kc
+def test_cached_design_equals_the_uncached_one(paper):
+    """design() gives what design_lqg() computes, for the caller's scenario; inputs that are not
+    design inputs do not change it, a design input does."""
+    other = paper.replace(duration=20.0, road__seed=7)  # not design inputs
+    cached, fresh = design(other), design_lqg(other)
+    assert cached.scenario == other
+    for name in ("Kc", "Ke", "Pc", "Pe"):
+        np.testing.assert_array_equal(getattr(cached, name), getattr(fresh, name), err_msg=name)
+    np.testing.assert_array_equal(cached.system.Fa, fresh.system.Fa)
+    assert cached.performance_index == fresh.performance_index
+    changed = paper.replace(noise__preview=1e-3)
+    assert not np.array_equal(design(changed).Ke, cached.Ke)
+    np.testing.assert_array_equal(design(changed).Ke, design_lqg(changed).Ke)
+
+
+def test_design_solves_once_per_set_of_inputs(paper, monkeypatch):
+    calls = []
+    solve = scipy.linalg.solve_discrete_are
+    monkeypatch.setattr(scipy.linalg, "solve_discrete_are", lambda *a, **k: calls.append(1) or solve(*a, **k))
+    sc = paper.replace(noise__preview=7.7e-4)  # inputs no other test designs for
+    design(sc)
+    assert len(calls) == 2  # the control and the filter DARE
+    design(sc.replace(duration=3.0, noise__seed=11))
+    assert len(calls) == 2
+    design_lqg(sc)
+    assert len(calls) == 4
+
+
+def _arrays(obj, path):
+    """(path, array) of every array field of a dataclass and of the dataclasses inside it."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if isinstance(value, np.ndarray):
+            yield f"{path}.{f.name}", value
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            yield from _arrays(value, f"{path}.{f.name}")
+
+
+@pytest.mark.parametrize("make", [design, design_lqg])
+def test_a_design_cannot_be_changed_in_place(paper, make):
+    """Every array of a design is read-only: the cached design is shared by every caller."""
+    d = make(with_steps(paper, 2, 3))
+    arrays = dict(_arrays(d, "design"))
+    arrays["design.system.process_noise"] = d.system.process_noise
+    arrays["design.predictor_gain"] = d.predictor_gain([0, 2])
+    assert {"design.Kc", "design.system.Fa", "design.system.Ca", "design.disc.F"} <= arrays.keys()
+    for path, array in arrays.items():
+        with pytest.raises(ValueError, match="read-only"):
+            array[(0,) * array.ndim] += 1.0
 
 
 @pytest.mark.parametrize("l, Np", [(0, 0), (0, 10), (1, 0), (5, 30)])

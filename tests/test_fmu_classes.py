@@ -93,11 +93,19 @@ def test_do_step_failure_is_discard_and_sticks():
     assert any("communication step must equal" in m.msg for m in ctrl.log_queue)
 
 
-def test_design_is_shared_between_instances():
-    a, _ = start("controller", {}, "a")
-    b, _ = start("controller", {}, "b")
-    assert a.controller.design.Kc is b.controller.design.Kc
-    assert a.controller is not b.controller
+def test_instances_run_the_same_design_with_their_own_state():
+    """Two controllers of equal parameters have equal gains; stepping one leaves the other at rest,
+    and neither can change the design they share."""
+    a, refs_a = start("controller", {}, "a")
+    b, refs_b = start("controller", {}, "b")
+    for name in ("Kc", "Ke"):
+        np.testing.assert_array_equal(getattr(a.controller.design, name), getattr(b.controller.design, name))
+    a.set_real([refs_a["measured_body_acceleration"]], [0.5])
+    assert a.do_step(0.0, 0.01) is True
+    assert a.get_real([refs_a["control_command"]])[0] != 0.0
+    assert b.get_real([refs_b["control_command"]])[0] == 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        a.controller.design.Kc[0] = 0.0
 
 
 def test_bad_value_in_a_getter_does_not_raise():
