@@ -78,7 +78,7 @@ def analyze(lqg, plant_delay=None):
         [Ke @ truth.Ca, ctrl.Fa - np.outer(ctrl.Ga, Kc) - Ke @ (ctrl.Ca + np.outer(truth.Dy - ctrl.Dy, Kc))],
     ])
     Wq = np.zeros_like(Aq)
-    Wq[nt - 1, nt - 1] = truth.Wa
+    Wq[truth.lookahead_index, truth.lookahead_index] = truth.Wa
     Wq[nt:, nt:] = Ke @ ctrl.Va @ Ke.T
 
     # Rows over p of the signals at t_k; u(k) = -Kc xh.

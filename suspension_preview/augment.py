@@ -52,7 +52,7 @@ class AugmentedSystem:
     sample_time : float                  Ts (s)
     disc : Discretization       the sampled car, whose F, G, H are blocks of Fa and Ga
     car : QuarterCar            the car, whose sensors are the first channels of ya
-    channels : tuple of str     names of the m measured channels of ya, :data:`CHANNELS`
+    channels : tuple of str     names of the m measured channels of ya (:data:`CHANNELS`)
     Ca : (m, n), Dy : (m,)      outputs [suspension travel, body acceleration, look-ahead]: the
                                 matrices of :meth:`outputs`
     force_row : (n,), force_direct : float   the force in effect, ``u(k-l) = force_row xa + force_direct u``:
@@ -73,22 +73,28 @@ class AugmentedSystem:
     sample_time: float
     disc: Discretization
     car: QuarterCar
-    channels: tuple = CHANNELS
     Ca: np.ndarray = field(init=False)
     Dy: np.ndarray = field(init=False)
     force_row: np.ndarray = field(init=False)
     force_direct: float = field(init=False)
 
     def __post_init__(self):
-        # Column i of a linear map is its value at the unit vector e_i; the direct term its value
-        # at u = 1 (exact: each entry is one product by 1.0 plus zeros).
+        # Column i of a linear map's matrix is its value at the unit state e_i with u = 0, the
+        # direct term its value at xa = 0 with u = 1. Exact: each entry is one product by 1.0
+        # plus zeros (only the sign of a zero entry may differ from writing the matrix out).
         n = self.dimension
-        units, zero, none, one = np.eye(n), np.zeros((1, n)), np.zeros(n), np.ones(1)
-        object.__setattr__(self, "Ca", np.ascontiguousarray(self.outputs(units, none).T))
-        object.__setattr__(self, "Dy", self.outputs(zero, one)[0])
-        object.__setattr__(self, "force_row", np.ascontiguousarray(self.force(units, none)))
-        object.__setattr__(self, "force_direct", float(self.force(zero, one)[0]))
+        unit_states, no_commands = np.eye(n), np.zeros(n)
+        no_state, unit_command = np.zeros((1, n)), np.ones(1)
+        object.__setattr__(self, "Ca", np.ascontiguousarray(self.outputs(unit_states, no_commands).T))
+        object.__setattr__(self, "Dy", self.outputs(no_state, unit_command)[0])
+        object.__setattr__(self, "force_row", np.ascontiguousarray(self.force(unit_states, no_commands)))
+        object.__setattr__(self, "force_direct", float(self.force(no_state, unit_command)[0]))
         freeze_arrays(self)
+
+    @property
+    def channels(self):
+        """Names of the measured channels of ``ya``, in the order of :meth:`outputs` and ``Ca``'s rows."""
+        return CHANNELS
 
     @property
     def dimension(self):
@@ -107,14 +113,15 @@ class AugmentedSystem:
 
     @property
     def lookahead_index(self):
-        """Index of ``w1(k+Np)``, the newest preview element, which the look-ahead sensor reads."""
+        """Index of ``w1(k+Np)``, the newest preview element: the look-ahead sensor reads it and the
+        road's white noise enters there."""
         return self.dimension - 1
 
     @property
     def process_noise(self):
         """Full process-noise covariance ``Wa`` (n, n), nonzero on the newest preview element (read-only)."""
         W = np.zeros((self.dimension, self.dimension))
-        W[-1, -1] = self.Wa
+        W[self.lookahead_index, self.lookahead_index] = self.Wa
         W.setflags(write=False)
         return W
 

@@ -169,7 +169,8 @@ def predictor_gain(system, Pe, channels=None):
 def performance_index(system, Kc, Pc, Pe):
     """J of eq. 51: ``(1/Ts) {tr(Pc Wa) + tr(Pe Kc'(Ga'Pc Ga + Ra) Kc)}`` (cost units per second)."""
     weight = float(system.Ga @ Pc @ system.Ga) + system.Ra
-    return (Pc[-1, -1] * system.Wa + weight * float(Kc @ Pe @ Kc)) / system.sample_time
+    i = system.lookahead_index  # tr(Pc Wa): Wa has this one element
+    return (Pc[i, i] * system.Wa + weight * float(Kc @ Pe @ Kc)) / system.sample_time
 
 
 def _design_inputs(scenario):
