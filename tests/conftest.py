@@ -1,6 +1,21 @@
+import numpy  # noqa: F401  (numpy and scipy.linalg each load a BLAS: load both before limiting them)
 import pytest
+import scipy.linalg  # noqa: F401
+from threadpoolctl import threadpool_limits
 
 from suspension_preview.scenario import Scenario
+
+
+@pytest.fixture(autouse=True, scope="session")
+def one_blas_thread():
+    """BLAS on one thread for the whole session.
+
+    The matrices here are small (n <= ~200): BLAS threads gain nothing on them, and the threads
+    of two BLAS libraries on a two-core machine oversubscribe it (test_design took 29 s with the
+    default threads, 7 s with one).
+    """
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 @pytest.fixture

@@ -10,7 +10,6 @@ from suspension_preview.analysis import analyze, passive, spectral_radius_bound,
 from suspension_preview.lqg import design
 
 
-
 @pytest.mark.parametrize("preview", [0.1, 0.3])
 @pytest.mark.parametrize("delay", [0.3, 0.4])
 def test_ignoring_a_large_delay_is_worse_than_passive(paper, preview, delay):
@@ -34,10 +33,18 @@ def test_passive_matches_an_independent_lyapunov_solve(paper):
     assert p["body_acceleration"] == pytest.approx(math.sqrt(ca @ P @ ca), rel=1e-10)
 
 
-def test_matched_analysis_equals_its_own_plant_delay(paper):
-    d = design(paper)
-    a, b = analyze(d), analyze(d, plant_delay=paper.controller.delay)
-    assert a.rms == b.rms
+def test_plant_delay_defaults_to_the_scenarios_plant(paper):
+    """Without plant_delay the loop is closed on the scenario's plant (plant.delay 0.1 s here), not
+    on the design's delay (0.05 s); with the design's delay it is the matched loop, whose cost is
+    J of eq. 51 (rel. 1e-8, as in test_design), and the mismatch costs more."""
+    sc = paper.replace(plant_delay=0.1)
+    d = design(sc)
+    default, given = analyze(d), analyze(d, plant_delay=0.1)
+    matched = analyze(d, plant_delay=sc.controller.delay)
+    assert (default.design_delay_steps, default.plant_delay_steps, matched.plant_delay_steps) == (5, 10, 5)
+    assert default.rms == given.rms
+    assert matched.performance_index == pytest.approx(d.performance_index, rel=1e-8)
+    assert default.performance_index > 1.01 * matched.performance_index
 
 
 def test_steady_covariance_matches_scipy():

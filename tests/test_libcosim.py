@@ -85,7 +85,11 @@ def test_libcosim_equals_the_core(paper, fmu_dir, l, Np):
         assert steps.size >= sc.steps - 1
         expected = ref[signal][0][steps]  # sample of step s is the value at t_s
         scale = np.abs(ref[signal][0]).max()
-        np.testing.assert_allclose(values, expected, rtol=0, atol=1e-9 * scale, err_msg=signal)
+        # The same 1e-12 as the other FMU-against-core tests: libcosim only carries the FMUs'
+        # doubles from output to input and into its observer, unchanged. Its runs here equal our
+        # own master's bit for bit, and both differ from the core by ~1e-15 of the scale (the
+        # controller FMU's dense step against the simulator's structured one).
+        np.testing.assert_allclose(values, expected, rtol=0, atol=1e-12 * scale, err_msg=signal)
 
 
 def test_libcosim_differs_at_zero_delay_as_a_jacobi_master_must(paper, fmu_dir):
