@@ -72,12 +72,12 @@ def road_samples(scenario, seeds, count):
     return np.tile(heights, (len(seeds), 1)), np.tile(rates, (len(seeds), 1))
 
 
-def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False):
-    """Simulate runs of ``design``'s controller on its scenario's plant and road.
+def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False):
+    """Simulate runs of the design ``lqg``'s controller on its scenario's plant and road.
 
     Parameters
     ----------
-    design : Design
+    lqg : Design
     steps : int, optional
         Number of samples (default: the scenario's duration / Ts).
     road_seeds, noise_seeds : sequences of int, optional
@@ -91,7 +91,7 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
     -------
     Trajectories
     """
-    sc = design.scenario
+    sc = lqg.scenario
     steps = sc.steps if steps is None else steps
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"steps must be an integer >= 1, got {steps!r}")
@@ -100,41 +100,41 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
     if len(noise_seeds) != len(road_seeds):
         raise ParameterError(f"noise_seeds must have one seed per road seed ({len(road_seeds)}), "
                              f"got {len(noise_seeds)}")
-    ts = design.sample_time
+    ts = lqg.sample_time
     lt = steps_of("plant.delay", sc.true_delay if plant_delay is None else plant_delay, ts)
-    Np = design.preview_steps
+    Np = lqg.preview_steps
     heights, rates = road_samples(sc, road_seeds, steps + Np)
     sensors, eta = sensor_noise(sc, noise_seeds, steps)
-    return _run(design, lt, heights, rates, sensors, eta, steps, passive)
+    return _run(lqg, lt, heights, rates, sensors, eta, steps, passive)
 
 
-def _run(design, lt, heights, rates, sensors, eta, steps, passive):
-    disc, car = design.disc, design.scenario.vehicle
+def _run(lqg, lt, heights, rates, sensors, eta, steps, passive):
+    disc, car = lqg.disc, lqg.scenario.vehicle
     F, G, H = disc.F, disc.G, disc.H
-    ca, ms = car.body_acceleration_row, car.sprung_mass
-    Kc, Np = design.Kc, design.preview_steps
+    Kc, Np = lqg.Kc, lqg.preview_steps
     runs = rates.shape[0]
 
     x = np.zeros((runs, 4))
     commands = np.zeros((runs, lt))      # u(k-lt) ... u(k-1) of the plant's actuator
-    xh = np.zeros((runs, design.system.dimension))
+    xh = np.zeros((runs, lqg.system.dimension))
     out = {name: np.empty((runs, steps)) for name in SIGNALS}
     preview = rates[:, Np:Np + steps] + eta
     for k in range(steps):
         u = np.zeros(runs) if passive else -(xh @ Kc)
         force = commands[:, 0] if lt else u
-        acceleration = x @ ca + force / ms
-        y = np.stack([x[:, 0] + sensors[:, k, 0], acceleration + sensors[:, k, 1], preview[:, k]], axis=1)
+        truth = car.outputs(x, force)
+        readings = truth + sensors[:, k]
         out["control_command"][:, k] = u
         out["control_force"][:, k] = force
-        out["body_acceleration"][:, k] = acceleration
+        out["body_acceleration"][:, k] = truth[:, 1]
         out["suspension_travel"][:, k] = x[:, 0]
         out["tire_deflection"][:, k] = x[:, 1]
-        out["measured_suspension_travel"][:, k] = y[:, 0]
-        out["measured_body_acceleration"][:, k] = y[:, 1]
+        out["measured_suspension_travel"][:, k] = readings[:, 0]
+        out["measured_body_acceleration"][:, k] = readings[:, 1]
 
         if not passive:
-            xh = predict_step(xh, u, y, design)
+            y = np.column_stack([readings, preview[:, k]])  # ya, in the order of CHANNELS
+            xh = predict_step(xh, u, y, lqg)
         x = x @ F.T + np.outer(force, G) + np.outer(rates[:, k], H)
         if lt:
             commands[:, :-1] = commands[:, 1:]
@@ -142,4 +142,4 @@ def _run(design, lt, heights, rates, sensors, eta, steps, passive):
     out["road_height"][:] = heights[:, :steps]
     out["road_rate"][:] = rates[:, :steps]
     out["preview_measurement"][:] = preview
-    return Trajectories(time=design.sample_time * np.arange(steps), signals=out)
+    return Trajectories(time=lqg.sample_time * np.arange(steps), signals=out)
