@@ -1,9 +1,9 @@
 """Baseline FMU: the controller's inputs and output, no computation."""
 
-from empty_fmus import _Empty
+from empty_fmus import EmptySlave
 
 
-class EmptyController(_Empty):
+class EmptyController(EmptySlave):
     INPUTS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
     OUTPUTS = (("control_command", "N"),)
     DEPENDENCIES = {"control_command": []}

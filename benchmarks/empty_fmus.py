@@ -7,7 +7,7 @@ cost alone. Built by the benchmarks into a temporary folder.
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
 
-class _Empty(Fmi2Slave):
+class EmptySlave(Fmi2Slave):
     INPUTS = ()
     OUTPUTS = ()
     DEPENDENCIES = {}

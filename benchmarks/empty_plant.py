@@ -1,9 +1,9 @@
 """Baseline FMU: the plant's inputs and outputs, no computation."""
 
-from empty_fmus import _Empty
+from empty_fmus import EmptySlave
 
 
-class EmptyPlant(_Empty):
+class EmptyPlant(EmptySlave):
     INPUTS = ("control_command", "road_height", "road_rate")
     OUTPUTS = (("body_acceleration", "m/s2"), ("suspension_travel", "m"), ("tire_deflection", "m"),
                ("control_force", "N"), ("measured_suspension_travel", "m"), ("measured_body_acceleration", "m/s2"),

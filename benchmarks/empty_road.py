@@ -1,9 +1,9 @@
 """Baseline FMU: the road's outputs, no computation."""
 
-from empty_fmus import _Empty
+from empty_fmus import EmptySlave
 
 
-class EmptyRoad(_Empty):
+class EmptyRoad(EmptySlave):
     OUTPUTS = (("road_height", "m"), ("road_rate", "m/s"), ("preview_measurement", "m/s"))
     DEPENDENCIES = {"road_height": [], "road_rate": [], "preview_measurement": []}
 
