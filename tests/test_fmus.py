@@ -269,7 +269,8 @@ def test_wrong_communication_step_is_refused(fmu_dir):
 
 
 def test_fmu_code_needs_only_numpy_and_scipy(fmu_dir, tmp_path):
-    """Import what the FMUs run, from an extracted FMU's resources, with matplotlib and fmpy blocked."""
+    """Import what the FMUs run, from an extracted FMU's resources, with matplotlib and fmpy blocked: the
+    bundle under its own name, nothing of an installed copy."""
     resources = tmp_path / "controller"
     zipfile.ZipFile(fmu_paths(fmu_dir)["controller"]).extractall(resources)
     code = textwrap.dedent(f"""
@@ -277,8 +278,11 @@ def test_fmu_code_needs_only_numpy_and_scipy(fmu_dir, tmp_path):
         for name in ("matplotlib", "fmpy", "libcosimpy", "control"):
             sys.modules[name] = None  # importing any of them now fails
         sys.path[:0] = [{str(resources / "resources")!r}]
-        import suspension_preview_controller, suspension_preview
-        assert suspension_preview.__file__.startswith({str(resources)!r}), suspension_preview.__file__
+        import suspension_preview_controller
+        bundle = suspension_preview_controller.ProjectSlave.__module__.split(".")[0]
+        assert bundle.startswith("suspension_preview_controller_"), bundle
+        assert sys.modules[bundle].__file__.startswith({str(resources)!r}), sys.modules[bundle].__file__
+        assert "suspension_preview" not in sys.modules  # the FMU runs its own bundle, never the host's copy
         slave = suspension_preview_controller.SuspensionPreviewController(instance_name="x")
         slave.enter_initialization_mode()
         slave.exit_initialization_mode()

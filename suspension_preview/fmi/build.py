@@ -4,11 +4,18 @@ pythonfmu 0.7 writes no units, no descriptions, no output dependencies and no In
 :func:`complete_model_description` adds them from the FMU class's own tables, then every FMU is
 checked with ``fmpy.validation.validate_fmu``. The core package is bundled in each FMU's
 resources, so an FMU needs only numpy and scipy in the host's Python.
+
+Each FMU bundles the package under a name of its own, ``suspension_preview_<fmu>_<digest>``
+(:func:`bundle_name`), and its script imports that name: Python caches modules by name for the
+whole process, so under one shared name the first FMU loaded would serve its package to every
+later one, whether it was built from other sources or its files were deleted since (fmpy's
+``simulate_fmu`` removes an FMU's extracted folder when it is done).
 """
 
 import hashlib
 import importlib.util
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -95,17 +102,18 @@ def build_all(out_dir=DEFAULT_DIR):
     built = {}
     with tempfile.TemporaryDirectory(prefix="suspension_preview_build_") as tmp:
         tmp = Path(tmp)
-        bundle = tmp / "suspension_preview"
-        shutil.copytree(package_dir(), bundle, ignore=shutil.ignore_patterns("__pycache__", "fmu_src", "*.pyc"))
         for name, (script, cls) in FMUS.items():
-            path = source_dir() / script
-            slave = _instantiate(path, cls)
+            slave = _instantiate(source_dir() / script, cls)
+            path, bundle = _bundled_sources(tmp / name, script, bundle_name(name, digest))
+            sys.path.insert(0, str(path.parent))  # pythonfmu imports the script, hence its bundle
             try:
                 fmu = FmuBuilder.build_FMU(path, dest=tmp / "out", project_files=[bundle],
                                            canGetAndSetFMUstate=True, canSerializeFMUstate=True,
                                            canHandleVariableCommunicationStepSize=False)
             except Exception as exc:  # pythonfmu raises plain exceptions of several kinds
                 raise FmuBuildError(f"building {script} failed: {exc}") from exc
+            finally:
+                sys.path.remove(str(path.parent))
             complete_model_description(fmu, slave)
             problems = _validate(fmu)
             if problems:
@@ -116,6 +124,26 @@ def build_all(out_dir=DEFAULT_DIR):
             os.replace(fmu, paths[name]) if _same_device(fmu, out_dir) else shutil.move(fmu, paths[name])
     (out_dir / STAMP).write_text(digest + "\n")
     return paths
+
+
+def bundle_name(fmu, digest):
+    """The package name the FMU ``fmu`` bundles the core under, unique to it and to its sources."""
+    return f"suspension_preview_{fmu}_{digest[:16]}"
+
+
+_IMPORT = re.compile(r"^(from|import) suspension_preview\b(?=[.\s])", re.MULTILINE)
+
+
+def _bundled_sources(folder, script, name):
+    """Copy the package into ``folder/name`` and the script beside it, importing ``name``."""
+    bundle = folder / name
+    shutil.copytree(package_dir(), bundle, ignore=shutil.ignore_patterns("__pycache__", "fmu_src", "*.pyc"))
+    text, imports = _IMPORT.subn(rf"\1 {name}", (source_dir() / script).read_text())
+    if not imports:
+        raise FmuBuildError(f"{script} does not import suspension_preview at the start of a line")
+    path = folder / script
+    path.write_text(text)
+    return path, bundle
 
 
 def _same_device(a, b):

@@ -8,11 +8,16 @@ about half of the runs. Calling the exported ``finalizePythonInterpreter()`` our
 ``atexit`` handler, before the static destructors run, empties the pointer and makes both
 later destructions harmless. In a Python host the interpreter is not owned by the FMU, so
 this is safe; a later instantiation would simply recreate the state.
+
+The FMUs install the guard themselves when they are loaded by a Python host
+(:func:`install_in_python_host`), so a plain fmpy script needs nothing of ours. In a host that is
+not Python, pythonfmu owns the interpreter and finalizes it itself; there the guard stays off.
 """
 
 import atexit
 import ctypes
 import os
+import sys
 
 _installed = False
 
@@ -51,3 +56,13 @@ def install():
     if not _installed:
         atexit.register(_finalize_all)
         _installed = True
+
+
+def install_in_python_host():
+    """:func:`install`, if the process is a Python program rather than a host embedding Python.
+
+    An interpreter that pythonfmu started inside a C host has no command line (``sys.orig_argv``
+    is empty); one that runs a Python program always has one.
+    """
+    if sys.orig_argv:
+        install()

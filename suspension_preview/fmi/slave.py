@@ -27,6 +27,9 @@ from pythonfmu.enums import Fmi2Status
 
 from ..errors import FmuError, SuspensionPreviewError
 from ..signals import SIGNALS
+from . import exit_guard
+
+exit_guard.install_in_python_host()  # pythonfmu 0.7.0's exit-time use-after-free: see exit_guard
 
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
 
