@@ -2,7 +2,9 @@
 
 At ``t_k`` the outputs use the force in effect on ``[t_k, t_k+1]``, ``u(k - l)``; for a zero delay
 that is the ``control_command`` input set at ``t_k`` (declared as a dependency), so a master must
-set the command before reading the plant.
+set the command before reading the plant. The dynamics follow ``control_command`` and ``road_rate``
+only; ``road_height`` only offsets the absolute displacements, and a warning is logged (once) when
+it moves in a way ``road_rate`` does not explain.
 """
 
 from pythonfmu import DefaultExperiment
@@ -10,17 +12,22 @@ from pythonfmu import DefaultExperiment
 from suspension_preview.fmi.parameters import parameter_table, scenario_of
 from suspension_preview.fmi.slave import ProjectSlave, signal_input, signal_output
 from suspension_preview.plant import OUTPUTS as PLANT_OUTPUTS
-from suspension_preview.plant import QuarterCarPlant
+from suspension_preview.plant import ROAD_HEIGHT_TOLERANCE, QuarterCarPlant, unexplained_height_change
 
 
 class SuspensionPreviewPlant(ProjectSlave):
-    description = "Quarter-car active suspension with actuator delay and noisy travel/acceleration sensors"
+    description = ("Quarter-car active suspension with actuator delay and noisy travel/acceleration sensors; "
+                   "driven by control_command and road_rate")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
     PARAMETERS = parameter_table("plant")
     INPUTS = (
-        signal_input("control_command"),
-        signal_input("road_height", "; moves body_displacement and wheel_displacement only"),
-        signal_input("road_rate", "; with control_command, what drives the dynamics"),
+        signal_input("control_command", "; with road_rate, the only input that drives the dynamics"),
+        signal_input("road_height", f"; it does not drive the dynamics, it only offsets body_displacement and "
+                                    f"wheel_displacement, and must follow road_rate: road_height(t_k+1) = "
+                                    f"road_height(t_k) + sample_time road_rate(t_k) within "
+                                    f"{ROAD_HEIGHT_TOLERANCE:g} (1 m + |road_height|), else a warning is logged "
+                                    f"once"),
+        signal_input("road_rate", "; with control_command, the only input that drives the dynamics"),
     )
     OUTPUTS = tuple(signal_output(name) for name in PLANT_OUTPUTS)
     DEPENDENCIES = {
@@ -33,9 +40,23 @@ class SuspensionPreviewPlant(ProjectSlave):
     def start(self):
         sc = scenario_of(self.values, "plant", f"plant {self.instance_name}")
         self.plant = QuarterCarPlant.from_scenario(sc)
+        self._road = None  # (road_height, road_rate) of the previous step
+        self._road_warned = False
 
     def advance(self, current_time, step_size):
-        self.plant.step(self.values["control_command"], self.values["road_rate"])
+        values = self.values
+        height, rate = values["road_height"], values["road_rate"]
+        if self._road is not None and not self._road_warned:
+            gap = unexplained_height_change(*self._road, height, self.sample_time)
+            if gap:
+                self._road_warned = True
+                self.warn(f"t={current_time!r} s: road_height moved by {float(height - self._road[0])!r} m over "
+                          f"the last step, road_rate explains {float(self.sample_time * self._road[1])!r} m: the "
+                          f"dynamics follow "
+                          f"road_rate only, road_height only offsets body_displacement and wheel_displacement "
+                          f"(not logged again)")
+        self._road = (height, rate)
+        self.plant.step(values["control_command"], rate)
         self.inputs_changed = True
 
     def output(self, name):
@@ -45,7 +66,9 @@ class SuspensionPreviewPlant(ProjectSlave):
         return self._outputs[name]
 
     def capture(self):
-        return self.plant.get_state()
+        return {"plant": self.plant.get_state(), "road": self._road, "road_warned": self._road_warned}
 
     def restore(self, state):
-        self.plant.set_state(state)
+        self.plant.set_state(state["plant"])
+        self._road = None if state["road"] is None else tuple(state["road"])
+        self._road_warned = state["road_warned"]

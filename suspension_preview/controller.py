@@ -2,7 +2,8 @@
 
 At ``t_k`` it shows ``u(k) = -Kc xh(k)``, computed from measurements up to ``k-1`` (no direct
 feedthrough). :meth:`PreviewController.step` takes ``ya(k)`` and advances the predictor (eq. 46) to
-``xh(k+1)``. A non-finite measurement (a sensor dropout) is left out of that step's update: the
+``xh(k+1)``. A reading that is not finite, or beyond its channel's plausible range
+(``controller.measurement_range``), is a sensor dropout: it is left out of that step's update, whose
 gain is that of the steady-state predictor for the channels that did arrive.
 """
 
@@ -11,7 +12,24 @@ from math import isfinite
 import numpy as np
 
 from .augment import CHANNELS
-from .errors import ParameterError
+from .errors import EstimateError, ParameterError
+
+
+def measurement_limits(lqg):
+    """Largest plausible ``|reading|`` of each channel of ``lqg.system.channels``, shape (m,) (SI units).
+
+    From the scenario's ``controller.measurement_range`` (given in the order of :data:`CHANNELS`).
+    """
+    by_channel = dict(zip(CHANNELS, lqg.scenario.controller.measurement_range.limits))
+    return np.array([by_channel[name] for name in lqg.system.channels])
+
+
+def plausible(y, limits):
+    """Which readings count as measurements: finite and within ``+-limits`` (NaN compares false).
+
+    ``y`` (..., m) and ``limits`` (m,); returns a bool array shaped like ``y``.
+    """
+    return np.abs(y) <= limits
 
 
 def predict_step(xh, u, y, lqg, available=None, gain=None):
@@ -24,7 +42,9 @@ def predict_step(xh, u, y, lqg, available=None, gain=None):
     y : (runs, m) array       measurements ya(k) of the channels of ``lqg.system.channels``:
                               travel (m), body acceleration (m/s^2), look-ahead (m/s)
     lqg : Design
-    available : (m,) bool array, optional    channels that arrived (default: all)
+    available : (m,) bool array, optional
+        Channels that arrived in every run. Default: in each run, the channels whose readings are
+        :func:`plausible` (a run with a dropout is updated with the gain of the channels it has).
     gain : (n, k) array, optional
         Predictor gain of the ``k`` available channels, if already at hand (default:
         ``lqg.predictor_gain(available)``).
@@ -34,6 +54,14 @@ def predict_step(xh, u, y, lqg, available=None, gain=None):
     (runs, n) array, xh(k+1). Cost O(runs n) instead of O(runs n^2).
     """
     system = lqg.system
+    if available is None:
+        arrived = plausible(y, measurement_limits(lqg))
+        if not arrived.all():
+            new = np.empty_like(xh)
+            for pattern in np.unique(arrived, axis=0):
+                runs = (arrived == pattern).all(axis=1)
+                new[runs] = predict_step(xh[runs], u[runs], np.where(pattern, y[runs], 0.0), lqg, pattern)
+            return new
     new = system.transition(xh, u)
     innovation = y - system.outputs(xh, u)
     if available is None or available.all():
@@ -44,13 +72,28 @@ def predict_step(xh, u, y, lqg, available=None, gain=None):
     return new + innovation[:, available] @ gain.T
 
 
+def one_matrix_step(system, Kc, gain, channels):
+    """``W`` of ``[xh(k+1); u(k+1)] = W [xh(k); ys(k)]`` for the measured ``channels`` (bool, (m,)) and their
+    predictor ``gain`` (n, k): ``M = Fa - Ga Kc - K (Cs - Ds Kc)`` and ``W = [[M, K], [-Kc M, -Kc K]]``."""
+    s = system
+    M = s.Fa - np.outer(s.Ga, Kc) - gain @ (s.Ca[channels] - np.outer(s.Dy[channels], Kc))
+    return np.vstack([np.hstack([M, gain]), np.hstack([-Kc @ M, -Kc @ gain])[None, :]])
+
+
 class PreviewController:
     """A running delay-aware preview LQG controller.
 
     With every measurement present the whole step is one matrix-vector product:
     ``u = -Kc xh`` and the innovation ``ya - Ca xh - Dy u`` are linear in ``xh``, so
     ``xh(k+1) = M xh(k) + Ke ya(k)`` with ``M = Fa - Ga Kc - Ke (Ca - Dy Kc)``, and the next command
-    is ``-Kc xh(k+1)``; stacking both gives ``[xh(k+1); u(k+1)] = W [xh(k); ya(k)]``.
+    is ``-Kc xh(k+1)``; stacking both gives ``[xh(k+1); u(k+1)] = W [xh(k); ya(k)]``. A step with a
+    dropout is one product too, with the ``W`` of the channels that arrived (built at its first use).
+
+    A reading beyond its plausible range (:attr:`limits`, the scenario's
+    ``controller.measurement_range``) or not finite is a dropout. A command that would not be finite
+    raises :class:`~suspension_preview.errors.EstimateError` and leaves the controller as it was:
+    every element of ``xh`` enters the command, so a non-finite estimate shows there at the latest one
+    step after it appears, and no non-finite command is ever shown.
 
     Parameters
     ----------
@@ -60,10 +103,9 @@ class PreviewController:
 
     def __init__(self, lqg):
         self.design = lqg
-        s, Kc, Ke = lqg.system, lqg.Kc, lqg.Ke
-        n = s.dimension
-        M = s.Fa - np.outer(s.Ga, Kc) - Ke @ (s.Ca - np.outer(s.Dy, Kc))
-        self._W = np.vstack([np.hstack([M, Ke]), np.hstack([-Kc @ M, -Kc @ Ke])[None, :]])
+        self.limits = tuple(measurement_limits(lqg).tolist())  # by channel, in the order of CHANNELS
+        n = lqg.system.dimension
+        self._W = one_matrix_step(lqg.system, lqg.Kc, lqg.Ke, np.ones(len(self.limits), dtype=bool))
         self._n = n
         # Two buffers [xh; ya] used in turn: the product of one is written into the head of the
         # other, [xh(k+1); u(k+1)], so no copy is made per step.
@@ -71,7 +113,7 @@ class PreviewController:
         self._spare = np.zeros(n + 3)
         self._heads = {id(self._z): self._z[:n + 1], id(self._spare): self._spare[:n + 1]}
         self._product = self._W.dot
-        self._gains = {}  # available channels -> predictor gain, for the steps with a dropout
+        self._partial = {}  # channels that arrived -> their W, for the steps with a dropout
         self.reset()
 
     def reset(self):
@@ -89,33 +131,46 @@ class PreviewController:
     def step(self, measured_suspension_travel, measured_body_acceleration, preview_measurement):
         """Take ``ya(k)`` (m, m/s^2, m/s) and advance to ``k+1``; :attr:`command` is then ``u(k+1)`` (N).
 
-        Returns the names of the channels dropped this step (non-finite values), usually ``()``.
+        Returns the names of the channels dropped this step (not finite, or beyond their plausible
+        range), usually ``()``. Raises :class:`~suspension_preview.errors.EstimateError` if the
+        command would not be finite.
         """
-        self.step_count += 1
         n, z = self._n, self._z
-        if isfinite(measured_suspension_travel) and isfinite(measured_body_acceleration) \
-                and isfinite(preview_measurement):
+        travel, acceleration, preview = self.limits
+        if abs(measured_suspension_travel) <= travel and abs(measured_body_acceleration) <= acceleration \
+                and abs(preview_measurement) <= preview:  # False for NaN
             z[n] = measured_suspension_travel
             z[n + 1] = measured_body_acceleration
             z[n + 2] = preview_measurement
             spare = self._spare
             self._product(z, out=self._heads[id(spare)])
-            self.command = float(spare[n])
+            command = float(spare[n])
+            if not isfinite(command):
+                raise EstimateError(self._diverged(command))
+            self.command = command
+            self.step_count += 1
             self._z, self._spare = spare, z
             return ()
-        y = (measured_suspension_travel, measured_body_acceleration, preview_measurement)
-        available = np.isfinite(np.array(y, dtype=float))
-        measured = np.where(available, np.array(y, dtype=float), 0.0)
+        y = np.array((measured_suspension_travel, measured_body_acceleration, preview_measurement), dtype=float)
+        available = plausible(y, self.limits)
         key = tuple(available.tolist())
-        if key not in self._gains:
-            self._gains[key] = self.design.predictor_gain(available)
-        xh = predict_step(z[None, :n], np.array([self.command]), measured[None, :], self.design, available,
-                          self._gains[key])[0]
+        if key not in self._partial:
+            lqg = self.design
+            self._partial[key] = one_matrix_step(lqg.system, lqg.Kc, lqg.predictor_gain(available), available)
+        head = self._partial[key] @ np.concatenate([z[:n], y[available]])
+        xh, command = head[:n], float(head[n])
+        if not (isfinite(command) and np.isfinite(xh).all()):
+            raise EstimateError(self._diverged(command))
         z[:n] = xh
-        self.command = -float(self.design.Kc @ xh)
+        self.command = command
+        self.step_count += 1
         for i, ok in enumerate(available):
             self.dropouts[i] += not ok
         return tuple(name for name, ok in zip(CHANNELS, available) if not ok)
+
+    def _diverged(self, command):
+        return (f"the state estimate is no longer finite at step {self.step_count} (the next command would be "
+                f"{command!r} N); the controller must be reset")
 
     def get_state(self):
         """Everything that evolves, as plain Python data (JSON-able)."""

@@ -26,6 +26,10 @@ class ProfileEndError(SuspensionPreviewError):
     """A measured profile is shorter than the distance the run needs."""
 
 
+class EstimateError(SuspensionPreviewError):
+    """The controller's state estimate became non-finite (no finite command can follow from it)."""
+
+
 class FmuBuildError(SuspensionPreviewError):
     """An FMU could not be built, or a built FMU fails validation."""
 

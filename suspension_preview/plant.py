@@ -16,6 +16,10 @@ from .errors import ParameterError, check_seed, steps_of
 from .noise import SENSOR_STREAM, generator
 from .schema import check
 
+#: How far (m, plus the same fraction of the height) a road height may stray from ``z0(k) + Ts w1(k)``
+#: before :func:`unexplained_height_change` reports it: rounding only, far below any real profile's detail.
+ROAD_HEIGHT_TOLERANCE = 1e-9
+
 OUTPUTS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force",
            "measured_suspension_travel", "measured_body_acceleration", "body_displacement",
            "wheel_displacement")
@@ -110,3 +114,16 @@ class QuarterCarPlant:
         self.step_count = int(saved["step_count"])
         self.noise = np.array(saved["noise"], dtype=float)
         self._rng.bit_generator.state = saved["rng"]
+
+
+def unexplained_height_change(height, rate, next_height, sample_time):
+    """The part (m) of the road height's change over one sample that the road rate does not explain.
+
+    The plant's dynamics follow the road rate only; a road height is consistent with it when
+    ``z0(k+1) = z0(k) + Ts w1(k)`` (the co-simulation's timing contract). Returns
+    ``z0(k+1) - z0(k) - Ts w1(k)``, or 0.0 when that is within :data:`ROAD_HEIGHT_TOLERANCE`
+    ``* (1 m + max |z0|)``.
+    """
+    gap = next_height - height - sample_time * rate
+    scale = 1.0 + max(abs(height), abs(next_height))
+    return gap if abs(gap) > ROAD_HEIGHT_TOLERANCE * scale else 0.0

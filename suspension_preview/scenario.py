@@ -81,8 +81,32 @@ class RoadSettings(Settings):
 
 
 @dataclass(frozen=True)
+class MeasurementRange(Settings):
+    """The plausible range of each measured channel: a reading beyond +-range is a dropout (SI units).
+
+    The defaults lie far beyond anything a real sensor reports, noise included (the paper's travel
+    sensor alone has a per-sample standard deviation of about 0.22 m at Ts = 0.01 s).
+    """
+
+    TABLE = "controller.measurement_range"
+
+    suspension_travel: float = parameter(100.0, "m", "Largest plausible |measured_suspension_travel|; a reading "
+                                         "beyond it is a dropout", Number(0.0, True), fmus=("controller",))
+    body_acceleration: float = parameter(1.0e4, "m/s2", "Largest plausible |measured_body_acceleration|; a "
+                                         "reading beyond it is a dropout", Number(0.0, True), fmus=("controller",))
+    preview: float = parameter(1.0e3, "m/s", "Largest plausible |preview_measurement|; a reading beyond it is a "
+                               "dropout", Number(0.0, True), fmus=("controller",))
+
+    @property
+    def limits(self):
+        """The ranges in the order of the measured channels (travel, acceleration, look-ahead)."""
+        return (self.suspension_travel, self.body_acceleration, self.preview)
+
+
+@dataclass(frozen=True)
 class ControllerSettings(Settings):
-    """Sample time Ts, the delay and preview the design assumes (s), and the cost weights."""
+    """Sample time Ts, the delay and preview the design assumes (s), the cost weights and the plausible range of
+    each measurement."""
 
     TABLE = "controller"
 
@@ -94,6 +118,7 @@ class ControllerSettings(Settings):
                                "the road's and the controller's must be equal", Number(0.0, False, 10.0),
                                fmus=("controller", "road"), on_grid=True)
     weights: CostWeights = table(CostWeights)
+    measurement_range: MeasurementRange = table(MeasurementRange)
 
     def __post_init__(self):
         super().__post_init__()

@@ -145,7 +145,7 @@ def complete_model_description(fmu, slave):
 
     Every Real gets its unit (declared in ``UnitDefinitions`` with its SI base units), every
     variable its description, ``Outputs`` the declared dependencies (``dependencies=""`` when an
-    output depends on no input), ``InitialUnknowns`` the outputs (calculated at initialization),
+    output depends on no input), ``InitialUnknowns`` the outputs and the calculated parameters,
     and ``DefaultExperiment`` the sample time as step size. Other members are copied unchanged.
     """
     fmu = Path(fmu)
@@ -195,6 +195,7 @@ def _complete_xml(xml, slave):
     for name, _, _ in slave.OUTPUTS:
         deps = " ".join(str(index[d]) for d in sorted(slave.DEPENDENCIES[name], key=index.get))
         ET.SubElement(outputs, "Unknown", index=str(index[name]), dependencies=deps)
+    for name in sorted([name for name, _, _ in slave.OUTPUTS + slave.CALCULATED], key=index.get):
         ET.SubElement(initial, "Unknown", index=str(index[name]))
     _insert(root, structure)
     ET.indent(root, space="  ")

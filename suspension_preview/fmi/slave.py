@@ -20,6 +20,7 @@ cost is judged against an empty pythonfmu FMU.
 """
 
 import ctypes
+import sys
 import traceback
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
@@ -51,6 +52,7 @@ class ProjectSlave(Fmi2Slave):
     ``PARAMETERS``: ``(name, start, unit, description)``; the type follows the start value;
     ``INPUTS``: ``(name, start, unit, description)``, Reals;
     ``OUTPUTS``: ``(name, unit, description)``; Reals (unit given) or Integers (unit None);
+    ``CALCULATED``: ``(name, unit, description)``, Real calculated parameters (fixed once initialized);
     ``DEPENDENCIES``: ``{output: [inputs its value at t_k depends on]}``;
 
     and implement ``start()`` (validate parameters, build the core objects), ``advance()`` (one
@@ -62,6 +64,7 @@ class ProjectSlave(Fmi2Slave):
     PARAMETERS = ()
     INPUTS = ()
     OUTPUTS = ()
+    CALCULATED = ()
     DEPENDENCIES = {}
     author = "suspension-preview"
 
@@ -85,13 +88,19 @@ class ProjectSlave(Fmi2Slave):
         for name, unit, description in self.OUTPUTS:
             kind = Real if unit is not None else Integer
             variability = Fmi2Variability.continuous if unit is not None else Fmi2Variability.discrete
-            self.units[name] = unit
-            self.descriptions[name] = description
-            variable = kind(name, causality=Fmi2Causality.output, variability=variability,
-                            getter=self._output_getter(name))
-            self.register_variable(variable)
-            self._getters[kind][variable.value_reference] = variable.getter
+            self._declare_computed(kind, name, unit, description, Fmi2Causality.output, variability)
+        for name, unit, description in self.CALCULATED:
+            self._declare_computed(Real, name, unit, description, Fmi2Causality.calculatedParameter,
+                                     Fmi2Variability.fixed)
         self.sample_time = self.values.get("controller.sample_time", 0.0)
+        self._step_refusal_shown = False
+
+    def _declare_computed(self, kind, name, unit, description, causality, variability):
+        self.units[name] = unit
+        self.descriptions[name] = description
+        variable = kind(name, causality=causality, variability=variability, getter=self._output_getter(name))
+        self.register_variable(variable)
+        self._getters[kind][variable.value_reference] = variable.getter
 
     def _declare(self, name, start, unit, description, causality, variability, setter):
         self.values[name] = start
@@ -201,11 +210,28 @@ class ProjectSlave(Fmi2Slave):
             self.log(f"do_step refused: the instance failed earlier ({self._error.splitlines()[0]}); "
                      f"reset it", Fmi2Status.error, "logStatusError")
         elif self._mode != "stepping":
-            self._report(f"do_step(t={current_time!r} s)", FmuError("do_step before exitInitializationMode"))
+            self._refuse(f"do_step(t={current_time!r} s)", FmuError("do_step before exitInitializationMode"))
         else:
-            self._report(f"do_step(t={current_time!r} s)",
+            self._refuse(f"do_step(t={current_time!r} s)",
                          FmuError(f"communication step must equal sample_time={ts!r} s, got {step_size!r} s"))
         return False
+
+    def _refuse(self, where, exc):
+        """Log a call the host should not have made, and write it to the host's stderr once per instance.
+
+        pythonfmu 0.7 hands the FMU's log to the host only when the host has turned debug logging on,
+        which ``fmpy simulate`` does not by default: without this line such a refusal (fmi2Discard,
+        after which fmpy stops quietly) would reach nobody.
+        """
+        text = self._report(where, exc)
+        if self._step_refusal_shown or sys.stderr is None:
+            return
+        self._step_refusal_shown = True
+        try:
+            sys.stderr.write(f"[ERROR] {self.modelName} {self.instance_name!r}: {text} (fmi2Discard)\n")
+            sys.stderr.flush()
+        except (OSError, ValueError):  # a closed or broken stderr must not turn a refusal into a crash
+            pass
 
     def terminate(self):
         try:
