@@ -21,6 +21,9 @@ from .schema import check
 #: Largest road height (m) a profile may reach, either way.
 MAX_ROAD_HEIGHT = 10.0
 
+#: Largest distance (m) a profile may name, either way: five times the longest run (200 m/s for 1e6 s).
+MAX_ROAD_DISTANCE = 1.0e9
+
 #: Gd(n0) (m^3) of the ISO 8608 class means, n0 = 0.1 cycle/m.
 ISO_8608_ROUGHNESS = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
 
@@ -126,6 +129,10 @@ class MeasuredRoad:
                                  f"got {d.size}")
         if not (np.all(np.isfinite(d)) and np.all(np.isfinite(h))):
             raise ParameterError(f"road profile{where} must hold finite numbers only")
+        if np.any(np.abs(d) > MAX_ROAD_DISTANCE):
+            row = int(np.argmax(np.abs(d) > MAX_ROAD_DISTANCE)) + 1
+            raise ParameterError(f"road profile{where}: distances must lie within +-{MAX_ROAD_DISTANCE:g} m, "
+                                 f"data row {row} has {float(d[row - 1])!r} m")
         if np.any(np.abs(h) > MAX_ROAD_HEIGHT):
             row = int(np.argmax(np.abs(h) > MAX_ROAD_HEIGHT)) + 1
             raise ParameterError(f"road profile{where}: heights must lie within +-{MAX_ROAD_HEIGHT:g} m, "

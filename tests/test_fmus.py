@@ -63,6 +63,7 @@ def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay):
     result = cosimulate(sc, fmu_dir)
     ref = simulate(design(sc))
     assert result.complete
+    assert [m for m in result.messages if m[1] == "Warning"] == []  # no dropout, road height as the rate says
     for name in SIGNALS:
         scale = np.abs(ref[name][0]).max()
         np.testing.assert_allclose(result[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
@@ -73,6 +74,7 @@ def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
     for passive in (False, True):
         result = cosimulate(sc, fmu_dir, passive=passive)
         ref = simulate(design(sc), passive=passive)
+        assert [m for m in result.messages if m[1] == "Warning"] == []
         for name in ("body_acceleration", "suspension_travel", "tire_deflection", "road_height"):
             scale = np.abs(ref[name][0]).max()
             np.testing.assert_allclose(result[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
@@ -90,6 +92,9 @@ BAD = [
     ("road", {"road.iso_class": "Q"}, "road.iso_class must be one of A-H, got 'Q'"),
     ("road", {"road.profile": "file", "road.path": "/no/such/profile.csv"}, "road.path must name an existing file"),
     ("road", {"controller.preview": -0.1}, "controller.preview must be >= 0, got -0.1"),
+    ("road", {"road.profile": "bump", "road.bump_height": 1e300}, "road.bump_height must be <= 10, got 1e+300"),
+    ("controller", {"controller.measurement_range.preview": 0.0},
+     "controller.measurement_range.preview must be > 0, got 0.0"),
 ]
 
 _HOST = textwrap.dedent("""

@@ -58,6 +58,8 @@ def test_measured_profile_from_csv(tmp_path):
     ("0,0\n1,x\n", r"row 2 must be two numbers"),
     ("0,0\n2,1\n1,0\n", r"distance must increase strictly, row 3 has 1\.0 after 2\.0"),
     ("0,0\n1,1e300\n", r"heights must lie within \+-10 m, data row 2 has 1e\+300 m"),
+    ("-1e308,0\n1e308,0.01\n", r"distances must lie within \+-1e\+09 m, data row 1 has -1e\+308 m"),
+    ("0,0\n1e300,0.01\n", r"distances must lie within \+-1e\+09 m, data row 2 has 1e\+300 m"),
 ])
 def test_bad_profile_file(tmp_path, text, message):
     path = tmp_path / "p.csv"

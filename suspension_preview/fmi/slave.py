@@ -12,6 +12,8 @@ pythonfmu 0.7.0 hazards this class designs around (each verified on this project
 * ``do_step`` returning anything falsy is fmi2Discard: return True on success, always.
 * The default FMU-state hooks save registered variables only: subclasses save their whole
   state (estimates, buffers, generator states) through ``capture``/``restore``.
+* The FMU's log reaches the host only when the host has turned debug logging on (fmpy's default
+  is off), whatever its status: a refused ``do_step`` is therefore also written to stderr, once.
 * Parameters are validated when the model is built (on leaving initialization mode, or at the
   first output read in it), not in ``__init__``, which also runs at build time.
 

@@ -1,5 +1,6 @@
-"""Faults at the FMUs' inputs: any finite or non-finite measurement, a diverged estimate, a road height
-that the road rate does not explain, a wrong communication step under ``fmpy simulate``."""
+"""Faults at run time: any finite or non-finite measurement (in the controller, the batched simulator and
+the controller FMU), a diverged estimate, a road height that the road rate does not explain, a wrong
+communication step under ``fmpy simulate``."""
 
 import math
 import subprocess
@@ -11,7 +12,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from suspension_preview import Scenario, design
-from suspension_preview.controller import CHANNELS, PreviewController
+from suspension_preview.controller import CHANNELS, PreviewController, predict_step
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.master import FmuInstance
 
@@ -128,6 +129,27 @@ def test_readings_within_the_range_are_measurements():
     assert ctrl.step(*LIMITS) == ()
     assert ctrl.step(LIMITS[0], -LIMITS[1], np.nextafter(LIMITS[2], math.inf)) == ("preview_measurement",)
     assert ctrl.dropouts == [0, 0, 1]
+
+
+def test_batched_predictor_drops_what_the_controller_drops():
+    """The simulator's batched step applies the same rule run by run: a run with an implausible reading is
+    updated as the running controller updates it, the others with the full gain."""
+    lqg = design(Scenario())
+    rng = np.random.default_rng(3)
+    xh = rng.standard_normal((3, lqg.system.dimension)) * 0.01
+    u = -(xh @ lqg.Kc)
+    y = rng.standard_normal((3, 3)) * [0.2, 5.0, 0.4]
+    y[0, 1] = 1e300
+    y[2, :] = [math.nan, -math.inf, 5e3]
+    batched = predict_step(xh, u, y, lqg)
+    for run in range(3):
+        ctrl = PreviewController(lqg)
+        ctrl.set_state({"estimate": xh[run].tolist(), "command": float(u[run]), "step_count": 0,
+                        "dropouts": [0, 0, 0]})
+        ctrl.step(*y[run])
+        np.testing.assert_allclose(batched[run], ctrl.estimate, rtol=1e-9, atol=1e-12, err_msg=str(run))
+    assert ctrl.dropouts == [1, 1, 1]
+    np.testing.assert_array_equal(batched[1], predict_step(xh[1:2], u[1:2], y[1:2], lqg, np.ones(3, bool))[0])
 
 
 def test_a_diverged_estimate_is_discard_until_reset(fmu_dir):
