@@ -52,9 +52,8 @@ class SuspensionPreviewPlant(ProjectSlave):
                 self._road_warned = True
                 self.warn(f"t={current_time!r} s: road_height moved by {float(height - self._road[0])!r} m over "
                           f"the last step, road_rate explains {float(self.sample_time * self._road[1])!r} m: the "
-                          f"dynamics follow "
-                          f"road_rate only, road_height only offsets body_displacement and wheel_displacement "
-                          f"(not logged again)")
+                          f"dynamics follow road_rate only, road_height only offsets body_displacement and "
+                          f"wheel_displacement (not logged again)")
         self._road = (height, rate)
         self.plant.step(values["control_command"], rate)
         self.inputs_changed = True

@@ -93,7 +93,7 @@ class ProjectSlave(Fmi2Slave):
             self._declare_computed(kind, name, unit, description, Fmi2Causality.output, variability)
         for name, unit, description in self.CALCULATED:
             self._declare_computed(Real, name, unit, description, Fmi2Causality.calculatedParameter,
-                                     Fmi2Variability.fixed)
+                                   Fmi2Variability.fixed)
         self.sample_time = self.values.get("controller.sample_time", 0.0)
         self._step_refusal_shown = False
 
