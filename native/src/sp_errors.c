@@ -17,7 +17,7 @@ static const char *const MESSAGES[SP_STATUS_COUNT] = {
     "matrix is not positive definite",
     "Riccati doubling did not converge (no stabilizing solution, or the closed loop is marginal)",
     "road profile ends before the run does",
-    "road profile distance must increase strictly",
+    "road profile table is invalid (a non-finite value, or distance not increasing)",
     "step input must be finite",
 };
 
@@ -37,12 +37,25 @@ int sp_format_error(const sp_error *error, char *buffer, size_t size)
     if (error->name == NULL) {
         return snprintf(buffer, size, "%s", sp_status_message(error->status));
     }
-    if (error->status == SP_ERROR_RICCATI_NOT_CONVERGED) {
+    switch (error->status) {
+    case SP_ERROR_NOT_FINITE:
+    case SP_ERROR_NOT_POSITIVE:
+    case SP_ERROR_NEGATIVE:
+    case SP_ERROR_SIZE:
+    case SP_ERROR_OFF_GRID:
+    case SP_ERROR_LOOKAHEAD:
+        /* A parameter against its rule: "sprung_mass must be > 0, got -250". */
+        return snprintf(buffer, size, "%s %s, got %.17g", error->name, sp_status_message(error->status),
+                        error->value);
+    case SP_ERROR_RICCATI_NOT_CONVERGED:
         return snprintf(buffer, size, "%s: %s; last relative change %.3g", error->name,
                         sp_status_message(error->status), error->value);
+    case SP_ERROR_PROFILE_INVALID:
+        /* The name says what is wrong, the value is the row (counted from 1). */
+        return snprintf(buffer, size, "%s %.0f", error->name, error->value);
+    default:
+        return snprintf(buffer, size, "%s: %s", error->name, sp_status_message(error->status));
     }
-    return snprintf(buffer, size, "%s %s, got %.17g", error->name, sp_status_message(error->status),
-                    error->value);
 }
 
 sp_status sp_fail(sp_error *error, sp_status status, const char *name, double value)

@@ -28,7 +28,7 @@ typedef enum sp_status {
     SP_ERROR_NOT_POSITIVE_DEFINITE,/* a Cholesky factorization met a non-positive pivot */
     SP_ERROR_RICCATI_NOT_CONVERGED,/* the doubling iteration hit its cap or produced non-finite values */
     SP_ERROR_PROFILE_END,          /* a measured road profile is shorter than the run needs */
-    SP_ERROR_PROFILE_INVALID,      /* a profile table is not strictly increasing in distance */
+    SP_ERROR_PROFILE_INVALID,      /* a profile table holds a non-finite value or a distance that does not increase */
     SP_ERROR_INPUT_NOT_FINITE,     /* a step input (command, road rate) is NaN or infinite */
     SP_STATUS_COUNT
 } sp_status;
@@ -43,8 +43,10 @@ typedef struct sp_error {
 /* A short English description of a status, never NULL (unknown codes give "unknown status"). */
 const char *sp_status_message(sp_status status);
 
-/* Write "<name> <rule>, got <value>" (or the plain message when there is no name) into buffer,
- * truncated to size bytes and always NUL-terminated when size > 0. Returns what snprintf returns. */
+/* Write the error as one line into buffer (truncated to size bytes, NUL-terminated when size > 0):
+ * "<name> <rule>, got <value>" for a parameter that breaks its rule, "<name>: <message>" otherwise
+ * (the Riccati equations add their last relative change, a profile table its row), or the plain
+ * message when there is no name. Returns what snprintf returns. */
 int sp_format_error(const sp_error *error, char *buffer, size_t size);
 
 /* Record an error in *error (if error is not NULL) and return status, for one-line returns. */

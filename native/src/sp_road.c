@@ -102,10 +102,12 @@ sp_status sp_check_road_profile(const sp_road_profile *profile, sp_error *error)
         }
         for (i = 0; i < profile->count; ++i) {
             if (!isfinite(profile->distance[i]) || !isfinite(profile->height[i])) {
-                return sp_fail(error, SP_ERROR_NOT_FINITE, "road profile row", (double)(i + 1));
+                return sp_fail(error, SP_ERROR_PROFILE_INVALID, "road profile must hold finite numbers only; row",
+                               (double)(i + 1));
             }
             if (i > 0 && !(profile->distance[i] > profile->distance[i - 1])) {
-                return sp_fail(error, SP_ERROR_PROFILE_INVALID, "road profile row", (double)(i + 1));
+                return sp_fail(error, SP_ERROR_PROFILE_INVALID, "road profile distance must increase strictly; row",
+                               (double)(i + 1));
             }
         }
         return SP_OK;
@@ -188,7 +190,7 @@ sp_status sp_road_with_lookahead_create(sp_road_with_lookahead *road, const sp_r
     status = sp_road_with_lookahead_reset(road);
     if (status != SP_OK) {
         sp_road_with_lookahead_free(road, allocator);
-        return sp_fail(error, status, "road profile length", 0.0);
+        return sp_fail(error, status, "road", 0.0);
     }
     return SP_OK;
 }
