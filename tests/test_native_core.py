@@ -61,10 +61,18 @@ def weights_tuple(w):
 
 
 def scenario_with(delay_steps, preview_steps, sample_time=0.01, **changes):
-    """Scenario().replace(...) with the delay and preview given in samples (today's scenario API)."""
-    base = Scenario().replace(controller__sample_time=sample_time) if sample_time != 0.01 else Scenario()
-    return base.replace(controller__delay=delay_steps * sample_time, controller__preview=preview_steps * sample_time,
-                        **changes)
+    """The default Scenario with the delay and preview given in samples; ``changes`` by key with ``__`` for
+    ``.`` (``vehicle__sprung_mass``), a CostWeights for ``controller__weights``."""
+    values = {"controller.sample_time": sample_time, "controller.delay": delay_steps * sample_time,
+              "controller.preview": preview_steps * sample_time}
+    for name, value in changes.items():
+        key = name.replace("__", ".")
+        if isinstance(value, CostWeights):
+            values.update({f"{key}.{f}": getattr(value, f) for f in
+                           ("body_acceleration", "suspension_travel", "tire_deflection", "control_force")})
+        else:
+            values[key] = value
+    return Scenario().replace(values)
 
 
 def native_design(core, scenario, lookahead=1):
@@ -493,7 +501,7 @@ def test_look_ahead_noise_is_the_preview_stream(core):
         for _ in range(100):
             out, clean = ours.outputs(), quiet.outputs()
             eta.append(out[3])
-            assert out[2] - out[3] == clean[2]
+            assert out[2] == clean[2] + out[3]  # yw(k) = w1(k + Np) + eta(k), one rounding
             ours.step()
             quiet.step()
         assert np.array_equal(np.array(eta), stream.normal(100) * math.sqrt(reta / ts))
@@ -550,9 +558,9 @@ def test_measured_road_too_short_and_invalid(core):
     with pytest.raises(NativeError) as info:
         core.road("measured", 0.01, 50, 0.0, 2, speed=20.0, distance=[0.0, 5.0], height=[0.0, 0.1])
     assert info.value.status == STATUS["SP_ERROR_PROFILE_END"]
-    with pytest.raises(NativeError, match=r"road profile row must be finite, got 2$"):
+    with pytest.raises(NativeError, match=r"road profile must hold finite numbers only; row 2$"):
         core.road("measured", 0.01, 0, 0.0, 2, speed=20.0, distance=[0.0, np.nan], height=[0.0, 0.1])
-    with pytest.raises(NativeError, match=r"road profile distance must increase strictly") as info:
+    with pytest.raises(NativeError, match=r"road profile distance must increase strictly; row 3$") as info:
         core.road("measured", 0.01, 0, 0.0, 2, speed=20.0, distance=[0.0, 1.0, 1.0], height=[0.0, 0.1, 0.2])
     assert info.value.status == STATUS["SP_ERROR_PROFILE_INVALID"]
 
@@ -573,7 +581,7 @@ def test_random_road_is_its_stream_and_its_sum(core, Np):
         outputs = np.array(outputs)
         assert relative_error(outputs[:, 1], rates[:steps]) <= 1e-15
         assert relative_error(outputs[:, 0], heights_from_rates(rates[:steps - 1], ts)) <= SIM_RTOL
-        assert np.array_equal(outputs[:, 2] - outputs[:, 3], rates[Np:Np + steps])
+        assert relative_error(outputs[:, 2], rates[Np:Np + steps] + outputs[:, 3]) <= 1e-15
         allocations = ours.allocations
         ours.reset()
         assert np.array_equal(ours.outputs(), outputs[0])
