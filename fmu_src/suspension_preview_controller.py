@@ -9,20 +9,20 @@ from pythonfmu import DefaultExperiment
 
 from suspension_preview.controller import CHANNELS, PreviewController
 from suspension_preview.lqg import design
-from suspension_preview.fmi.parameters import parameter_table, scenario_of
-from suspension_preview.fmi.slave import ProjectSlave, signal_input, signal_output
+from suspension_preview.fmi.interfaces import INTERFACES
+from suspension_preview.fmi.parameters import scenario_of
+from suspension_preview.fmi.slave import ProjectSlave
+
+_INTERFACE = INTERFACES["controller"]
 
 
 class SuspensionPreviewController(ProjectSlave):
-    description = "Delay-aware stochastic optimal preview LQG controller of an active quarter-car suspension"
+    description = _INTERFACE.description
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
-    PARAMETERS = parameter_table("controller")
-    INPUTS = tuple(signal_input(name, " at t_k (NaN: dropout)") for name in CHANNELS)
-    OUTPUTS = (
-        signal_output("control_command"),
-        ("dropped_measurements", None, "Number of measurements skipped so far because they were not finite"),
-    )
-    DEPENDENCIES = {"control_command": [], "dropped_measurements": []}
+    PARAMETERS = _INTERFACE.parameters
+    INPUTS = _INTERFACE.inputs
+    OUTPUTS = _INTERFACE.outputs
+    DEPENDENCIES = _INTERFACE.dependencies
 
     def start(self):
         scenario = scenario_of(self.values, "controller", f"controller {self.instance_name}")

@@ -7,28 +7,21 @@ set the command before reading the plant.
 
 from pythonfmu import DefaultExperiment
 
-from suspension_preview.fmi.parameters import parameter_table, scenario_of
-from suspension_preview.fmi.slave import ProjectSlave, signal_input, signal_output
-from suspension_preview.plant import OUTPUTS as PLANT_OUTPUTS
+from suspension_preview.fmi.interfaces import INTERFACES
+from suspension_preview.fmi.parameters import scenario_of
+from suspension_preview.fmi.slave import ProjectSlave
 from suspension_preview.plant import QuarterCarPlant
+
+_INTERFACE = INTERFACES["plant"]
 
 
 class SuspensionPreviewPlant(ProjectSlave):
-    description = "Quarter-car active suspension with actuator delay and noisy travel/acceleration sensors"
+    description = _INTERFACE.description
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
-    PARAMETERS = parameter_table("plant")
-    INPUTS = (
-        signal_input("control_command"),
-        signal_input("road_height", "; moves body_displacement and wheel_displacement only"),
-        signal_input("road_rate", "; with control_command, what drives the dynamics"),
-    )
-    OUTPUTS = tuple(signal_output(name) for name in PLANT_OUTPUTS)
-    DEPENDENCIES = {
-        "body_acceleration": ["control_command"], "suspension_travel": [], "tire_deflection": [],
-        "control_force": ["control_command"], "measured_suspension_travel": [],
-        "measured_body_acceleration": ["control_command"], "body_displacement": ["road_height"],
-        "wheel_displacement": ["road_height"],
-    }
+    PARAMETERS = _INTERFACE.parameters
+    INPUTS = _INTERFACE.inputs
+    OUTPUTS = _INTERFACE.outputs
+    DEPENDENCIES = _INTERFACE.dependencies
 
     def start(self):
         sc = scenario_of(self.values, "plant", f"plant {self.instance_name}")

@@ -6,17 +6,21 @@ At ``t_k`` it shows the height ``z0(k)``, the mean rate ``w1(k)`` over ``[t_k, t
 
 from pythonfmu import DefaultExperiment
 
-from suspension_preview.fmi.parameters import parameter_table, scenario_of
-from suspension_preview.fmi.slave import ProjectSlave, signal_output
+from suspension_preview.fmi.interfaces import INTERFACES
+from suspension_preview.fmi.parameters import scenario_of
+from suspension_preview.fmi.slave import ProjectSlave
 from suspension_preview.road import RoadWithLookahead
+
+_INTERFACE = INTERFACES["road"]
 
 
 class SuspensionPreviewRoad(ProjectSlave):
-    description = "Road profile under the wheel and its look-ahead (preview) sensor"
+    description = _INTERFACE.description
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
-    PARAMETERS = parameter_table("road")
-    OUTPUTS = tuple(signal_output(name) for name in ("road_height", "road_rate", "preview_measurement"))
-    DEPENDENCIES = {"road_height": [], "road_rate": [], "preview_measurement": []}
+    PARAMETERS = _INTERFACE.parameters
+    INPUTS = _INTERFACE.inputs
+    OUTPUTS = _INTERFACE.outputs
+    DEPENDENCIES = _INTERFACE.dependencies
 
     def start(self):
         sc = scenario_of(self.values, "road", f"road {self.instance_name}")

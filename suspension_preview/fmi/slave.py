@@ -26,21 +26,8 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 from ..errors import FmuError, SuspensionPreviewError
-from ..signals import SIGNALS
 
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
-
-
-def signal_input(name, note=""):
-    """An ``INPUTS`` row for the signal ``name`` of :mod:`~suspension_preview.signals` (start 0)."""
-    signal = SIGNALS[name]
-    return (name, 0.0, signal.unit, signal.description + note)
-
-
-def signal_output(name, note=""):
-    """An ``OUTPUTS`` row for the signal ``name`` of :mod:`~suspension_preview.signals`."""
-    signal = SIGNALS[name]
-    return (name, signal.unit, signal.description + note)
 
 
 class ProjectSlave(Fmi2Slave):

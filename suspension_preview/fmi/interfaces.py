@@ -1,0 +1,89 @@
+"""What each FMU shows: its description, parameters, inputs, outputs and output dependencies.
+
+One table serves both families of FMUs: the pythonfmu scripts in ``fmu_src/`` take their class
+attributes from here, and the native (C) FMUs' model descriptions and variable tables are
+generated from it (:mod:`.native`), so the two families cannot drift apart. Parameters come from
+the schema (:mod:`.parameters`), signals from :mod:`suspension_preview.signals`.
+"""
+
+from dataclasses import dataclass
+
+from ..controller import CHANNELS
+from ..plant import OUTPUTS as PLANT_OUTPUTS
+from ..signals import SIGNALS
+from .parameters import parameter_table
+
+
+def signal_input(name, note=""):
+    """An ``inputs`` row ``(name, start, unit, description)`` for the signal ``name`` (start 0)."""
+    signal = SIGNALS[name]
+    return (name, 0.0, signal.unit, signal.description + note)
+
+
+def signal_output(name, note=""):
+    """An ``outputs`` row ``(name, unit, description)`` for the signal ``name``."""
+    signal = SIGNALS[name]
+    return (name, signal.unit, signal.description + note)
+
+
+@dataclass(frozen=True)
+class Interface:
+    """The variables of one FMU, in model-description order (parameters, inputs, outputs).
+
+    Attributes
+    ----------
+    model_name : str      modelName and model identifier
+    description : str
+    parameters : tuple    ``(name, start, unit, description)``; the type follows the start value
+    inputs : tuple        ``(name, start, unit, description)``, Reals
+    outputs : tuple       ``(name, unit, description)``; Reals (unit given) or Integers (unit None)
+    dependencies : dict   output -> the inputs its value at t_k depends on
+    """
+
+    model_name: str
+    description: str
+    parameters: tuple
+    inputs: tuple
+    outputs: tuple
+    dependencies: dict
+
+
+#: FMU name -> :class:`Interface`.
+INTERFACES = {
+    "controller": Interface(
+        model_name="SuspensionPreviewController",
+        description="Delay-aware stochastic optimal preview LQG controller of an active quarter-car suspension",
+        parameters=parameter_table("controller"),
+        inputs=tuple(signal_input(name, " at t_k (NaN: dropout)") for name in CHANNELS),
+        outputs=(
+            signal_output("control_command"),
+            ("dropped_measurements", None, "Number of measurements skipped so far because they were not finite"),
+        ),
+        dependencies={"control_command": [], "dropped_measurements": []},
+    ),
+    "plant": Interface(
+        model_name="SuspensionPreviewPlant",
+        description="Quarter-car active suspension with actuator delay and noisy travel/acceleration sensors",
+        parameters=parameter_table("plant"),
+        inputs=(
+            signal_input("control_command"),
+            signal_input("road_height", "; moves body_displacement and wheel_displacement only"),
+            signal_input("road_rate", "; with control_command, what drives the dynamics"),
+        ),
+        outputs=tuple(signal_output(name) for name in PLANT_OUTPUTS),
+        dependencies={
+            "body_acceleration": ["control_command"], "suspension_travel": [], "tire_deflection": [],
+            "control_force": ["control_command"], "measured_suspension_travel": [],
+            "measured_body_acceleration": ["control_command"], "body_displacement": ["road_height"],
+            "wheel_displacement": ["road_height"],
+        },
+    ),
+    "road": Interface(
+        model_name="SuspensionPreviewRoad",
+        description="Road profile under the wheel and its look-ahead (preview) sensor",
+        parameters=parameter_table("road"),
+        inputs=(),
+        outputs=tuple(signal_output(name) for name in ("road_height", "road_rate", "preview_measurement")),
+        dependencies={"road_height": [], "road_rate": [], "preview_measurement": []},
+    ),
+}
