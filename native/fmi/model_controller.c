@@ -1,0 +1,188 @@
+/* The controller FMU's model: the whole design in C at initialization (sp_design_create:
+ * discretization, augmentation, both Riccati equations, Kc, Ke, J of eq. 51), then one
+ * sp_preview_controller_step per communication step (the one-matrix step W, or the precomputed
+ * gain of the channels that arrived when a measurement is not finite).
+ *
+ * At t_k it shows control_command = u(k) = -Kc xh(k), from measurements up to k-1, and the
+ * performance index J of the design (fixed after initialization).
+ */
+#include <string.h>
+
+#include "fmu_config.h"
+#include "fmu_models.h"
+
+typedef struct controller_model {
+    sp_design design;
+    sp_preview_controller controller;
+    double sample_time;
+    unsigned warned; /* channels whose first dropout was logged */
+} controller_model;
+
+static const unsigned CHANNEL_VRS[SP_MAX_CHANNELS] = {VR_MEASURED_SUSPENSION_TRAVEL, VR_MEASURED_BODY_ACCELERATION,
+                                                      VR_PREVIEW_MEASUREMENT};
+static const char *const CHANNEL_NAMES[SP_MAX_CHANNELS] = {"measured_suspension_travel",
+                                                           "measured_body_acceleration", "preview_measurement"};
+
+static void destroy(const sp_allocator *allocator, void *model)
+{
+    controller_model *m = (controller_model *)model;
+    sp_preview_controller_free(&m->controller, allocator);
+    sp_design_free(&m->design, allocator);
+    sp_release(allocator, m);
+}
+
+static fmu_model_status create(const sp_allocator *allocator, const fmu_value *v, const char *resource_dir,
+                               void **model, fmu_text *message)
+{
+    sp_design_inputs in;
+    sp_error error = {SP_OK, NULL, 0.0};
+    controller_model *m;
+    long l = 0, Np = 0;
+    const double ts = v[VR_CONTROLLER_SAMPLE_TIME].real;
+    (void)resource_dir;
+    fmu_steps_of("controller.delay", v[VR_CONTROLLER_DELAY].real, ts, &l, message);
+    fmu_steps_of("controller.preview", v[VR_CONTROLLER_PREVIEW].real, ts, &Np, message);
+    if (5 + l + Np > FMU_MAX_AUGMENTED_DIMENSION) {
+        fmu_text_clear(message);
+        fmu_text_append(message, "controller.delay + controller.preview = ");
+        fmu_text_append_real(message, v[VR_CONTROLLER_DELAY].real);
+        fmu_text_append(message, " s + ");
+        fmu_text_append_real(message, v[VR_CONTROLLER_PREVIEW].real);
+        fmu_text_append(message, " s (");
+        fmu_text_append_integer(message, l);
+        fmu_text_append(message, " + ");
+        fmu_text_append_integer(message, Np);
+        fmu_text_append(message, " samples of ");
+        fmu_text_append_real(message, ts);
+        fmu_text_append(message, " s) make an augmented state of ");
+        fmu_text_append_integer(message, 5 + l + Np);
+        fmu_text_append(message, ", over the limit of ");
+        fmu_text_append_integer(message, FMU_MAX_AUGMENTED_DIMENSION);
+        return FMU_MODEL_FAILED;
+    }
+    {
+        const sp_quarter_car car = FMU_QUARTER_CAR(v);
+        in.car = car;
+    }
+    in.weights.body_acceleration = v[VR_CONTROLLER_WEIGHTS_BODY_ACCELERATION].real;
+    in.weights.suspension_travel = v[VR_CONTROLLER_WEIGHTS_SUSPENSION_TRAVEL].real;
+    in.weights.tire_deflection = v[VR_CONTROLLER_WEIGHTS_TIRE_DEFLECTION].real;
+    in.weights.control_force = v[VR_CONTROLLER_WEIGHTS_CONTROL_FORCE].real;
+    in.sample_time = ts;
+    in.delay_steps = (int)l;
+    in.preview_steps = (int)Np;
+    in.lookahead = 1;
+    in.speed = v[VR_ROAD_SPEED].real;
+    in.roughness = v[VR_ROAD_ROUGHNESS].real;
+    if (in.roughness == 0.0 &&  /* unset: the class value */
+        sp_roughness_of_class(v[VR_ROAD_ISO_CLASS].string[0], &in.roughness, &error) != SP_OK) {
+        fmu_append_core_error(message, &error);
+        return FMU_MODEL_FAILED;
+    }
+    in.sensor_intensity[0] = v[VR_NOISE_SUSPENSION_TRAVEL].real;
+    in.sensor_intensity[1] = v[VR_NOISE_BODY_ACCELERATION].real;
+    in.preview_intensity = v[VR_NOISE_PREVIEW].real;
+    m = (controller_model *)sp_allocate_bytes(allocator, sizeof *m);
+    if (m == NULL) {
+        fmu_text_append(message, "out of memory");
+        return FMU_MODEL_FAILED;
+    }
+    if (sp_design_create(&in, allocator, &m->design, &error) != SP_OK ||
+        sp_preview_controller_create(&m->controller, &m->design, allocator, &error) != SP_OK) {
+        fmu_text_clear(message);
+        fmu_text_append(message, "the design failed: ");
+        fmu_append_core_error(message, &error);
+        destroy(allocator, m);
+        return FMU_MODEL_FAILED;
+    }
+    m->sample_time = ts;
+    *model = m;
+    return FMU_MODEL_OK;
+}
+
+static void outputs(void *model, fmu_value *v)
+{
+    const controller_model *m = (const controller_model *)model;
+    long dropped = 0;
+    size_t c;
+    for (c = 0; c < SP_MAX_CHANNELS; ++c) {
+        dropped += m->controller.dropouts[c];
+    }
+    v[VR_CONTROL_COMMAND].real = m->controller.command;
+    v[VR_DROPPED_MEASUREMENTS].integer = (int)dropped;
+    v[VR_PERFORMANCE_INDEX].real = m->design.performance_index;
+}
+
+static fmu_model_status step(void *model, const fmu_value *v, fmu_text *message)
+{
+    controller_model *m = (controller_model *)model;
+    double y[SP_MAX_CHANNELS];
+    unsigned dropped = 0, first;
+    size_t c;
+    const double time = (double)m->controller.step_count * m->sample_time;
+    for (c = 0; c < SP_MAX_CHANNELS; ++c) {
+        y[c] = v[CHANNEL_VRS[c]].real;
+    }
+    sp_preview_controller_step(&m->controller, y, &dropped);
+    first = dropped & ~m->warned;
+    if (first == 0) {
+        return FMU_MODEL_OK;
+    }
+    m->warned |= first;
+    fmu_text_clear(message);
+    for (c = 0; c < SP_MAX_CHANNELS; ++c) {
+        if (first & (1u << c)) {
+            if (message->length > 0) {
+                fmu_text_append(message, "; ");
+            }
+            fmu_text_append(message, "t=");
+            fmu_text_append_real(message, time);
+            fmu_text_append(message, " s: ");
+            fmu_text_append(message, CHANNEL_NAMES[c]);
+            fmu_text_append(message, " is not finite (");
+            fmu_text_append_real(message, y[c]);
+            fmu_text_append(message, "); that channel is left out of the update (further dropouts are counted, "
+                                     "not logged)");
+        }
+    }
+    return FMU_MODEL_WARNING;
+}
+
+/* State: xh (n), u, k, the dropout counts and the warned channels. */
+static size_t state_size(const void *model)
+{
+    const controller_model *m = (const controller_model *)model;
+    return (m->controller.n + 1) * sizeof(double) + sizeof(long) * (1 + SP_MAX_CHANNELS) + sizeof(unsigned);
+}
+
+static void save_state(const void *model, unsigned char *blob)
+{
+    const controller_model *m = (const controller_model *)model;
+    const size_t n = m->controller.n;
+    memcpy(blob, m->controller.z, n * sizeof(double));
+    blob += n * sizeof(double);
+    memcpy(blob, &m->controller.command, sizeof(double));
+    blob += sizeof(double);
+    memcpy(blob, &m->controller.step_count, sizeof(long));
+    blob += sizeof(long);
+    memcpy(blob, m->controller.dropouts, sizeof(long) * SP_MAX_CHANNELS);
+    blob += sizeof(long) * SP_MAX_CHANNELS;
+    memcpy(blob, &m->warned, sizeof(unsigned));
+}
+
+static void restore_state(void *model, const unsigned char *blob)
+{
+    controller_model *m = (controller_model *)model;
+    const size_t n = m->controller.n;
+    memcpy(m->controller.z, blob, n * sizeof(double));
+    blob += n * sizeof(double);
+    memcpy(&m->controller.command, blob, sizeof(double));
+    blob += sizeof(double);
+    memcpy(&m->controller.step_count, blob, sizeof(long));
+    blob += sizeof(long);
+    memcpy(m->controller.dropouts, blob, sizeof(long) * SP_MAX_CHANNELS);
+    blob += sizeof(long) * SP_MAX_CHANNELS;
+    memcpy(&m->warned, blob, sizeof(unsigned));
+}
+
+const fmu_model fmu_controller_model = {create, destroy, outputs, step, state_size, save_state, restore_state};

@@ -1,0 +1,617 @@
+"""The native (C) FMUs: their interface against the pythonfmu twins, their numbers against the
+Python core and the twins, and the judging section of issue 11: a Python-free C host (20 runs,
+valgrind), win64 under wine, fmpy's compile of sources/, libcosim, bad input and a fuzz test.
+
+The native FMUs are built once per session (linux64 with gcc, win64 with x86_64-w64-mingw32-gcc).
+The tests that need the Debian packages gcc-mingw-w64-x86-64, wine64, valgrind and cmake skip
+with the reason when a tool is missing, except under CI (CI=1, set by .ci/run), where a missing
+tool is a failure.
+"""
+
+import math
+import os
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+
+from suspension_preview.fmi import native
+from suspension_preview.fmi.build import fmu_paths
+from suspension_preview.fmi.master import FmuInstance, Master
+from suspension_preview.fmi.parameters import start_values
+from suspension_preview.fmi.system import cosimulate
+from suspension_preview.lqg import design
+from suspension_preview.road import MeasuredRoad
+from suspension_preview.scenario import Scenario, paper_bump
+
+from test_fmus import BAD
+
+ROOT = Path(__file__).resolve().parents[1]
+HOST_SOURCE = Path(__file__).resolve().parent / "native_host" / "host.c"
+CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
+IN_CI = os.environ.get("CI") == "1"
+
+
+def need(*tools):
+    """Skip (or, under CI, fail) unless every tool is on PATH."""
+    missing = [t for t in tools if shutil.which(t) is None]
+    if missing:
+        reason = f"needs {', '.join(missing)} (Debian: gcc-mingw-w64-x86-64, wine64, valgrind, cmake)"
+        if IN_CI:
+            pytest.fail(f"CI: {reason}")
+        pytest.skip(reason)
+
+
+# --- session fixtures ---------------------------------------------------------------------------------
+
+@pytest.fixture(scope="session")
+def native_dir(tmp_path_factory):
+    """The three native FMUs, built once per session and validated by fmpy in the build."""
+    out = tmp_path_factory.mktemp("fmu_native")
+    native.build_all_native(out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def unzipped(native_dir, tmp_path_factory):
+    """FMU name -> (folder of the extracted FMU, model description)."""
+    out = {}
+    for name, path in native.native_paths(native_dir).items():
+        folder = tmp_path_factory.mktemp(f"unzipped_{name}")
+        with zipfile.ZipFile(path) as z:
+            z.extractall(folder)
+        out[name] = (folder, read_model_description(str(path)))
+    return out
+
+
+def _compile_host(compiler, out, extra=()):
+    cmd = [compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-D_POSIX_C_SOURCE=200809L",
+           "-I", str(ROOT / "native" / "fmi" / "fmi2"), str(HOST_SOURCE), "-o", str(out), *extra]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+@pytest.fixture(scope="session")
+def host(tmp_path_factory):
+    """The C host for Linux (gcc)."""
+    return _compile_host("gcc", tmp_path_factory.mktemp("host") / "host", ("-ldl",))
+
+
+# --- plans for the C host -------------------------------------------------------------------------------
+
+def _literal(value):
+    if isinstance(value, bool):
+        return "B", str(int(value))
+    if isinstance(value, int):
+        return "I", str(value)
+    if isinstance(value, str):
+        return "S", value
+    return "R", repr(float(value))
+
+
+def plan_text(unzipped, parameters, log, platform="linux64", windows_paths=False, names=("road", "controller",
+                                                                                          "plant")):
+    """A plan that loads ``names``, sets ``parameters`` ({fmu: {key: value}}), wires equal names in
+    the order road -> controller -> plant -> controller, and logs ``log`` ([(fmu, variable)])."""
+    lines = []
+    variables = {n: {v.name: v for v in unzipped[n][1].modelVariables} for n in names}
+    for name in names:
+        folder, md = unzipped[name]
+        suffix = native.PLATFORMS[platform][2]
+        binary = folder / "binaries" / platform / (md.coSimulation.modelIdentifier + suffix)
+        resources = (folder / "resources").as_uri()
+        if windows_paths:
+            binary = "Z:" + str(binary).replace("/", "\\")
+            resources = "file:///Z:" + (folder / "resources").as_posix()
+        lines.append(f"fmu {name} {binary} {md.guid} {resources}")
+    for name in names:
+        for key, value in parameters.get(name, {}).items():
+            kind, text = _literal(value)
+            lines.append(f"param {name} {kind} {variables[name][key].valueReference} {text}")
+    lines.append("init")
+    order = [("road", "controller"), ("road", "plant"), ("controller", "plant"), ("plant", "controller")]
+    for source, target in order:
+        if source in names and target in names:
+            for v in variables[target].values():
+                out = variables[source].get(v.name)
+                if v.causality == "input" and out is not None and out.causality == "output":
+                    lines.append(f"connect {source} {out.valueReference} {target} {v.valueReference}")
+    for name, key in log:
+        lines.append(f"log {name} {variables[name][key].valueReference}")
+    return lines
+
+
+def run_host(command, plan_lines, tmp_path, timeout=300):
+    """Run a host on a plan; returns (exit code, rows array, status lines, log lines, stdout)."""
+    plan = tmp_path / f"plan_{abs(hash(tuple(plan_lines)))}.txt"
+    plan.write_text("\n".join(plan_lines) + "\n")
+    proc = subprocess.run([*command, str(plan)], capture_output=True, text=True, timeout=timeout)
+    lines = proc.stdout.splitlines()
+    rows = np.array([[float(x) for x in line.split()[1:]] for line in lines if line.startswith("row ")])
+    statuses = [line.split()[1:] for line in lines if line.startswith("status ")]
+    logs = [line for line in lines if line.startswith("log ")]
+    return proc.returncode, rows, statuses, logs, proc.stdout + proc.stderr
+
+
+LOGGED = [("controller", "control_command"), ("plant", "body_acceleration"), ("plant", "suspension_travel"),
+          ("plant", "measured_body_acceleration"), ("road", "road_height"), ("road", "preview_measurement")]
+
+
+def loop_plan(unzipped, scenario, steps, **kwargs):
+    params = start_values(scenario)
+    return plan_text(unzipped, params, LOGGED, **kwargs) + [f"run {steps} {scenario.controller.sample_time!r}",
+                                                            "free"]
+
+
+# --- interface --------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["controller", "plant", "road"])
+def test_same_interface_as_the_python_twin(fmu_dir, native_dir, name):
+    """Names, causalities, variabilities, types, units, start values, descriptions and output
+    dependencies equal the pythonfmu twin's; the controller adds performance_index (calculated
+    parameter, fixed); sources/ holds every .c/.h and <SourceFiles> lists every .c."""
+    twin = read_model_description(str(fmu_paths(fmu_dir)[name]))
+    ours = read_model_description(str(native.native_paths(native_dir)[name]))
+
+    def table(md):
+        return [(v.name, v.causality, v.variability, v.type, v.unit, v.start, v.description)
+                for v in md.modelVariables]
+    extra = table(ours)[len(table(twin)):]
+    assert table(ours)[:len(table(twin))] == table(twin)
+    assert [(e[0], e[1], e[2], e[3]) for e in extra] == (
+        [("performance_index", "calculatedParameter", "fixed", "Real")] if name == "controller" else [])
+
+    def deps(md):
+        return [(u.variable.name, sorted(d.name for d in u.dependencies)) for u in md.outputs]
+    assert deps(ours) == deps(twin)
+    with zipfile.ZipFile(native.native_paths(native_dir)[name]) as z:
+        members = set(z.namelist())
+    sources = {m[len("sources/"):] for m in members if m.startswith("sources/") and m != "sources/"}
+    assert sources == set(native.source_files(name))
+    listed = set(ours.buildConfigurations[0].sourceFileSets[0].sourceFiles)
+    assert listed == {s for s in sources if s.endswith(".c")}
+    assert f"binaries/linux64/{ours.coSimulation.modelIdentifier}.so" in members
+    if IN_CI or native.compiler_available("win64"):
+        assert f"binaries/win64/{ours.coSimulation.modelIdentifier}.dll" in members
+
+
+# --- numbers: the design and the commands against the Python core and twin ------------------------------------
+
+DESIGNS = [  # (l, Np, other changes): l in {0, 1, 5, 30}, Np in {0, 10, 100}, cs = 0 among them
+    (0, 0, {}),
+    (0, 100, {"vehicle.suspension_damping": 0.0, "road.speed": 30.0}),
+    (1, 10, {"noise.body_acceleration": 1.0, "noise.preview": 1e-5}),
+    (1, 100, {"controller.weights.control_force": 1.76e-3}),
+    (5, 0, {"road.iso_class": "E", "road.speed": 35.0}),
+    (5, 10, {"vehicle.suspension_damping": 0.0, "controller.weights.body_acceleration": 1000.0}),
+    (5, 100, {"vehicle.sprung_mass": 400.0, "vehicle.tire_stiffness": 2e5}),
+    (30, 0, {"road.roughness": 1e-5}),
+    (30, 10, {"controller.weights.suspension_travel": 0.0, "controller.weights.tire_deflection": 50.0}),
+    (30, 100, {"vehicle.suspension_damping": 0.0, "road.speed": 10.0}),
+    (0, 10, {"controller.sample_time": 0.005, "noise.suspension_travel": 1e-5}),
+    (1, 0, {"vehicle.unsprung_mass": 45.0, "road.speed": 5.0}),
+]
+
+
+def _scenario(l, Np, changes):
+    ts = changes.get("controller.sample_time", 0.01)
+    return Scenario().replace({"controller.delay": l * ts, "controller.preview": Np * ts, **changes})
+
+
+def test_performance_index_equals_the_python_design(native_dir):
+    """J (performance_index) of the native controller equals lqg.design's to 1e-9 relative over
+    12 designs; with (l, Np) in {0, 1, 5, 30} x {0, 10, 100} and cs = 0 among them."""
+    path = native.native_paths(native_dir)["controller"]
+    for l, Np, changes in DESIGNS:
+        scenario = _scenario(l, Np, changes)
+        inst = FmuInstance(path, "design")
+        try:
+            inst.slave.setupExperiment(startTime=0.0)
+            inst.slave.enterInitializationMode()
+            inst.set(start_values(scenario)["controller"])
+            inst.slave.exitInitializationMode()
+            J = inst.slave.getReal([inst.vr("performance_index")])[0]
+        finally:
+            inst.free()
+        expected = design(scenario).performance_index
+        assert abs(J / expected - 1.0) <= 1e-9, (l, Np, changes, J, expected)
+
+
+def _native_commands(path, parameters, measurements):
+    """The native controller's u(k+1) after each step on the rows of ``measurements``."""
+    inst = FmuInstance(path, "twin")
+    try:
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.set(parameters)
+        inst.slave.exitInitializationMode()
+        vrs, out = [inst.vr(n) for n in CHANNELS], [inst.vr("control_command")]
+        commands = [inst.slave.getReal(out)[0]]
+        for k, row in enumerate(measurements):
+            inst.slave.setReal(vrs, [float(x) for x in row])
+            inst.slave.doStep(k * 0.01, 0.01)
+            commands.append(inst.slave.getReal(out)[0])
+        return np.array(commands)
+    finally:
+        inst.free()
+
+
+@pytest.mark.parametrize("case", ["bump", "random"])
+def test_commands_equal_the_pythonfmu_controller(fmu_dir, native_dir, case):
+    """On the inputs the pythonfmu controller received in a 10 s co-simulation (the paper's bump,
+    a random road), the native controller's commands equal the twin's to 1e-9 relative."""
+    scenario = (paper_bump() if case == "bump" else Scenario()).replace({"simulation.duration": 10.0})
+    result = cosimulate(scenario, fmu_dir)
+    measurements = np.column_stack([result[n] for n in CHANNELS])
+    ours = _native_commands(native.native_paths(native_dir)["controller"], start_values(scenario)["controller"],
+                            measurements)
+    twin = result["control_command"]
+    assert np.std(twin) > 10.0  # N: a moving command
+    error = np.max(np.abs(ours[:-1] - twin)) / np.max(np.abs(twin))
+    assert error <= 1e-9, error
+
+
+def test_measured_road_from_resources_equals_the_python_profile(unzipped, host, tmp_path):
+    """road.path relative to the FMU's resources, under every resource URI form (file:///p,
+    file:/p, file://localhost/p), percent-encoded (a folder with % and a non-ASCII letter): the
+    heights equal MeasuredRoad's to 1e-12."""
+    source = ROOT / "scenarios" / "profiles" / "sample_profile.csv"
+    folder, md = unzipped["road"]
+    copy = tmp_path / "percent%_\u00e9" / "road"
+    shutil.copytree(folder, copy)
+    shutil.copy(source, copy / "resources" / "profile.csv")
+    params = {"road.profile": "file", "road.path": "profile.csv", "road.speed": 20.0, "controller.preview": 0.1}
+    profile = MeasuredRoad.from_csv(source, 20.0)
+    expected = profile.height_at(0.01 * np.arange(200))
+    plain = (copy / "resources").as_posix()
+    quoted = (copy / "resources").as_uri()[len("file://"):]
+    for uri in (f"file://{quoted}", f"file:{quoted}", f"file://localhost{quoted}"):
+        lines = plan_text({"road": (copy, md)}, {"road": params}, [("road", "road_height")], names=("road",))
+        lines[0] = f"fmu road {copy}/binaries/linux64/{md.coSimulation.modelIdentifier}.so {md.guid} {uri}"
+        code, rows, statuses, logs, out = run_host([str(host)], lines + ["run 200 0.01", "free"], tmp_path)
+        assert code == 0 and ["exit", "road", "0"] in statuses, out
+        assert np.max(np.abs(rows[:, 1] - expected)) <= 1e-12 * np.max(np.abs(expected)), uri
+    assert "%" in plain and "%25" in quoted and "%C3%A9" in quoted
+
+
+# --- a Python-free loop ------------------------------------------------------------------------------------
+
+def _scenario_10s():
+    return Scenario().replace({"controller.delay": 0.05, "controller.preview": 0.3, "simulation.duration": 10.0})
+
+
+def test_c_host_runs_the_loop_without_python_20_times(unzipped, host, native_dir, tmp_path):
+    """20 runs of 10 s in a C host exit 0 with identical rows and no libpython mapped; the rows
+    equal the project's fmpy master on the same native FMUs to 1e-12."""
+    scenario = _scenario_10s()
+    lines = loop_plan(unzipped, scenario, scenario.steps)
+    first = None
+    for _ in range(20):
+        code, rows, statuses, logs, out = run_host([str(host)], lines, tmp_path)
+        assert code == 0, out
+        assert "maps libpython 0" in out
+        assert ["run", "all", "0"] in statuses, out
+        assert rows.shape == (scenario.steps, 1 + len(LOGGED))
+        if first is None:
+            first = rows
+        assert np.array_equal(rows, first)
+    paths = native.native_paths(native_dir)
+    with Master(paths, 0.01, start_values(scenario)) as master:
+        result = master.run(scenario.steps)
+    for i, (fmu, name) in enumerate(LOGGED):
+        reference = result[name]
+        np.testing.assert_allclose(first[:, 1 + i], reference, rtol=0, atol=1e-12 * np.max(np.abs(reference)),
+                                   err_msg=name)
+    assert np.std(first[:, 1]) > 10.0
+
+
+def test_c_host_under_valgrind_is_clean(unzipped, host, tmp_path):
+    """A 10 s loop, a bad parameter set and a fresh good instance under valgrind: no invalid read
+    or write, nothing definitely lost."""
+    need("valgrind")
+    scenario = _scenario_10s()
+    bad = plan_text(unzipped, {"plant": {"vehicle.sprung_mass": -250.0}}, [], names=("plant",)) + ["free"]
+    lines = bad + loop_plan(unzipped, scenario, scenario.steps)
+    code, rows, statuses, logs, out = run_host(
+        ["valgrind", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=definite",
+         "--show-leak-kinds=definite", str(host)], lines, tmp_path, timeout=600)
+    assert code == 0, out[-4000:]
+    assert "ERROR SUMMARY: 0 errors" in out
+    assert ["exit", "plant", "3"] in statuses and ["run", "all", "0"] in statuses
+
+
+def test_win64_under_wine_equals_linux64(unzipped, host, tmp_path):
+    """The win64 binaries in the same host built for win64, under wine: exit 0 and rows equal to
+    linux64's to 1e-12."""
+    need("x86_64-w64-mingw32-gcc", "wine")
+    exe = _compile_host("x86_64-w64-mingw32-gcc", tmp_path / "host.exe", ("-static",))
+    scenario = _scenario_10s()
+    code, linux, _, _, out = run_host([str(host)], loop_plan(unzipped, scenario, scenario.steps), tmp_path)
+    assert code == 0, out
+    env = {**os.environ, "WINEDEBUG": "-all"}
+    plan = tmp_path / "win_plan.txt"
+    plan.write_text("\n".join(loop_plan(unzipped, scenario, scenario.steps, platform="win64",
+                                        windows_paths=True)) + "\n")
+    proc = subprocess.run(["wine", str(exe), "Z:" + str(plan).replace("/", "\\")], capture_output=True,
+                          text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = np.array([[float(x) for x in line.split()[1:]] for line in proc.stdout.splitlines()
+                     if line.startswith("row ")])
+    assert rows.shape == linux.shape, proc.stdout[-2000:]
+    scale = np.max(np.abs(linux), axis=0)
+    assert np.all(np.abs(rows - linux) <= 1e-12 * scale)
+
+
+# --- compliance -------------------------------------------------------------------------------------------
+
+def test_fmpy_compiles_sources_into_a_binary_that_runs_the_loop(unzipped, native_dir, tmp_path):
+    """fmpy.build.build_platform_binary on sources/ (CMake, the C99 of <SourceFiles>) gives binaries
+    that run the 10 s loop under the fmpy master with the prebuilt binaries' results."""
+    need("cmake")
+    from fmpy.build import build_platform_binary
+
+    rebuilt = {}
+    for name, path in native.native_paths(native_dir).items():
+        folder = tmp_path / name
+        with zipfile.ZipFile(path) as z:
+            z.extractall(folder)
+        binary = folder / "binaries" / "linux64" / f"{unzipped[name][1].coSimulation.modelIdentifier}.so"
+        binary.unlink()
+        (tmp_path / f"build_{name}").mkdir()
+        build_platform_binary(folder, tmp_path / f"build_{name}")
+        assert binary.is_file()
+        rebuilt[name] = tmp_path / f"{name}.fmu"
+        shutil.make_archive(str(rebuilt[name].with_suffix("")), "zip", folder)
+        rebuilt[name].with_suffix(".zip").rename(rebuilt[name])
+    scenario = _scenario_10s()
+    with Master(rebuilt, 0.01, start_values(scenario)) as master:
+        ours = master.run(scenario.steps)
+    with Master(native.native_paths(native_dir), 0.01, start_values(scenario)) as master:
+        reference = master.run(scenario.steps)
+    for name in ("control_command", "body_acceleration", "road_height"):
+        scale = np.max(np.abs(reference[name]))
+        np.testing.assert_allclose(ours[name], reference[name], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+def test_libcosim_runs_the_native_loop(native_dir):
+    """libcosim (a Jacobi master) on the native FMUs at l = 5 equals our master to 1e-12."""
+    from test_libcosim import SIGNALS, run_libcosim
+
+    scenario = _scenario_10s().replace({"simulation.duration": 2.0})
+    params = start_values(scenario)
+    params["road"].pop("road.path")
+    paths = native.native_paths(native_dir)
+    out = run_libcosim(paths, params, scenario.steps)
+    with Master(paths, 0.01, params) as master:
+        reference = master.run(scenario.steps + 1)
+    for signal in SIGNALS:
+        steps, values = out[signal]
+        assert steps.size >= scenario.steps - 1
+        expected = reference[signal][steps]
+        scale = np.max(np.abs(reference[signal]))
+        np.testing.assert_allclose(values, expected, rtol=0, atol=1e-12 * scale, err_msg=signal)
+
+
+# --- bad input ------------------------------------------------------------------------------------------
+
+def test_bad_parameters_in_a_c_host(unzipped, host, tmp_path):
+    """Each row of the Python FMUs' bad-parameter table: fmi2Error (3) from
+    fmi2ExitInitializationMode with the message logged (logging off), then a good instance of the
+    same FMU initializes and steps in the same process."""
+    lines = []
+    for name, values, _ in BAD:
+        lines += plan_text(unzipped, {name: values}, [], names=(name,)) + ["free"]
+        lines += plan_text(unzipped, {}, [], names=(name,)) + ["step %s 0.01" % name, "free"]
+    code, _, statuses, logs, out = run_host([str(host)], lines, tmp_path)
+    assert code == 0, out
+    exits = [s for s in statuses if s[0] == "exit"]
+    steps = [s for s in statuses if s[0] == "step"]
+    assert [s[2] for s in exits] == ["3", "0"] * len(BAD)
+    assert all(s[2] == "0" for s in steps) and len(steps) == len(BAD)
+    errors = [line for line in logs if " 3 logStatusError " in line]
+    for (name, values, message), line in zip(BAD, errors):
+        assert message in line, (name, values, line)
+
+
+def _initialized(path, params=None, name="n", logging_on=True):
+    inst = FmuInstance(path, name, logging_on=logging_on)
+    inst.slave.setupExperiment(startTime=0.0)
+    inst.slave.enterInitializationMode()
+    inst.set(params or {})
+    inst.slave.exitInitializationMode()
+    return inst
+
+
+@pytest.mark.parametrize("name, values, message", BAD, ids=[f"{n}-{next(iter(v))}" for n, v, _ in BAD])
+def test_bad_parameters_in_fmpy(native_dir, name, values, message):
+    """The same table under fmpy, in process: fmi2Error, the message, then a good instance runs."""
+    path = native.native_paths(native_dir)[name]
+    inst = FmuInstance(path, "bad", logging_on=False)
+    try:
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.set(values)
+        with pytest.raises(FMICallException) as info:
+            inst.slave.exitInitializationMode()
+        assert info.value.status == 3
+        assert message in inst.log_text()
+    finally:
+        inst.free()
+    good = _initialized(path)
+    try:
+        good.slave.doStep(0.0, 0.01)
+    finally:
+        good.free()
+
+
+def test_recoverable_errors_are_fmi2error_and_the_instance_goes_on(native_dir):
+    """A parameter set after initialization, a bad value reference and a step other than
+    sample_time each give fmi2Error with a message at logStatusError (debug logging off); the
+    instance then steps normally."""
+    path = native.native_paths(native_dir)["controller"]
+    inst = _initialized(path, logging_on=False)
+    try:
+        calls = [(lambda: inst.slave.setReal([inst.vr("controller.delay")], [0.1]),
+                  "parameter controller.delay is fixed: it can be set only before exitInitializationMode"),
+                 (lambda: inst.slave.setReal([9999], [1.0]), "valueReference 9999 is not a settable Real"),
+                 (lambda: inst.slave.getReal([inst.vr("dropped_measurements")]),
+                  f"valueReference {inst.vr('dropped_measurements')} is not a Real"),
+                 (lambda: inst.slave.doStep(0.0, 0.02),
+                  "communication step must equal sample_time=0.01 s, got 0.02 s")]
+        for call, message in calls:
+            before = len(inst.messages)
+            with pytest.raises(FMICallException) as info:
+                call()
+            assert info.value.status == 3, message
+            assert [(s, c) for s, c, _ in inst.messages[before:]] == [("Error", "logStatusError")]
+            assert message in inst.messages[-1][2]
+        assert inst.slave.getReal([inst.vr("controller.delay")]) == [0.05]
+        inst.slave.setReal([inst.vr(n) for n in CHANNELS], [0.01, 0.5, 0.1])
+        inst.slave.doStep(0.0, 0.01)
+        assert inst.slave.getReal([inst.vr("control_command")])[0] != 0.0
+    finally:
+        inst.free()
+
+
+def test_nan_is_a_dropout_counted_and_warned_once(native_dir):
+    path = native.native_paths(native_dir)["controller"]
+    inst = _initialized(path)
+    try:
+        vrs = [inst.vr(n) for n in CHANNELS]
+        for k in range(6):
+            inst.slave.setReal(vrs, [0.01, math.nan if k in (2, 4) else 0.5, math.inf if k == 3 else 0.1])
+            inst.slave.doStep(k * 0.01, 0.01)
+        assert inst.slave.getInteger([inst.vr("dropped_measurements")]) == [3]
+        warnings = [m for s, _, m in inst.messages if s == "Warning"]
+        assert len(warnings) == 2 and "measured_body_acceleration is not finite (nan)" in warnings[0]
+        assert "preview_measurement is not finite (inf)" in warnings[1]
+    finally:
+        inst.free()
+
+
+# --- state and reset -------------------------------------------------------------------------------------
+
+def _outputs(inst):
+    names = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Real"]
+    return inst.slave.getReal([inst.vr(n) for n in names])
+
+
+def _steps(inst, k0, count, rng):
+    inputs = [v.name for v in inst.md.modelVariables if v.causality == "input"]
+    rows = []
+    for k in range(k0, k0 + count):
+        if inputs:
+            inst.slave.setReal([inst.vr(n) for n in inputs], list(rng.standard_normal(len(inputs))))
+        inst.slave.doStep(k * 0.01, 0.01)
+        rows.append(_outputs(inst))
+    return rows
+
+
+@pytest.mark.parametrize("name", ["controller", "plant", "road"])
+def test_state_get_set_serialize_and_reset(native_dir, name):
+    """Save at k = 5, run 10 steps; restore, the same 10 steps bit for bit; a serialized state
+    restores into a fresh instance the same way; fmi2Reset runs the first steps again."""
+    path = native.native_paths(native_dir)[name]
+    params = {"controller.delay": 0.03, "controller.preview": 0.05}
+    params = {k: v for k, v in params.items() if k in {p[0] for p in native.INTERFACES[name].parameters}}
+    inst = _initialized(path, params)
+    other = _initialized(path, {})
+    try:
+        start = _steps(inst, 0, 5, np.random.default_rng(1))
+        state = inst.slave.getFMUstate()
+        after = _steps(inst, 5, 10, np.random.default_rng(2))
+        inst.slave.setFMUstate(state)
+        assert _steps(inst, 5, 10, np.random.default_rng(2)) == after
+        blob = inst.slave.serializeFMUstate(state)
+        inst.slave.freeFMUstate(state)
+        restored = other.slave.deSerializeFMUstate(blob)
+        other.slave.setFMUstate(restored)  # parameters too: the model is built again
+        other.slave.freeFMUstate(restored)
+        assert _steps(other, 5, 10, np.random.default_rng(2)) == after
+        inst.slave.reset()
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.set(params)
+        inst.slave.exitInitializationMode()
+        assert _steps(inst, 0, 5, np.random.default_rng(1)) == start
+        assert any(any(x != 0.0 for x in row) for row in after)
+    finally:
+        inst.free()
+        other.free()
+
+
+# --- fuzz ---------------------------------------------------------------------------------------------
+
+_WILD = (math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0, -1.0, 5e-324)
+
+
+def test_fuzz_10000_calls_never_crash(native_dir):
+    """Random parameter sets (valid, wild and wrong values) and random NaN/inf/1e300 inputs: 10,000
+    FMI calls in this process, none crashes it; each status is one of OK, Warning, Discard or
+    Error (never Fatal), and each initialized instance shows finite or NaN outputs, never garbage
+    types. Seeded."""
+    rng = np.random.default_rng(2026)
+    paths = native.native_paths(native_dir)
+    calls, statuses = 0, set()
+    while calls < 10_000:
+        name = ("controller", "plant", "road")[rng.integers(3)]
+        md_params = [p for p in native.variables(name) if p.causality == "parameter"]
+        inst = FmuInstance(paths[name], "fuzz", logging_on=bool(rng.integers(2)))
+        try:
+            inst.slave.setupExperiment(startTime=0.0)
+            inst.slave.enterInitializationMode()
+            calls += 2
+            for p in rng.choice(md_params, size=rng.integers(0, 4), replace=False):
+                value = _fuzz_value(p, rng)
+                try:
+                    inst.set({p.name: value})
+                except FMICallException as exc:
+                    statuses.add(exc.status)
+                calls += 1
+            try:
+                inst.slave.exitInitializationMode()
+                initialized = True
+            except FMICallException as exc:
+                statuses.add(exc.status)
+                initialized = False
+            calls += 1
+            inputs = [inst.vr(v.name) for v in inst.md.modelVariables if v.causality == "input"]
+            for k in range(int(rng.integers(1, 60)) if initialized else 2):
+                if inputs:
+                    wild = rng.random(len(inputs)) < 0.3
+                    values = np.where(wild, rng.choice(_WILD, len(inputs)), rng.standard_normal(len(inputs)))
+                    inst.slave.setReal(inputs, [float(x) for x in values])
+                    calls += 1
+                step = 0.01 if rng.random() < 0.9 else float(rng.choice([0.02, math.nan, -1.0, 1e300]))
+                try:
+                    inst.slave.doStep(k * 0.01, step)
+                except FMICallException as exc:
+                    statuses.add(exc.status)
+                calls += 1
+                if initialized:
+                    _outputs(inst)
+                    calls += 1
+        finally:
+            inst.free()
+        calls += 1
+    assert statuses <= {1, 2, 3} and 3 in statuses
+
+
+def _fuzz_value(p, rng):
+    kind = p.kind
+    if kind == "Real":
+        choice = rng.random()
+        if choice < 0.4:
+            return float(rng.choice(_WILD))
+        return float(p.start) * float(rng.choice([0.0, 0.5, 1.0, 2.0, 10.0, -1.0]))
+    if kind == "Integer":
+        return int(rng.choice([-1, 0, 7, 2**31 - 1]))
+    if kind == "Boolean":
+        return bool(rng.integers(2))
+    return str(rng.choice(["", "C", "c", "Q", "bump", "random", "file", "/no/such.csv", "x" * 5000]))
