@@ -1,24 +1,39 @@
 #!/usr/bin/env python3
-"""Build the controller, plant and road FMUs: ``python build_fmu.py [--out DIR]`` (default build/fmu/)."""
+"""Build the controller, plant and road FMUs.
+
+``python build_fmu.py [--family python|native|all] [--out DIR]``: the pythonfmu family (default,
+into build/fmu/), the native C family (into build/fmu-native/: linux64 with gcc, win64 with
+x86_64-w64-mingw32-gcc when it is installed, sources/ for any other target) or both.
+"""
 
 import argparse
 import sys
 
 from suspension_preview.errors import SuspensionPreviewError
-from suspension_preview.fmi.build import DEFAULT_DIR, build_all
+from suspension_preview.fmi import build, native
+
+BUILDERS = {"python": (build.DEFAULT_DIR, build.build_all), "native": (native.DEFAULT_DIR, native.build_all_native)}
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default=str(DEFAULT_DIR), metavar="DIR", help="output folder (default: build/fmu)")
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--family", choices=("python", "native", "all"), default="python",
+                        help="which FMUs to build (default: python)")
+    parser.add_argument("--out", metavar="DIR",
+                        help="output folder (default: build/fmu, native: build/fmu-native; with --family all, "
+                             "DIR/python and DIR/native)")
     args = parser.parse_args(argv)
-    try:
-        paths = build_all(args.out)
-    except SuspensionPreviewError as exc:
-        print(f"build_fmu: error: {exc}", file=sys.stderr)
-        return 1
-    for name, path in paths.items():
-        print(f"{name:<11} {path}  (validated)")
+    families = ("python", "native") if args.family == "all" else (args.family,)
+    for family in families:
+        default_dir, build_family = BUILDERS[family]
+        out = default_dir if args.out is None else (f"{args.out}/{family}" if args.family == "all" else args.out)
+        try:
+            paths = build_family(out)
+        except SuspensionPreviewError as exc:
+            print(f"build_fmu: error: {exc}", file=sys.stderr)
+            return 1
+        for name, path in paths.items():
+            print(f"{family:<6} {name:<11} {path}  (validated)")
     return 0
 
 

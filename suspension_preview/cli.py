@@ -62,8 +62,10 @@ def _parser():
                                    "rows computed so far are kept).")
     p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's bump test)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario name>)")
-    p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
-                   help="where the FMUs are built and kept (default: build/fmu)")
+    p.add_argument("--fmus", choices=("python", "native"), default="python",
+                   help="the FMU family: pythonfmu (default) or native C")
+    p.add_argument("--fmu-dir", metavar="DIR",
+                   help="where the FMUs are built and kept (default: build/fmu, native: build/fmu-native)")
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's Tables 1-4 and Figure 2",
@@ -93,7 +95,7 @@ def _run(args):
 
     scenario = _load(args, paper_bump)
     out = Path(args.out) if args.out else Path("results") / scenario.name
-    report = run_scenario(scenario, out, args.fmu_dir, progress=True)
+    report = run_scenario(scenario, out, args.fmu_dir, progress=True, family=args.fmus)
     s = report.summary
     if not report.complete:
         print(f"suspension-preview run: incomplete: {s['reason']}", file=sys.stderr)

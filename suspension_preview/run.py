@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import plots
-from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
 from .fmi.system import cosimulate
 from .metrics import reductions, ride_metrics
@@ -35,8 +34,9 @@ class RunReport:
         return self.summary["complete"]
 
 
-def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
-    """Run ``scenario`` controlled and passive through the FMUs; write the results to ``out_dir``.
+def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python"):
+    """Run ``scenario`` controlled and passive through the FMUs of ``family`` ("python" or
+    "native", built into ``fmu_dir`` or the family's default folder); write the results to ``out_dir``.
 
     Returns a :class:`RunReport`. Scenario errors raise before anything is written.
     """
@@ -47,7 +47,7 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
     runs, failures, interrupted = {}, [], False
     for label, is_passive in (("controlled", False), ("passive", True)):
         try:
-            runs[label] = cosimulate(scenario, fmu_dir, passive=is_passive, progress=progress)
+            runs[label] = cosimulate(scenario, fmu_dir, passive=is_passive, progress=progress, family=family)
         except CosimError as exc:
             runs[label] = exc.result
             failures.append(f"{label}: {exc}")

@@ -159,8 +159,9 @@ def test_same_interface_as_the_python_twin(fmu_dir, native_dir, name):
     twin = read_model_description(str(fmu_paths(fmu_dir)[name]))
     ours = read_model_description(str(native.native_paths(native_dir)[name]))
 
-    def table(md):
-        return [(v.name, v.causality, v.variability, v.type, v.unit, v.start, v.description)
+    def table(md):  # a Real's start as a number: pythonfmu writes 250.0 as "250"
+        return [(v.name, v.causality, v.variability, v.type, v.unit,
+                 float(v.start) if v.type == "Real" and v.start is not None else v.start, v.description)
                 for v in md.modelVariables]
     extra = table(ours)[len(table(twin)):]
     assert table(ours)[:len(table(twin))] == table(twin)
@@ -351,24 +352,27 @@ def test_win64_under_wine_equals_linux64(unzipped, host, tmp_path):
 # --- compliance -------------------------------------------------------------------------------------------
 
 def test_fmpy_compiles_sources_into_a_binary_that_runs_the_loop(unzipped, native_dir, tmp_path):
-    """fmpy.build.build_platform_binary on sources/ (CMake, the C99 of <SourceFiles>) gives binaries
-    that run the 10 s loop under the fmpy master with the prebuilt binaries' results."""
+    """fmpy.build.build_platform_binary on the controller's sources/ (CMake, the C99 files of
+    <SourceFiles>) gives a binary that runs the 10 s loop under the fmpy master with the prebuilt
+    binary's results."""
     need("cmake")
     from fmpy.build import build_platform_binary
 
-    rebuilt = {}
-    for name, path in native.native_paths(native_dir).items():
+    def rebuild(name):
         folder = tmp_path / name
-        with zipfile.ZipFile(path) as z:
+        with zipfile.ZipFile(native.native_paths(native_dir)[name]) as z:
             z.extractall(folder)
         binary = folder / "binaries" / "linux64" / f"{unzipped[name][1].coSimulation.modelIdentifier}.so"
         binary.unlink()
         (tmp_path / f"build_{name}").mkdir()
         build_platform_binary(folder, tmp_path / f"build_{name}")
         assert binary.is_file()
-        rebuilt[name] = tmp_path / f"{name}.fmu"
-        shutil.make_archive(str(rebuilt[name].with_suffix("")), "zip", folder)
-        rebuilt[name].with_suffix(".zip").rename(rebuilt[name])
+        fmu = tmp_path / f"{name}.fmu"
+        shutil.make_archive(str(fmu.with_suffix("")), "zip", folder)
+        return fmu.with_suffix(".zip").rename(fmu)
+
+    # The controller (the whole design in C); the plant and road list the same core and framework.
+    rebuilt = {**native.native_paths(native_dir), "controller": rebuild("controller")}
     scenario = _scenario_10s()
     with Master(rebuilt, 0.01, start_values(scenario)) as master:
         ours = master.run(scenario.steps)
@@ -615,3 +619,36 @@ def _fuzz_value(p, rng):
     if kind == "Boolean":
         return bool(rng.integers(2))
     return str(rng.choice(["", "C", "c", "Q", "bump", "random", "file", "/no/such.csv", "x" * 5000]))
+
+
+# --- the main job with either family -------------------------------------------------------------------
+
+def test_run_with_either_family_writes_the_same_files(fmu_dir, native_dir, tmp_path):
+    """``run --fmus python|native`` on the paper's bump: the same files, CSV columns, rows and
+    summary keys; the bump's road columns equal (the sensor noise differs: each family has its own
+    seeded generator)."""
+    import csv
+    import json
+
+    from suspension_preview.cli import main
+
+    for family, folder in (("python", fmu_dir), ("native", native_dir)):
+        assert main(["run", "--fmus", family, "--fmu-dir", str(folder), "--out", str(tmp_path / family)]) == 0
+    names = sorted(p.name for p in (tmp_path / "python").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "native").iterdir())
+
+    def table(family, name):
+        with open(tmp_path / family / name, newline="") as f:
+            rows = list(csv.reader(f))
+        return rows[0], np.array(rows[1:], dtype=float)
+    for name in ("result.csv", "passive.csv"):
+        (head_p, p), (head_n, n) = table("python", name), table("native", name)
+        assert head_p == head_n and p.shape == n.shape
+        for column in ("time", "road_height", "road_rate"):
+            i = head_p.index(column)
+            np.testing.assert_allclose(n[:, i], p[:, i], rtol=0, atol=1e-12, err_msg=column)
+
+    def keys(tree):
+        return {k: keys(v) for k, v in tree.items()} if isinstance(tree, dict) else None
+    summaries = [json.loads((tmp_path / f / "summary.json").read_text()) for f in ("python", "native")]
+    assert keys(summaries[0]) == keys(summaries[1]) and summaries[1]["complete"]

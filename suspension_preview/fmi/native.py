@@ -36,8 +36,18 @@ from ..schema import Choice, Flag, Number, Same, Seed, Text
 from .build import BASE_UNITS
 from .interfaces import INTERFACES
 
-#: The C sources: the numerical core and the FMI framework (a checkout's ``native/``).
-NATIVE_DIR = Path(__file__).resolve().parents[2] / "native"
+
+
+def _native_dir():
+    """The C sources: ``native/`` of a checkout, or the copy installed as ``suspension_preview/native``."""
+    package = Path(__file__).resolve().parents[1]
+    for candidate in (package / "native", package.parent / "native"):
+        if (candidate / "src").is_dir() and (candidate / "fmi").is_dir():
+            return candidate
+    raise FmuBuildError(f"the native C sources (native/src, native/fmi) are not next to {package}")
+
+
+NATIVE_DIR = _native_dir()
 CORE_DIR = NATIVE_DIR / "src"
 FRAMEWORK_DIR = NATIVE_DIR / "fmi"
 FRAMEWORK_FILES = ("fmu_framework.h", "fmu_models.h", "fmu_framework.c", "fmu_rules.c", "fmu_text.c", "fmu_uri.c")

@@ -1,0 +1,107 @@
+"""Benchmark: the native FMUs against a bare C loop, the pythonfmu loop and scipy's DAREs.
+
+Run ``python benchmarks/native.py`` (needs gcc). Builds both families into a temporary folder,
+then prints, all measured in this one run:
+
+* the native controller's step at (l, Np) = (30, 100) in a C host (set three inputs, fmi2DoStep,
+  get the command; best of 7 blocks of 10,000) against a bare C loop doing the same
+  matrix-vector product (W of (n + 1) x (n + 3), n = 135), and their ratio;
+* the real-time factor of the paper's 10 s loop (road, controller, plant) under the project's fmpy
+  master with the native FMUs and with the pythonfmu FMUs, and their ratio;
+* the native initialization (the whole design in C, fmi2ExitInitializationMode) at (30, 100)
+  against scipy's pair of DAREs on the same matrices (best of 5), and their ratio;
+* the worst single step over 100,000 steps in the C host, as a fraction of sample_time.
+"""
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg
+
+from suspension_preview import Scenario, design
+from suspension_preview.fmi import native
+from suspension_preview.fmi.build import build_all
+from suspension_preview.fmi.master import Master
+from suspension_preview.fmi.parameters import start_values
+
+HERE = Path(__file__).resolve().parent
+CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
+WORST_STEPS = 100_000
+
+
+def c_host_figures(fmu_path, tmp):
+    """init, step, bare and worst (s) from native_step.c on the controller FMU."""
+    import zipfile
+
+    from fmpy import read_model_description
+
+    folder = tmp / "controller"
+    with zipfile.ZipFile(fmu_path) as z:
+        z.extractall(folder)
+    md = read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    exe = tmp / "native_step"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=200809L", "-I",
+                    str(native.FRAMEWORK_DIR / "fmi2"), str(HERE / "native_step.c"), "-o", str(exe), "-ldl"],
+                   check=True)
+    n = design(Scenario().replace({"controller.delay": 0.3, "controller.preview": 1.0})).system.dimension
+    binary = folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    out = subprocess.run([str(exe), str(binary), md.guid, str(vr["controller.delay"]), str(vr["controller.preview"]),
+                          *(str(vr[c]) for c in CHANNELS), str(vr["control_command"]), str(WORST_STEPS),
+                          str(n + 1), str(n + 3)], check=True, capture_output=True, text=True).stdout
+    figures = dict(line.split() for line in out.splitlines())
+    return {k: float(v) for k, v in figures.items()}, n
+
+
+def dare_pair_time(repeat=5):
+    s = design(Scenario().replace({"controller.delay": 0.3, "controller.preview": 1.0})).system
+    best = np.inf
+    for _ in range(repeat):
+        start = time.perf_counter()
+        scipy.linalg.solve_discrete_are(s.Fa, s.Ga[:, None], s.Qa, np.array([[s.Ra]]))
+        scipy.linalg.solve_discrete_are(s.Fa.T, s.Ca.T, s.process_noise, s.Va)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def loop_time(paths, scenario, repeat=3):
+    best = np.inf
+    for _ in range(repeat):
+        start = time.perf_counter()
+        with Master(paths, scenario.controller.sample_time, start_values(scenario)) as master:
+            master.run(scenario.steps)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def main():
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        native_paths = native.build_all_native(tmp / "native", platforms=["linux64"])
+        python_paths = build_all(tmp / "python")
+        figures, n = c_host_figures(native_paths["controller"], tmp)
+        dares = dare_pair_time()
+        scenario = Scenario().replace({"simulation.duration": 10.0})
+        t_native = loop_time(native_paths, scenario)
+        t_python = loop_time(python_paths, scenario)
+    ts = scenario.controller.sample_time
+    print(f"controller step in a C host, (l, Np) = (30, 100), n = {n}:")
+    print(f"  native FMU (set 3 inputs, doStep, get command): {figures['step'] * 1e6:8.2f} us")
+    print(f"  bare C loop, W of {n + 1} x {n + 3} times [xh; y]:     {figures['bare'] * 1e6:8.2f} us")
+    print(f"  ratio: {figures['step'] / figures['bare']:.2f}  (target <= 1.5)")
+    print(f"paper's 10 s loop under the fmpy master (road, controller, plant):")
+    print(f"  native:   {t_native:.3f} s   real-time factor {scenario.duration / t_native:.0f}x")
+    print(f"  pythonfmu: {t_python:.3f} s   real-time factor {scenario.duration / t_python:.0f}x")
+    print(f"  ratio of real-time factors: {t_python / t_native:.1f}  (target >= 3)")
+    print(f"initialization at (30, 100): the design in C {figures['init'] * 1e3:.1f} ms, "
+          f"scipy's DARE pair {dares * 1e3:.1f} ms, ratio {figures['init'] / dares:.2f}  (target <= 5)")
+    print(f"worst step over {WORST_STEPS} steps in the C host: {figures['worst'] * 1e6:.1f} us = "
+          f"{figures['worst'] / ts:.4f} of sample_time ({ts * 1e3:g} ms)")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
