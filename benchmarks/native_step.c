@@ -5,7 +5,8 @@
  *   init T         fmi2ExitInitializationMode at controller.delay = 0.3 s, controller.preview = 1.0 s
  *   step T         best of 7 blocks of 10,000 steps, per step: set 3 inputs, fmi2DoStep, get the command
  *   bare T         the same blocks of a bare loop: y = W z with W of ROWS x COLS (the controller's W),
- *                  z swapped with y's head each step, as the controller's one-matrix step does
+ *                  four rows at a time as the core's sp_gemv, z swapped with y each step, as the
+ *                  controller's one-matrix step does
  *   worst T        the slowest single step of N steps (clock_gettime around each)
  */
 #include <dlfcn.h>
@@ -122,11 +123,25 @@ int main(int argc, char **argv)
             for (j = 0; j < 3; ++j) {
                 z[rows - 1 + j] = input_rows[3 * k + j];
             }
-            for (i = 0; i < rows; ++i) {
-                double s = 0.0;
-                const double *row = W + i * cols;
+            /* Four rows at a time, each sum in column order: the plain-C kernel the core uses too. */
+            for (i = 0; i + 4 <= rows; i += 4) {
+                const double *r0 = W + i * cols, *r1 = r0 + cols, *r2 = r1 + cols, *r3 = r2 + cols;
+                double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
                 for (j = 0; j < cols; ++j) {
-                    s += row[j] * z[j];
+                    s0 += r0[j] * z[j];
+                    s1 += r1[j] * z[j];
+                    s2 += r2[j] * z[j];
+                    s3 += r3[j] * z[j];
+                }
+                y[i] = s0;
+                y[i + 1] = s1;
+                y[i + 2] = s2;
+                y[i + 3] = s3;
+            }
+            for (; i < rows; ++i) {
+                double s = 0.0;
+                for (j = 0; j < cols; ++j) {
+                    s += W[i * cols + j] * z[j];
                 }
                 y[i] = s;
             }

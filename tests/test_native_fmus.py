@@ -12,6 +12,7 @@ import math
 import os
 import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -350,6 +351,19 @@ def test_win64_under_wine_equals_linux64(unzipped, host, tmp_path):
 
 
 # --- compliance -------------------------------------------------------------------------------------------
+
+def test_fmpy_validate_and_fmutool_check_find_no_problem(native_dir):
+    from fmpy.validation import validate_fmu
+
+    fmutool = shutil.which("fmutool") or str(Path(sys.executable).with_name("fmutool"))
+    for name, path in native.native_paths(native_dir).items():
+        assert validate_fmu(str(path)) == [], name
+        proc = subprocess.run([fmutool, "-input", str(path), "-check"], capture_output=True, text=True, timeout=120)
+        out = proc.stdout + proc.stderr
+        assert proc.returncode == 0, out
+        assert "This FMU seems to be compliant with FMI-2.0." in out and "No semantic error" in out, out
+        assert "ERROR" not in out and "WARNING" not in out, out
+
 
 def test_fmpy_compiles_sources_into_a_binary_that_runs_the_loop(unzipped, native_dir, tmp_path):
     """fmpy.build.build_platform_binary on the controller's sources/ (CMake, the C99 files of

@@ -71,7 +71,11 @@ static fmu_model_status create(const sp_allocator *allocator, const fmu_value *v
     in.sample_time = ts;
     in.delay_steps = (int)l;
     in.preview_steps = (int)Np;
+#ifdef FMU_HAS_VR_CONTROLLER_LOOKAHEAD
+    in.lookahead = v[VR_CONTROLLER_LOOKAHEAD].boolean ? 1 : 0; /* without: the core's own rules (Np = 0) */
+#else
     in.lookahead = 1;
+#endif
     in.speed = v[VR_ROAD_SPEED].real;
     in.roughness = v[VR_ROAD_ROUGHNESS].real;
     if (in.roughness == 0.0 &&  /* unset: the class value */
