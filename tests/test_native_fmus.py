@@ -289,8 +289,9 @@ def _scenario_10s():
 
 
 def test_c_host_runs_the_loop_without_python_20_times(unzipped, host, native_dir, tmp_path):
-    """20 runs of 10 s in a C host exit 0 with identical rows and no libpython mapped; the rows
-    equal the project's fmpy master on the same native FMUs to 1e-12."""
+    """20 runs of 10 s in a C host exit 0 with identical rows and no libpython mapped; stepping
+    neither allocates nor logs; the rows equal the project's fmpy master on the same native FMUs
+    to 1e-12."""
     scenario = _scenario_10s()
     lines = loop_plan(unzipped, scenario, scenario.steps)
     first = None
@@ -298,6 +299,7 @@ def test_c_host_runs_the_loop_without_python_20_times(unzipped, host, native_dir
         code, rows, statuses, logs, out = run_host([str(host)], lines, tmp_path)
         assert code == 0, out
         assert "maps libpython 0" in out
+        assert "run allocations 0 logs 0" in out
         assert ["run", "all", "0"] in statuses, out
         assert rows.shape == (scenario.steps, 1 + len(LOGGED))
         if first is None:

@@ -10,7 +10,9 @@
  *   step NAME STEP_SIZE                   one fmi2DoStep with this step size (the status is printed)
  *   free                                  terminate and free every instance, unload; new fmu lines may follow
  * Output on stdout: "status PHASE NAME CODE" lines, "log NAME STATUS CATEGORY MESSAGE" for every
- * message the FMUs log, "row t v..." for each row (%.17g), and "maps libpython N" at the end on Linux.
+ * message the FMUs log, "row t v..." for each row (%.17g), "run allocations N logs M" after a run
+ * (the FMUs' calls of allocateMemory and of the logger while it stepped), and "maps libpython N" at
+ * the end on Linux.
  * Exit code 0 unless the host itself failed (a missing file or symbol, a malformed plan).
  */
 #include <stdarg.h>
@@ -78,19 +80,30 @@ static int param_count;
 static item connections[MAX_ITEMS], logged[MAX_ITEMS];
 static int connection_count, log_count;
 
+static long log_count_total; /* messages logged by the FMUs */
+
 static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status, fmi2String category,
                    fmi2String message, ...)
 {
     char text[8192];
     va_list args;
     (void)env;
+    log_count_total += 1;
     va_start(args, message);
     vsnprintf(text, sizeof text, message, args);
     va_end(args);
     printf("log %s %d %s %s\n", instance ? instance : "?", (int)status, category ? category : "?", text);
 }
 
-static const fmi2CallbackFunctions CALLBACKS = {logger, calloc, free, NULL, NULL};
+static long allocations; /* calls of the allocator below, to show that stepping allocates nothing */
+
+static void *counting_calloc(size_t count, size_t size)
+{
+    allocations += 1;
+    return calloc(count, size);
+}
+
+static const fmi2CallbackFunctions CALLBACKS = {logger, counting_calloc, free, NULL, NULL};
 
 static int find_fmu(const char *name)
 {
@@ -202,6 +215,7 @@ static void exchange_and_row(double t)
 
 static void run(long steps, double h)
 {
+    const long allocations_before = allocations, logs_before = log_count_total;
     long k;
     int i;
     for (k = 0; k < steps; ++k) {
@@ -216,6 +230,7 @@ static void run(long steps, double h)
         }
     }
     printf("status run all 0\n");
+    printf("run allocations %ld logs %ld\n", allocations - allocations_before, log_count_total - logs_before);
 }
 
 static void free_all(void)
