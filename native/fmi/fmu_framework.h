@@ -81,7 +81,7 @@ typedef enum fmu_check_kind {
     FMU_CHECK_REQUIRED  /* the string vr must not be empty when string other_vr equals other_value */
 } fmu_check_kind;
 
-/* One step of the validation, in the order the Python scenario checks them (first failure wins). */
+/* One step of the validation (generated in the Python scenario's order; the first failure wins). */
 typedef struct fmu_check {
     fmu_check_kind kind;
     unsigned vr;

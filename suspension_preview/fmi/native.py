@@ -152,8 +152,10 @@ def _required_message():
 
 
 def _checks(fmu, index):
-    """The parameter checks of ``fmu`` in the order the Python scenario makes them: each table's
-    nested tables before its own fields (unflatten builds them first), then the sample grid."""
+    """The parameter checks of ``fmu``: every rule in the order the Python scenario checks them (each
+    table's nested tables before its own fields, as unflatten builds them), then the file profile's
+    path and the sample grid. With several bad parameters at once the first one named may differ
+    from the Python FMU's; with one, the message is the same."""
     own = [v.name for v in variables(fmu) if v.parameter is not None]
     order = []
 
