@@ -6,39 +6,28 @@ leaving initialization mode (cached per parameter set); its performance index J 
 from then on as the calculated parameter ``performance_index``.
 """
 
-from dataclasses import fields
 from math import isfinite
 
 from pythonfmu import DefaultExperiment
 
 from suspension_preview.controller import CHANNELS, PreviewController
 from suspension_preview.lqg import design
-from suspension_preview.fmi.parameters import parameter_table, scenario_of
-from suspension_preview.fmi.slave import ProjectSlave, signal_input, signal_output
-from suspension_preview.scenario import MeasurementRange
+from suspension_preview.fmi.interfaces import INTERFACES, RANGE_KEYS
+from suspension_preview.fmi.parameters import scenario_of
+from suspension_preview.fmi.slave import ProjectSlave
 from suspension_preview.signals import SIGNALS
 
-#: Channel -> the parameter that bounds it (the fields of MeasurementRange follow CHANNELS).
-_RANGE_KEYS = dict(zip(CHANNELS, (f"{MeasurementRange.TABLE}.{f.name}" for f in fields(MeasurementRange))))
+_INTERFACE = INTERFACES["controller"]
 
 
 class SuspensionPreviewController(ProjectSlave):
-    description = "Delay-aware stochastic optimal preview LQG controller of an active quarter-car suspension"
+    description = _INTERFACE.description
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
-    PARAMETERS = parameter_table("controller")
-    INPUTS = tuple(signal_input(name, f" at t_k (NaN, or beyond {_RANGE_KEYS[name]}: dropout)") for name in CHANNELS)
-    OUTPUTS = (
-        signal_output("control_command"),
-        ("dropped_measurements", None, "Number of measurements skipped so far because they were not finite or "
-                                       "beyond their plausible range (controller.measurement_range.*)"),
-    )
-    CALCULATED = (
-        ("performance_index", "1", "Performance index J of eq. 51 of the design: the steady-state mean of "
-                                   "rho1 zs''^2 + rho2 (zs - zu)^2 + rho3 (zu - z0)^2 + rho4 u^2 with the weights "
-                                   "controller.weights.* (dimensionless: each weight carries the inverse unit of "
-                                   "its squared signal); fixed once initialization is done"),
-    )
-    DEPENDENCIES = {"control_command": [], "dropped_measurements": []}
+    PARAMETERS = _INTERFACE.parameters
+    INPUTS = _INTERFACE.inputs
+    OUTPUTS = _INTERFACE.outputs
+    DEPENDENCIES = _INTERFACE.dependencies
+    CALCULATED = _INTERFACE.calculated
 
     def start(self):
         scenario = scenario_of(self.values, "controller", f"controller {self.instance_name}")
@@ -57,7 +46,7 @@ class SuspensionPreviewController(ProjectSlave):
                 value = float(values[name])
                 why = ("is not finite" if not isfinite(value) else
                        f"is beyond its plausible range +-{self._limits[name]!r} {SIGNALS[name].label} "
-                       f"({_RANGE_KEYS[name]})")
+                       f"({RANGE_KEYS[name]})")
                 self.warn(f"t={current_time!r} s: {name} {why} ({value!r}); that channel is left out of the "
                           f"update (further dropouts are counted, not logged)")
 

@@ -9,33 +9,21 @@ it moves in a way ``road_rate`` does not explain.
 
 from pythonfmu import DefaultExperiment
 
-from suspension_preview.fmi.parameters import parameter_table, scenario_of
-from suspension_preview.fmi.slave import ProjectSlave, signal_input, signal_output
-from suspension_preview.plant import OUTPUTS as PLANT_OUTPUTS
-from suspension_preview.plant import ROAD_HEIGHT_TOLERANCE, QuarterCarPlant, unexplained_height_change
+from suspension_preview.fmi.interfaces import INTERFACES
+from suspension_preview.fmi.parameters import scenario_of
+from suspension_preview.fmi.slave import ProjectSlave
+from suspension_preview.plant import QuarterCarPlant, unexplained_height_change
+
+_INTERFACE = INTERFACES["plant"]
 
 
 class SuspensionPreviewPlant(ProjectSlave):
-    description = ("Quarter-car active suspension with actuator delay and noisy travel/acceleration sensors; "
-                   "driven by control_command and road_rate")
+    description = _INTERFACE.description
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.01)
-    PARAMETERS = parameter_table("plant")
-    INPUTS = (
-        signal_input("control_command", "; with road_rate, the only input that drives the dynamics"),
-        signal_input("road_height", f"; it does not drive the dynamics, it only offsets body_displacement and "
-                                    f"wheel_displacement, and must follow road_rate: road_height(t_k+1) = "
-                                    f"road_height(t_k) + sample_time road_rate(t_k) within "
-                                    f"{ROAD_HEIGHT_TOLERANCE:g} (1 m + |road_height|), else a warning is logged "
-                                    f"once"),
-        signal_input("road_rate", "; with control_command, the only input that drives the dynamics"),
-    )
-    OUTPUTS = tuple(signal_output(name) for name in PLANT_OUTPUTS)
-    DEPENDENCIES = {
-        "body_acceleration": ["control_command"], "suspension_travel": [], "tire_deflection": [],
-        "control_force": ["control_command"], "measured_suspension_travel": [],
-        "measured_body_acceleration": ["control_command"], "body_displacement": ["road_height"],
-        "wheel_displacement": ["road_height"],
-    }
+    PARAMETERS = _INTERFACE.parameters
+    INPUTS = _INTERFACE.inputs
+    OUTPUTS = _INTERFACE.outputs
+    DEPENDENCIES = _INTERFACE.dependencies
 
     def start(self):
         sc = scenario_of(self.values, "plant", f"plant {self.instance_name}")
