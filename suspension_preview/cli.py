@@ -1,4 +1,4 @@
-"""Command line: ``suspension-preview run | design | reproduce``.
+"""Command line: ``suspension-preview run | design | reproduce | sweep``.
 
 User errors (bad parameters, bad scenario files) print one line to stderr and exit 2; a run that
 stops part-way keeps its partial results and exits 1 (130 when interrupted).
@@ -76,6 +76,22 @@ def _parser():
     p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
                    help="where the FMUs are built and kept (default: build/fmu)")
     p.set_defaults(handler=_reproduce)
+
+    p = sub.add_parser("sweep", help="run a design-space sweep on a Dask cluster (local by default)",
+                       description="Compute every cell of a sweep file (a base scenario and axes over its keys; "
+                                   "mode analytic, montecarlo or cosim) on a local Dask cluster or an existing "
+                                   "one, and write results.parquet, results.csv, sweep.json and plots. Finished "
+                                   "cells are kept: the same command resumes an interrupted sweep.")
+    p.add_argument("sweep", help="sweep TOML file")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<sweep file name>)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes of the local cluster "
+                                                            "(default: one per core)")
+    p.add_argument("--yes", action="store_true", help="run a sweep of more than a million cells")
+    p.add_argument("--restart", action="store_true", help="discard the cells stored in --out and start over")
+    p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
+                   help="where the FMUs are built and kept, cosim mode (default: build/fmu)")
+    p.set_defaults(handler=_sweep)
     return parser
 
 
@@ -164,6 +180,12 @@ def _reproduce(args):
     for claim in tables["claims"]:
         print(f"  {'confirmed' if claim['holds'] else 'NOT confirmed'}: {claim['claim']}")
     return 0
+
+
+def _sweep(args):
+    from .sweep import command
+
+    return command(args)
 
 
 if __name__ == "__main__":

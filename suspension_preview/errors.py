@@ -66,6 +66,10 @@ class CosimInterrupted(CosimError):
     interrupted = True
 
 
+class SweepError(SuspensionPreviewError):
+    """A sweep cannot start: its output folder holds another sweep, or its cluster cannot be reached."""
+
+
 class WiringError(SuspensionPreviewError):
     """A system's connections name an unknown instance or variable, or cannot be ordered."""
 

@@ -1,0 +1,404 @@
+"""Design-space sweeps on Dask distributed: plan, compute, store as they finish, resume, write results.
+
+:func:`run_sweep` runs a checked :class:`~.sweep_file.Sweep` on a local cluster (one single-threaded
+worker process per core by default) or on an existing scheduler. Cells are grouped into tasks by
+their design inputs, so cells that share a design (a plant-delay axis) share one solve, and tasks
+are sized so that scheduling costs little. Each finished task is written at once, atomically, as
+one file in ``cells/``; an interrupted sweep (Ctrl-C, a worker or the scheduler gone) keeps them,
+and the same command computes only the cells still missing. The output folder holds:
+
+* ``results.parquet`` and ``results.csv``: one row per finished cell, ``cell``, ``part`` (when the
+  sweep has parts), the swept keys, then the mode's figures (:mod:`.sweep_cells`, SI units);
+* ``sweep.json``: the sweep itself, its digest, versions, timing, the designs solved, ``complete``
+  and the missing cells;
+* plots chosen from the axes (:mod:`.sweep_plots`).
+"""
+
+import contextlib
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import SweepError
+from .results import json_ready, write_json
+from .scenario import flatten
+from .sweep_cells import columns, compute_task
+
+#: Largest task by mode (cells): small enough that an interruption loses little.
+MAX_TASK = {"analytic": 64, "montecarlo": 16, "cosim": 2}
+TASKS_PER_WORKER = 4  # at least this many tasks per worker, for balance
+CELLS = "cells"
+
+
+@dataclass
+class SweepReport:
+    """What a sweep did: its folder, ``sweep.json``'s content, and whether the user interrupted it."""
+
+    out_dir: Path
+    summary: dict
+    interrupted: bool = False
+
+    @property
+    def complete(self):
+        return self.summary["complete"]
+
+
+def plan(cells, mode, workers, design_key):
+    """Group ``cells`` into tasks: whole design groups, packed up to a size, large groups split.
+
+    ``design_key(cell)`` names the design a cell needs. A task holds about
+    ``len(cells) / (TASKS_PER_WORKER * workers)`` cells, at most :data:`MAX_TASK` of ``mode``;
+    a design group is split only when it alone is larger than that.
+    """
+    size = max(1, min(MAX_TASK[mode], math.ceil(len(cells) / (TASKS_PER_WORKER * max(workers, 1)))))
+    groups = {}
+    for cell in cells:
+        groups.setdefault(design_key(cell), []).append(cell)
+    tasks, current = [], []
+    for group in groups.values():
+        if len(group) >= size:
+            tasks += [group[i:i + size] for i in range(0, len(group), size)]
+            continue
+        if len(current) + len(group) > size:
+            tasks.append(current)
+            current = []
+        current = current + group
+    if current:
+        tasks.append(current)
+    return tasks
+
+
+class CellStore:
+    """Finished cells, one JSON file per finished task in ``folder``, each written atomically."""
+
+    def __init__(self, folder, digest):
+        self.folder = Path(folder)
+        self.digest = digest
+
+    def load(self):
+        """Cell index -> (figures, seconds) of every stored cell.
+
+        Raises :class:`SweepError` for a file of another sweep.
+        """
+        import json
+
+        done = {}
+        if not self.folder.is_dir():
+            return done
+        for path in sorted(self.folder.glob("*.json")):
+            data = json.loads(path.read_text())
+            if data.get("digest") != self.digest:
+                raise SweepError(f"{path} holds cells of another sweep; give --restart to discard them")
+            for index, figures, seconds in data["cells"]:
+                done[index] = (figures, seconds)
+        return done
+
+    def write(self, rows):
+        """Store the ``(index, figures, seconds)`` rows of one finished task."""
+        import json
+
+        self.folder.mkdir(parents=True, exist_ok=True)
+        path = self.folder / f"{min(r[0] for r in rows):09d}.json"
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"digest": self.digest, "cells": rows}))
+        os.replace(tmp, path)
+
+    def clear(self):
+        if self.folder.is_dir():
+            for path in self.folder.iterdir():
+                path.unlink()
+
+
+def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart=False, progress=False,
+              fmu_dir=None):
+    """Compute the missing cells of ``sweep`` and write its results into ``out_dir``.
+
+    Parameters
+    ----------
+    sweep : Sweep
+    out_dir : path
+    scheduler : str, optional   address of an existing Dask scheduler (``tcp://host:port``)
+    workers : int, optional     worker processes of the local cluster (default: one per core)
+    client : distributed.Client, optional   an existing client to use instead (left open)
+    restart : bool              discard the cells stored in ``out_dir`` (needed when they are another sweep's)
+    progress : bool             a progress bar on a terminal
+    fmu_dir : path, optional    where the FMUs are built (cosim; default ``build/fmu``)
+
+    Returns
+    -------
+    SweepReport
+
+    Raises
+    ------
+    SweepError
+        If ``out_dir`` holds another sweep and ``restart`` is false, or the scheduler cannot be reached.
+    """
+    out_dir = Path(out_dir)
+    digest = sweep.digest()
+    store = CellStore(out_dir / CELLS, digest)
+    previous = _read_json(out_dir / "sweep.json")
+    if restart:
+        store.clear()
+    elif previous is not None and previous.get("digest") != digest:
+        raise SweepError(f"{out_dir} holds the results of another sweep ({previous.get('file', '?')}, "
+                         f"{previous.get('done', 0)} cells done); give --restart to discard them, or another --out")
+    done = store.load()
+    cells = sweep.cells()
+    missing = [c for c in cells if c.index not in done]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    spent = (previous or {}).get("timing", {}).get("wall_seconds_total", 0.0) if not restart else 0.0
+    stats = {"computed": 0, "designs_solved": 0, "tasks": 0, "workers": 0, "scheduler": scheduler or "local",
+             "failures": []}
+    _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent, running=True)
+    if sweep.mode == "cosim" and missing:
+        from .fmi.build import DEFAULT_DIR, ensure_built
+
+        fmu_dir = Path(fmu_dir or DEFAULT_DIR).resolve()
+        ensure_built(fmu_dir)  # once, here: the workers find them built
+    interrupted = False
+    try:
+        if missing:
+            _compute(sweep, missing, store, done, stats, len(cells), scheduler, workers, client, progress,
+                     fmu_dir and str(fmu_dir))
+    except KeyboardInterrupt:
+        interrupted = True
+        stats["failures"].append("interrupted by the user")
+    finally:
+        summary = _finish(out_dir, sweep, done, cells, digest, stats, started, spent)
+    return SweepReport(out_dir, summary, interrupted)
+
+
+def _compute(sweep, missing, store, done, stats, total, scheduler, workers, client, progress, fmu_dir):
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    cache = {}
+    with _cluster(scheduler, workers, client) as (cl, count):
+        stats["workers"] = count
+        design_key = _design_key(sweep, cache)
+        tasks = plan(missing, sweep.mode, count, design_key)
+        stats["tasks"] = len(tasks)
+        bar = tqdm(total=total, initial=len(done), unit="cell", desc="sweep", file=sys.stderr,
+                   disable=not (progress and sys.stderr.isatty()), dynamic_ncols=True)
+        futures = {cl.submit(compute_task, sweep.base, sweep.mode, sweep.seeds, task, fmu_dir, pure=False): task
+                   for task in tasks}
+        try:
+            for future in as_completed(futures):
+                try:
+                    result = future.result()
+                except Exception as exc:  # noqa: BLE001 - a lost worker, scheduler or task: keep the rest
+                    task = futures[future]
+                    stats["failures"].append(f"cells {task[0].index}..{task[-1].index}: "
+                                             f"{type(exc).__name__}: {exc}".strip())
+                    if _cluster_gone(exc):
+                        break
+                    continue
+                store.write(result.rows)
+                for index, figures, seconds in result.rows:
+                    done[index] = (figures, seconds)
+                stats["computed"] += len(result.rows)
+                stats["designs_solved"] += result.designs_solved
+                bar.update(len(result.rows))
+        finally:
+            bar.close()
+            for future in futures:
+                future.cancel()
+
+
+def _cluster_gone(exc):
+    """Whether ``exc`` says the scheduler is gone (then no other future will finish)."""
+    from concurrent.futures import CancelledError
+
+    return isinstance(exc, (CancelledError, OSError, TimeoutError))
+
+
+def _design_key(sweep, cache):
+    from .lqg import _design_inputs  # the key of the design cache
+
+    return lambda cell: _design_inputs(sweep.scenario(cell, cache))
+
+
+@contextlib.contextmanager
+def _cluster(scheduler, workers, client):
+    """``(client, workers)``: the given client, one to ``scheduler``, or a new local cluster."""
+    if client is not None:
+        yield client, max(1, len(client.scheduler_info()["workers"]))
+        return
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"--scheduler {scheduler}: cannot reach the scheduler ({exc})") from None
+        try:
+            try:
+                client.wait_for_workers(1, timeout=60)
+            except TimeoutError:
+                raise SweepError(f"--scheduler {scheduler}: no worker joined in 60 s") from None
+            yield client, len(client.scheduler_info()["workers"])
+        finally:
+            with contextlib.suppress(Exception):
+                client.close(timeout=5)
+        return
+    count = workers or os.cpu_count() or 1
+    with LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        yield client, count
+
+
+def _read_json(path):
+    import json
+
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as exc:
+        raise SweepError(f"{path}: cannot read it ({exc}); give --restart to start the sweep over") from None
+
+
+def _ranges(indices):
+    """``[[first, last], ...]`` of sorted integers."""
+    out = []
+    for i in indices:
+        if out and out[-1][1] == i - 1:
+            out[-1][1] = i
+        else:
+            out.append([i, i])
+    return out
+
+
+def _versions():
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for name in ("suspension-preview", "numpy", "scipy", "dask", "distributed", "pyarrow", "fmpy", "pythonfmu"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    from . import __version__
+
+    out["suspension-preview"] = out["suspension-preview"] or __version__
+    return out
+
+
+def _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent, running=False):
+    missing = [c.index for c in cells if c.index not in done]
+    wall = time.time() - started
+    summary = {
+        "file": sweep.source,
+        "digest": digest,
+        "complete": not missing,
+        "running": running,
+        "reason": "; ".join(stats["failures"]) if missing else "",
+        "cells": len(cells),
+        "done": len(done),
+        "missing": len(missing),
+        "missing_cells": _ranges(missing),
+        "computed_this_run": stats["computed"],
+        "designs_solved_this_run": stats["designs_solved"],
+        "engine": {k: stats[k] for k in ("scheduler", "workers", "tasks")},
+        "timing": {"wall_seconds": wall, "wall_seconds_total": spent + wall,
+                   "cell_seconds_total": sum(s for _, s in done.values()),
+                   "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started))},
+        "versions": _versions(),
+        "columns": {c.name: c.unit for c in columns(sweep.mode)},
+        "sweep": sweep.definition(),
+    }
+    write_json(Path(out_dir) / "sweep.json", summary)
+    return json_ready(summary)
+
+
+def _finish(out_dir, sweep, done, cells, digest, stats, started, spent):
+    from . import sweep_plots
+
+    table = result_table(sweep, cells, done)
+    write_results(out_dir, table)
+    summary = _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent)
+    summary["plots"] = sweep_plots.plot(out_dir, sweep, table)
+    write_json(Path(out_dir) / "sweep.json", summary)
+    return summary
+
+
+def result_table(sweep, cells, done):
+    """Column name -> (type, values) of the finished cells, in cell order."""
+    from .scenario import PARAMETERS
+
+    base = flatten(sweep.base)
+    rows = [c for c in cells if c.index in done]
+    table = {"cell": (int, [c.index for c in rows])}
+    if sweep.named_parts:
+        table["part"] = (str, [c.part for c in rows])
+    for key in sweep.keys:
+        table[key] = (PARAMETERS[key].type, [c.values.get(key, base[key]) for c in rows])
+    for col in columns(sweep.mode):
+        table[col.name] = (col.type, [done[c.index][0].get(col.name) for c in rows])
+    return table
+
+
+def write_results(out_dir, table):
+    """``results.parquet`` (pyarrow) and ``results.csv`` of a :func:`result_table`, each written atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    kinds = {float: pa.float64(), int: pa.int64(), bool: pa.bool_(), str: pa.string()}
+    arrays = {}
+    for name, (kind, values) in table.items():
+        if kind is float:
+            values = [math.nan if v is None else float(v) for v in values]
+        arrays[name] = pa.array(values, type=kinds[kind])
+    out_dir = Path(out_dir)
+    tmp = out_dir / "results.parquet.tmp"
+    pq.write_table(pa.table(arrays), tmp)
+    os.replace(tmp, out_dir / "results.parquet")
+    tmp = out_dir / "results.csv.tmp"
+    with open(tmp, "w", newline="") as f:
+        f.write(",".join(table) + "\n")
+        for i in range(len(table["cell"][1])):
+            f.write(",".join(_csv(kind, values[i]) for kind, values in table.values()) + "\n")
+    os.replace(tmp, out_dir / "results.csv")
+
+
+def _csv(kind, value):
+    if value is None:
+        return ""
+    if kind is bool:
+        return "true" if value else "false"
+    if kind is float:
+        return repr(float(value))
+    if kind is str:
+        return '"' + str(value).replace('"', '""') + '"' if any(ch in str(value) for ch in ',"\n') else str(value)
+    return str(value)
+
+
+def command(args):
+    """The ``sweep`` command: load, check, run, report; the exit code."""
+    from .cli import EXIT_INCOMPLETE, EXIT_INTERRUPTED
+    from .sweep_file import load_sweep
+
+    if args.workers is not None and args.workers < 1:
+        from .errors import ParameterError
+
+        raise ParameterError(f"--workers must be >= 1, got {args.workers}")
+    sweep = load_sweep(args.sweep, allow_large=args.yes)
+    out = Path(args.out) if args.out else Path("results") / Path(args.sweep).stem
+    report = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, restart=args.restart,
+                       progress=True, fmu_dir=args.fmu_dir)
+    s = report.summary
+    if not report.complete:
+        print(f"suspension-preview sweep: incomplete: {s['done']} of {s['cells']} cells done, {s['missing']} "
+              f"missing ({s['reason'] or 'stopped'}); results so far in {out}, sweep.json says complete: false; "
+              f"the same command computes the missing cells", file=sys.stderr)
+        return EXIT_INTERRUPTED if report.interrupted else EXIT_INCOMPLETE
+    print(f"{s['cells']} cells ({s['computed_this_run']} computed now, {s['designs_solved_this_run']} designs "
+          f"solved) in {s['timing']['wall_seconds']:.1f} s; results in {out}")
+    return 0
