@@ -197,7 +197,7 @@ def _cosim(scenario, fmu_dir):
             result = exc.result
             reasons.append(f"{prefix or 'controlled: '}{exc}".replace("passive_", "passive: "))
         if result is not None:
-            out.update(ride_figures(ride_metrics(_with_zero_force(result.values), scenario), prefix))
+            out.update(ride_figures(ride_metrics(_with_zero_force(result), scenario), prefix))
     out["complete"] = not reasons
     out["reason"] = "; ".join(reasons)
     return out
