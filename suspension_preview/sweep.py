@@ -29,7 +29,7 @@ from .scenario import flatten
 from .sweep_cells import columns, compute_task
 
 #: Largest task by mode (cells): small enough that an interruption loses little.
-MAX_TASK = {"analytic": 64, "montecarlo": 16, "cosim": 2}
+MAX_TASK = {"analytic": 64, "montecarlo": 8, "cosim": 1}
 TASKS_PER_WORKER = 4  # at least this many tasks per worker, for balance
 CELLS = "cells"
 
@@ -48,20 +48,23 @@ class SweepReport:
 
 
 def plan(cells, mode, workers, design_key):
-    """Group ``cells`` into tasks: whole design groups, packed up to a size, large groups split.
+    """Group ``cells`` into tasks of whole design groups, so that a design is solved once.
 
-    ``design_key(cell)`` names the design a cell needs. A task holds about
-    ``len(cells) / (TASKS_PER_WORKER * workers)`` cells, at most :data:`MAX_TASK` of ``mode``;
-    a design group is split only when it alone is larger than that.
+    ``design_key(cell)`` names the design a cell needs. Small groups are packed together into tasks
+    of about ``len(cells) / (TASKS_PER_WORKER * workers)`` cells; a group is split only when it is
+    larger than :data:`MAX_TASK` of ``mode`` (so that an interruption loses little), or when there
+    are fewer groups than workers (so that every worker has some of it).
     """
-    size = max(1, min(MAX_TASK[mode], math.ceil(len(cells) / (TASKS_PER_WORKER * max(workers, 1)))))
+    workers = max(workers, 1)
+    size = max(1, min(MAX_TASK[mode], math.ceil(len(cells) / (TASKS_PER_WORKER * workers))))
     groups = {}
     for cell in cells:
         groups.setdefault(design_key(cell), []).append(cell)
+    split = MAX_TASK[mode] if len(groups) >= workers else max(1, min(MAX_TASK[mode], math.ceil(len(cells) / workers)))
     tasks, current = [], []
     for group in groups.values():
         if len(group) >= size:
-            tasks += [group[i:i + size] for i in range(0, len(group), size)]
+            tasks += [group[i:i + split] for i in range(0, len(group), split)]
             continue
         if len(current) + len(group) > size:
             tasks.append(current)
@@ -153,7 +156,7 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
     started = time.time()
     spent = (previous or {}).get("timing", {}).get("wall_seconds_total", 0.0) if not restart else 0.0
     stats = {"computed": 0, "designs_solved": 0, "tasks": 0, "workers": 0, "scheduler": scheduler or "local",
-             "failures": []}
+             "failures": [], "compute_wall_seconds": 0.0, "cell_seconds": 0.0}
     _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent, running=True)
     if sweep.mode == "cosim" and missing:
         from .fmi.build import DEFAULT_DIR, ensure_built
@@ -185,6 +188,7 @@ def _compute(sweep, missing, store, done, stats, total, scheduler, workers, clie
         stats["tasks"] = len(tasks)
         bar = tqdm(total=total, initial=len(done), unit="cell", desc="sweep", file=sys.stderr,
                    disable=not (progress and sys.stderr.isatty()), dynamic_ncols=True)
+        submitted = time.perf_counter()
         futures = {cl.submit(compute_task, sweep.base, sweep.mode, sweep.seeds, task, fmu_dir, pure=False): task
                    for task in tasks}
         try:
@@ -203,6 +207,8 @@ def _compute(sweep, missing, store, done, stats, total, scheduler, workers, clie
                     done[index] = (figures, seconds)
                 stats["computed"] += len(result.rows)
                 stats["designs_solved"] += result.designs_solved
+                stats["compute_wall_seconds"] = time.perf_counter() - submitted
+                stats["cell_seconds"] += sum(r[2] for r in result.rows)
                 bar.update(len(result.rows))
         finally:
             bar.close()
@@ -249,9 +255,26 @@ def _cluster(scheduler, workers, client):
                 client.close(timeout=5)
         return
     count = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    with _ignoring_interrupts():  # Ctrl-C is this process's to handle, not the workers' (they inherit this)
+        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    with cluster, Client(cluster) as client:
         yield client, count
+
+
+@contextlib.contextmanager
+def _ignoring_interrupts():
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _read_json(path):
@@ -308,6 +331,8 @@ def _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent, r
         "designs_solved_this_run": stats["designs_solved"],
         "engine": {k: stats[k] for k in ("scheduler", "workers", "tasks")},
         "timing": {"wall_seconds": wall, "wall_seconds_total": spent + wall,
+                   "compute_wall_seconds": stats["compute_wall_seconds"],
+                   "cell_seconds_this_run": stats["cell_seconds"],
                    "cell_seconds_total": sum(s for _, s in done.values()),
                    "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started))},
         "versions": _versions(),

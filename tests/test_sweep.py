@@ -87,10 +87,10 @@ def test_paper_tables_analytic_cells_equal_reproduce_to_1e_12(tmp_path, client):
     assert {"table1_curves.png", "table2_curves.png", "table3_aware_curves.png"} <= set(report.summary["plots"])
 
 
-def _small_montecarlo(tmp_path, cells=(0.05, 0.1), seeds=12, duration=1.0):
+def _small_montecarlo(tmp_path, delays=(0.05, 0.1), seeds=12, duration=1.0, key="plant.delay"):
     path = tmp_path / "mc.toml"
     path.write_text(f'mode = "montecarlo"\nseeds = {seeds}\n[base.simulation]\nduration = {duration}\n'
-                    f'[axes]\n"plant.delay" = {list(cells)}\n"controller.preview" = [0.0, 0.1]\n')
+                    f'[axes]\n"{key}" = {list(delays)}\n"controller.preview" = [0.0, 0.1]\n')
     return path
 
 
@@ -190,7 +190,10 @@ def _stop(processes):
 
 
 def test_a_real_cluster_gives_the_local_results_and_survives_a_worker_and_the_scheduler(tmp_path, client):
-    sweep_file = _small_montecarlo(tmp_path, cells=(0.0, 0.05, 0.1, 0.15, 0.2, 0.25), seeds=24, duration=2.0)
+    # Twelve designs (the design's delay varies) in six tasks of two cells: work left for both workers
+    # when the first task finishes.
+    sweep_file = _small_montecarlo(tmp_path, (0.0, 0.01, 0.02, 0.03, 0.04, 0.05), seeds=24, duration=2.0,
+                                   key="controller.delay")
     local = run_sweep(load_sweep(sweep_file), tmp_path / "local", client=client)
     expected = (tmp_path / "local" / "results.csv").read_bytes()
     total = local.summary["cells"]

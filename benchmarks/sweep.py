@@ -1,0 +1,86 @@
+"""Benchmark: sweeps on local Dask clusters of one and two workers.
+
+Run ``python benchmarks/sweep.py``. Prints
+
+* the wall time of a 200-cell ``montecarlo`` sweep (40 plant delays x 5 previews; 20 seeds of 2 s
+  per cell) on one local worker process and on two, and the speed-up;
+* the scheduling overhead of each: the sweep's compute wall time (first task submitted to last
+  result) times the workers against the sum of its cells' compute times, and the mean cell time;
+* a mismatch sweep, ``analytic``, of 50 plant delays over 5 design delays (250 cells): the designs
+  it solved, counted by the workers' design caches.
+
+The clusters are started before the clock starts (their start-up is printed apart); each sweep
+writes into a fresh folder. On a machine shared with other work the ratios move with its load.
+"""
+
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+from suspension_preview.sweep import run_sweep
+from suspension_preview.sweep_file import sweep_from_dict
+
+MONTECARLO = {"mode": "montecarlo", "seeds": 20, "base": {"simulation": {"duration": 2.0}},
+              "axes": {"plant.delay": {"start": 0.0, "stop": 0.39, "step": 0.01},
+                       "controller.preview": [0.0, 0.1, 0.2, 0.3, 0.4]}}
+MISMATCH = {"mode": "analytic",
+            "axes": {"controller.delay": [0.0, 0.1, 0.2, 0.3, 0.4],
+                     "plant.delay": {"start": 0.0, "stop": 0.49, "step": 0.01}}}
+
+
+def cluster(workers):
+    from distributed import Client, LocalCluster
+
+    start = time.perf_counter()
+    local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                         silence_logs=logging.ERROR)
+    client = Client(local)
+    client.run(lambda: __import__("suspension_preview.sweep_cells"))  # imports are start-up, not work
+    return local, client, time.perf_counter() - start
+
+
+def timed_sweep(definition, client, folder):
+    sweep = sweep_from_dict(definition)
+    start = time.perf_counter()
+    report = run_sweep(sweep, folder, client=client)
+    wall = time.perf_counter() - start
+    if not report.complete:
+        raise RuntimeError(f"sweep incomplete: {report.summary['reason']}")
+    return wall, report.summary
+
+
+def main():
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        walls = {}
+        print(f"{'workers':>7} {'start-up (s)':>12} {'cells':>6} {'wall (s)':>9} {'compute wall (s)':>17} "
+              f"{'cell sum (s)':>13} {'mean cell (ms)':>15} {'overhead':>9}")
+        for workers in (1, 2):
+            local, client, startup = cluster(workers)
+            try:
+                wall, s = timed_sweep(MONTECARLO, client, tmp / f"mc{workers}")
+            finally:
+                client.close()
+                local.close()
+            t = s["timing"]
+            overhead = t["compute_wall_seconds"] * workers / t["cell_seconds_this_run"] - 1.0
+            walls[workers] = t["compute_wall_seconds"]
+            print(f"{workers:>7} {startup:>12.2f} {s['cells']:>6} {wall:>9.2f} {t['compute_wall_seconds']:>17.2f} "
+                  f"{t['cell_seconds_this_run']:>13.2f} {1000 * t['cell_seconds_this_run'] / s['cells']:>15.1f} "
+                  f"{100 * overhead:>8.1f}%")
+        print(f"montecarlo, 200 cells: 2 workers against 1: speed-up {walls[1] / walls[2]:.2f}x "
+              f"(compute wall time; target >= 1.7x)")
+
+        local, client, _ = cluster(2)
+        try:
+            wall, s = timed_sweep(MISMATCH, client, tmp / "mismatch")
+        finally:
+            client.close()
+            local.close()
+        print(f"mismatch, {s['cells']} cells (50 plant delays x 5 design delays) on 2 workers in {wall:.2f} s: "
+              f"{s['designs_solved_this_run']} designs solved in {s['engine']['tasks']} tasks")
+
+
+if __name__ == "__main__":
+    main()
