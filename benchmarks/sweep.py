@@ -33,7 +33,7 @@ def cluster(workers):
     from distributed import Client, LocalCluster
 
     start = time.perf_counter()
-    local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+    local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                          silence_logs=logging.ERROR)
     client = Client(local)
     client.run(lambda: __import__("suspension_preview.sweep_cells"))  # imports are start-up, not work

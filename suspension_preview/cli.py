@@ -89,6 +89,7 @@ def _parser():
                                                             "(default: one per core)")
     p.add_argument("--yes", action="store_true", help="run a sweep of more than a million cells")
     p.add_argument("--restart", action="store_true", help="discard the cells stored in --out and start over")
+    p.add_argument("--no-plots", action="store_true", help="write the results without the figures")
     p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
                    help="where the FMUs are built and kept, cosim mode (default: build/fmu)")
     p.set_defaults(handler=_sweep)

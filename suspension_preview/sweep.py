@@ -15,6 +15,7 @@ and the same command computes only the cells still missing. The output folder ho
 """
 
 import contextlib
+import json
 import math
 import os
 import platform
@@ -32,6 +33,7 @@ from .sweep_cells import columns, compute_task
 MAX_TASK = {"analytic": 64, "montecarlo": 8, "cosim": 1}
 TASKS_PER_WORKER = 4  # at least this many tasks per worker, for balance
 CELLS = "cells"
+NO_WORKERS = 120.0  # s without any worker: the sweep stops, keeping its finished cells
 
 
 @dataclass
@@ -85,15 +87,17 @@ class CellStore:
     def load(self):
         """Cell index -> (figures, seconds) of every stored cell.
 
-        Raises :class:`SweepError` for a file of another sweep.
+        Raises :class:`SweepError` for a file of another sweep or one that cannot be read.
         """
-        import json
-
         done = {}
         if not self.folder.is_dir():
             return done
         for path in sorted(self.folder.glob("*.json")):
-            data = json.loads(path.read_text())
+            try:
+                data = json.loads(path.read_text())
+            except (OSError, ValueError) as exc:
+                raise SweepError(f"{path}: cannot read the stored cells ({exc}); give --restart to start "
+                                 f"over") from None
             if data.get("digest") != self.digest:
                 raise SweepError(f"{path} holds cells of another sweep; give --restart to discard them")
             for index, figures, seconds in data["cells"]:
@@ -102,8 +106,6 @@ class CellStore:
 
     def write(self, rows):
         """Store the ``(index, figures, seconds)`` rows of one finished task."""
-        import json
-
         self.folder.mkdir(parents=True, exist_ok=True)
         path = self.folder / f"{min(r[0] for r in rows):09d}.json"
         tmp = path.with_suffix(".tmp")
@@ -117,7 +119,7 @@ class CellStore:
 
 
 def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart=False, progress=False,
-              fmu_dir=None):
+              fmu_dir=None, plots=True):
     """Compute the missing cells of ``sweep`` and write its results into ``out_dir``.
 
     Parameters
@@ -130,6 +132,7 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
     restart : bool              discard the cells stored in ``out_dir`` (needed when they are another sweep's)
     progress : bool             a progress bar on a terminal
     fmu_dir : path, optional    where the FMUs are built (cosim; default ``build/fmu``)
+    plots : bool                draw the figures
 
     Returns
     -------
@@ -172,12 +175,11 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
         interrupted = True
         stats["failures"].append("interrupted by the user")
     finally:
-        summary = _finish(out_dir, sweep, done, cells, digest, stats, started, spent)
+        summary = _finish(out_dir, sweep, done, cells, digest, stats, started, spent, plots)
     return SweepReport(out_dir, summary, interrupted)
 
 
 def _compute(sweep, missing, store, done, stats, total, scheduler, workers, client, progress, fmu_dir):
-    from distributed import as_completed
     from tqdm import tqdm
 
     cache = {}
@@ -192,7 +194,7 @@ def _compute(sweep, missing, store, done, stats, total, scheduler, workers, clie
         futures = {cl.submit(compute_task, sweep.base, sweep.mode, sweep.seeds, task, fmu_dir, pure=False): task
                    for task in tasks}
         try:
-            for future in as_completed(futures):
+            for future in _finished(cl, futures, stats):
                 try:
                     result = future.result()
                 except Exception as exc:  # noqa: BLE001 - a lost worker, scheduler or task: keep the rest
@@ -214,6 +216,31 @@ def _compute(sweep, missing, store, done, stats, total, scheduler, workers, clie
             bar.close()
             for future in futures:
                 future.cancel()
+
+
+def _finished(client, futures, stats):
+    """Yield ``futures`` as they finish; stop when the cluster has had no worker for :data:`NO_WORKERS` s."""
+    from distributed import wait
+
+    pending, alone = set(futures), None
+    while pending:
+        try:
+            finished, pending = wait(pending, timeout=5.0, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            finished = ()
+        if finished:
+            alone = None
+            yield from finished
+            continue
+        try:
+            workers = client.scheduler_info()["workers"]
+        except (OSError, TimeoutError) as exc:
+            stats["failures"].append(f"the scheduler is gone ({exc})")
+            return
+        alone = None if workers else (alone or time.monotonic())
+        if alone is not None and time.monotonic() - alone > NO_WORKERS:
+            stats["failures"].append(f"no worker in the cluster for {NO_WORKERS:g} s")
+            return
 
 
 def _cluster_gone(exc):
@@ -256,7 +283,7 @@ def _cluster(scheduler, workers, client):
         return
     count = workers or os.cpu_count() or 1
     with _ignoring_interrupts():  # Ctrl-C is this process's to handle, not the workers' (they inherit this)
-        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=logging.ERROR)
     with cluster, Client(cluster) as client:
         yield client, count
@@ -278,8 +305,6 @@ def _ignoring_interrupts():
 
 
 def _read_json(path):
-    import json
-
     try:
         return json.loads(Path(path).read_text())
     except FileNotFoundError:
@@ -343,14 +368,15 @@ def _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent, r
     return json_ready(summary)
 
 
-def _finish(out_dir, sweep, done, cells, digest, stats, started, spent):
+def _finish(out_dir, sweep, done, cells, digest, stats, started, spent, plots):
     from . import sweep_plots
 
     table = result_table(sweep, cells, done)
     write_results(out_dir, table)
     summary = _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent)
-    summary["plots"] = sweep_plots.plot(out_dir, sweep, table)
-    write_json(Path(out_dir) / "sweep.json", summary)
+    if plots:
+        summary["plots"] = sweep_plots.plot(out_dir, sweep, table)
+        write_json(Path(out_dir) / "sweep.json", summary)
     return summary
 
 
@@ -410,14 +436,17 @@ def command(args):
     from .cli import EXIT_INCOMPLETE, EXIT_INTERRUPTED
     from .sweep_file import load_sweep
 
-    if args.workers is not None and args.workers < 1:
-        from .errors import ParameterError
+    from .errors import ParameterError
 
+    if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None and args.scheduler:
+        raise ParameterError(f"--workers sizes the local cluster; with --scheduler {args.scheduler} the cluster "
+                             f"has its own workers")
     sweep = load_sweep(args.sweep, allow_large=args.yes)
     out = Path(args.out) if args.out else Path("results") / Path(args.sweep).stem
     report = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, restart=args.restart,
-                       progress=True, fmu_dir=args.fmu_dir)
+                       progress=True, fmu_dir=args.fmu_dir, plots=not args.no_plots)
     s = report.summary
     if not report.complete:
         print(f"suspension-preview sweep: incomplete: {s['done']} of {s['cells']} cells done, {s['missing']} "

@@ -190,12 +190,12 @@ def _cosim(scenario, fmu_dir):
     from .run import _with_zero_force
 
     out, reasons = {}, []
-    for prefix, is_passive in (("", False), ("passive_", True)):
+    for label, prefix, is_passive in (("controlled", "", False), ("passive", "passive_", True)):
         try:
             result = cosimulate(scenario, fmu_dir, passive=is_passive)
-        except CosimError as exc:
+        except CosimError as exc:  # as run: the rows computed so far are judged, and the cell says why
             result = exc.result
-            reasons.append(f"{prefix or 'controlled: '}{exc}".replace("passive_", "passive: "))
+            reasons.append(f"{label}: {exc}")
         if result is not None:
             out.update(ride_figures(ride_metrics(_with_zero_force(result), scenario), prefix))
     out["complete"] = not reasons

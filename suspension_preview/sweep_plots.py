@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .plots import _axis_label, _figure, _save
+from .plots import DPI, _axis_label, _figure
 from .signals import PERFORMANCE
 
 MAX_CURVES = 12
@@ -52,6 +52,13 @@ def plot(out_dir, sweep, table):
     return [p.name for p in written]
 
 
+def _save(fig, path, **margins):
+    # Fixed margins: tight_layout would cost more than the drawing itself.
+    fig.subplots_adjust(**{"left": 0.08, "right": 0.97, "bottom": 0.1, "top": 0.92, "wspace": 0.3, "hspace": 0.25,
+                           **margins})
+    fig.savefig(path, dpi=DPI)
+
+
 def _positions(table, rows, axes):
     """Row -> tuple of its point's index on each axis."""
     index = [{point: i for i, point in enumerate(a.values)} for a in axes]
@@ -63,8 +70,11 @@ def _scale(axis):
     first = [p[0] for p in axis.values]
     if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in first) and len(set(first)) == len(first):
         return np.array(first, dtype=float), None
-    labels = [", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in p) for p in axis.values]
-    return np.arange(len(axis.values), dtype=float), labels
+    return np.arange(len(axis.values), dtype=float), _tick_labels(axis)
+
+
+def _tick_labels(axis):
+    return [", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in p) for p in axis.values]
 
 
 def _label(axis):
@@ -124,8 +134,8 @@ def _heatmap(path, mode, table, rows, axes, where, title):
     fig = _figure(figsize=(11, 8))
     panels = fig.subplots(2, 2)
     (xa, ya) = axes
-    x, xticks = _scale(xa)
-    y, yticks = _scale(ya)
+    x, xticks = np.arange(len(xa.values)), _tick_labels(xa)
+    y, yticks = np.arange(len(ya.values)), _tick_labels(ya)
     for ax, signal in zip(panels.ravel(), PERFORMANCE):
         column, passive, _ = _FIGURES[mode](signal)
         grid = np.full((len(y), len(x)), np.nan)
@@ -145,10 +155,9 @@ def _heatmap(path, mode, table, rows, axes, where, title):
         for ticks, values, setter in ((xticks, x, ax.set_xticks), (yticks, y, ax.set_yticks)):
             step = max(1, len(values) // 8)
             positions = np.arange(0, len(values), step)
-            setter(positions, ticks[::step] if ticks is not None else [f"{v:g}" for v in values[::step]],
-                   fontsize=7)
+            setter(positions, ticks[::step], fontsize=7)
         ax.set_xlabel(_label(xa))
         ax.set_ylabel(_label(ya))
     fig.suptitle(title)
-    _save(fig, path)
+    _save(fig, path, wspace=0.35, hspace=0.3)
     return path

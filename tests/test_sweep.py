@@ -37,7 +37,7 @@ def client():
     """A local cluster of two single-threaded worker processes, shared by this module's tests."""
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
         yield c
 
@@ -54,7 +54,7 @@ def _close(a, b, rtol):
 
 def test_paper_tables_analytic_cells_equal_reproduce_to_1e_12(tmp_path, client):
     sweep = load_sweep(SWEEPS / "paper_tables.toml")
-    report = run_sweep(sweep, tmp_path, client=client)
+    report = run_sweep(sweep, tmp_path, client=client, plots=False)
     assert report.complete and report.summary["done"] == 56
     res = _parquet(tmp_path / "results.parquet")
     rows = {}
@@ -84,7 +84,6 @@ def test_paper_tables_analytic_cells_equal_reproduce_to_1e_12(tmp_path, client):
     assert checked == sum(len(paper[t]) for t in TABLES) == 56
     # Designs are shared: the ignoring rows of a table share one design; no more designs than design inputs.
     assert report.summary["designs_solved_this_run"] <= 9 + 11 + 9 + 1 + 9 + 1
-    assert {"table1_curves.png", "table2_curves.png", "table3_aware_curves.png"} <= set(report.summary["plots"])
 
 
 def _small_montecarlo(tmp_path, delays=(0.05, 0.1), seeds=12, duration=1.0, key="plant.delay"):
@@ -96,7 +95,7 @@ def _small_montecarlo(tmp_path, delays=(0.05, 0.1), seeds=12, duration=1.0, key=
 
 def test_montecarlo_cells_equal_the_batched_simulator_with_the_same_seeds(tmp_path, client):
     sweep = load_sweep(_small_montecarlo(tmp_path))
-    report = run_sweep(sweep, tmp_path / "out", client=client)
+    report = run_sweep(sweep, tmp_path / "out", client=client, plots=False)
     assert report.complete
     res = _parquet(tmp_path / "out" / "results.parquet")
     for i, cell in enumerate(sweep.cells()):
@@ -123,20 +122,22 @@ def test_resume_computes_only_missing_cells_and_a_changed_sweep_is_refused(tmp_p
     out = tmp_path / "out"
     first = run_sweep(load_sweep(path), out, client=client)
     assert first.summary["computed_this_run"] == 8
+    assert first.summary["plots"] == ["heatmap.png", "curves.png"]  # two axes
+    assert all((out / name).stat().st_size > 10_000 for name in first.summary["plots"])
     # Two designs (one per preview) for eight cells; each worker solves at most the two.
     assert 2 <= first.summary["designs_solved_this_run"] <= 4
     reference = (out / "results.csv").read_bytes()
     files = sorted((out / "cells").glob("*.json"))
     lost = json.loads(files[-1].read_text())["cells"]
     files[-1].unlink()  # as if the sweep had stopped before that task finished
-    again = run_sweep(load_sweep(path), out, client=client)
+    again = run_sweep(load_sweep(path), out, client=client, plots=False)
     assert again.summary["computed_this_run"] == len(lost) < 8
     assert (out / "results.csv").read_bytes() == reference
 
     path.write_text(car + '[axes]\n"plant.delay" = [0.0, 0.05, 0.1, 0.2]\n"controller.preview" = [0.0, 0.1]\n')
     with pytest.raises(SweepError, match="holds the results of another sweep .* give --restart"):
-        run_sweep(load_sweep(path), out, client=client)
-    restarted = run_sweep(load_sweep(path), out, client=client, restart=True)
+        run_sweep(load_sweep(path), out, client=client, plots=False)
+    restarted = run_sweep(load_sweep(path), out, client=client, restart=True, plots=False)
     assert restarted.complete and restarted.summary["computed_this_run"] == 8
 
 
@@ -146,7 +147,7 @@ def test_cosim_cells_on_the_workers_equal_run_bit_for_bit(tmp_path, client, fmu_
     sweep = sweep_from_dict({"mode": "cosim", "base": {"simulation": {"duration": 0.5},
                                                        "controller": {"preview": 0.1}},
                              "axes": {"controller.delay": [0.0, 0.05]}})
-    report = run_sweep(sweep, tmp_path / "sweep", client=client, fmu_dir=fmu_dir)
+    report = run_sweep(sweep, tmp_path / "sweep", client=client, fmu_dir=fmu_dir, plots=False)
     assert report.complete
     res = _parquet(tmp_path / "sweep" / "results.parquet")
     for i, cell in enumerate(sweep.cells()):
@@ -194,7 +195,7 @@ def test_a_real_cluster_gives_the_local_results_and_survives_a_worker_and_the_sc
     # when the first task finishes.
     sweep_file = _small_montecarlo(tmp_path, (0.0, 0.01, 0.02, 0.03, 0.04, 0.05), seeds=24, duration=2.0,
                                    key="controller.delay")
-    local = run_sweep(load_sweep(sweep_file), tmp_path / "local", client=client)
+    local = run_sweep(load_sweep(sweep_file), tmp_path / "local", client=client, plots=False)
     expected = (tmp_path / "local" / "results.csv").read_bytes()
     total = local.summary["cells"]
     assert total == 12
@@ -213,7 +214,7 @@ def test_a_real_cluster_gives_the_local_results_and_survives_a_worker_and_the_sc
 
         def sweep(out):
             return _spawn("suspension_preview.cli", "sweep", str(sweep_file), "--out", str(out),
-                          "--scheduler", address)
+                          "--scheduler", address, "--no-plots")
 
         def started(out):
             return lambda: len(list((out / "cells").glob("*.json"))) >= 1
@@ -245,7 +246,7 @@ def test_a_real_cluster_gives_the_local_results_and_survives_a_worker_and_the_sc
     finally:
         _stop(processes)
     # The same sweep again (here on the local cluster) computes only the missing cells.
-    rerun = run_sweep(load_sweep(sweep_file), out, client=client)
+    rerun = run_sweep(load_sweep(sweep_file), out, client=client, plots=False)
     assert rerun.complete and rerun.summary["computed_this_run"] == total - done
     assert (out / "results.csv").read_bytes() == expected
 
@@ -255,3 +256,18 @@ def test_shipped_sweeps_load_and_say_what_they_show():
         first = path.read_text().splitlines()[0]
         assert first.startswith("# ") and first.endswith(".") and len(first.split()) >= 6, path
         assert load_sweep(path).size > 10
+
+
+def test_a_cluster_without_workers_stops_the_sweep_incomplete(tmp_path, monkeypatch):
+    from distributed import Client, LocalCluster
+
+    from suspension_preview import sweep as engine
+
+    monkeypatch.setattr(engine, "NO_WORKERS", 1.0)
+    sweep = sweep_from_dict({"axes": {"plant.delay": [0.0, 0.05]}})
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=":0",
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
+        report = run_sweep(sweep, tmp_path, client=c, plots=False)
+    assert not report.complete and report.summary["missing"] == 2
+    assert "no worker in the cluster for 1 s" in report.summary["reason"]
+    assert json.loads((tmp_path / "sweep.json").read_text())["missing_cells"] == [[0, 1]]
