@@ -34,6 +34,7 @@ MAX_TASK = {"analytic": 64, "montecarlo": 8, "cosim": 1}
 TASKS_PER_WORKER = 4  # at least this many tasks per worker, for balance
 CELLS = "cells"
 NO_WORKERS = 120.0  # s without any worker: the sweep stops, keeping its finished cells
+POLL = 5.0          # s between looks at the cluster while no task finishes
 
 
 @dataclass
@@ -225,7 +226,7 @@ def _finished(client, futures, stats):
     pending, alone = set(futures), None
     while pending:
         try:
-            finished, pending = wait(pending, timeout=5.0, return_when="FIRST_COMPLETED")
+            finished, pending = wait(pending, timeout=POLL, return_when="FIRST_COMPLETED")
         except TimeoutError:
             finished = ()
         if finished:

@@ -264,6 +264,7 @@ def test_a_cluster_without_workers_stops_the_sweep_incomplete(tmp_path, monkeypa
     from suspension_preview import sweep as engine
 
     monkeypatch.setattr(engine, "NO_WORKERS", 1.0)
+    monkeypatch.setattr(engine, "POLL", 0.2)
     sweep = sweep_from_dict({"axes": {"plant.delay": [0.0, 0.05]}})
     with LocalCluster(n_workers=0, processes=False, dashboard_address=":0",
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
