@@ -175,6 +175,9 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
     except KeyboardInterrupt:
         interrupted = True
         stats["failures"].append("interrupted by the user")
+    except SweepError as exc:  # no cluster to run on: sweep.json says why, the command says it too
+        stats["failures"].append(str(exc))
+        raise
     finally:
         summary = _finish(out_dir, sweep, done, cells, digest, stats, started, spent, plots)
     return SweepReport(out_dir, summary, interrupted)
