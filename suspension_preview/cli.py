@@ -1,4 +1,4 @@
-"""Command line: ``suspension-preview run | design | reproduce``.
+"""Command line: ``suspension-preview run | design | reproduce | export``.
 
 User errors (bad parameters, bad scenario files) print one line to stderr and exit 2; a run that
 stops part-way keeps its partial results and exits 1 (130 when interrupted).
@@ -64,6 +64,9 @@ def _parser():
     p.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario name>)")
     p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
                    help="where the FMUs are built and kept (default: build/fmu)")
+    p.add_argument("--system", metavar="FILE.ssp",
+                   help="run an SSP 1.0 system instead (connections and parameter values from the file); "
+                        "for the project's own loop the same files as run on its scenario")
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's Tables 1-4 and Figure 2",
@@ -76,6 +79,18 @@ def _parser():
     p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
                    help="where the FMUs are built and kept (default: build/fmu)")
     p.set_defaults(handler=_reproduce)
+
+    p = sub.add_parser("export", help="write the loop as an SSP 1.0 file",
+                       description="Write the controller, plant and road FMUs, their connections and a scenario's "
+                                   "parameter values (default: the paper's bump test) as an SSP 1.0 file.")
+    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's bump test)")
+    p.add_argument("--ssp", metavar="FILE", required=True, help="the .ssp file to write")
+    p.add_argument("--fmus", default="python", metavar="FAMILY", help="which FMUs: python (default)")
+    p.add_argument("--proxyfmu", action="store_true",
+                   help="sources as proxyfmu://localhost?file=...: ecos runs each FMU in a process of its own")
+    p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
+                   help="where the FMUs are built and kept (default: build/fmu)")
+    p.set_defaults(handler=_export)
     return parser
 
 
@@ -91,18 +106,30 @@ def _run(args):
     from .run import run_scenario
     from .scenario import paper_bump
 
-    scenario = _load(args, paper_bump)
-    out = Path(args.out) if args.out else Path("results") / scenario.name
-    report = run_scenario(scenario, out, args.fmu_dir, progress=True)
-    s = report.summary
+    if args.system:
+        from .errors import ParameterError
+        from .system_run import run_system
+
+        if args.scenario:
+            raise ParameterError(f"give a scenario or --system, not both (got {args.scenario} and {args.system})")
+        report = run_system(args.system, args.out, progress=True)
+    else:
+        scenario = _load(args, paper_bump)
+        report = run_scenario(scenario, Path(args.out) if args.out else Path("results") / scenario.name,
+                              args.fmu_dir, progress=True)
+    out, s = report.out_dir, report.summary
     if not report.complete:
         print(f"suspension-preview run: incomplete: {s['reason']}", file=sys.stderr)
         print(f"partial results written to {out}"
               + (" (replacing the earlier results there)" if report.replaced else "")
               + "; summary.json says complete: false", file=sys.stderr)
         return EXIT_INTERRUPTED if report.interrupted else EXIT_INCOMPLETE
+    if "controlled" not in s:  # an SSP system that is not the project's loop
+        print(f"{s['system']}: {s['steps']} steps of {s['step_size']:g} s, results in {out}: result.csv and "
+              f"summary.json only, as it is not the project's loop ({s['not_the_loop']})")
+        return 0
     c, p = s["controlled"], s["passive"]
-    print(f"{scenario.name}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
+    print(f"{s['scenario']}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
     print(f"{'peak':<26}{'controlled':>12}{'passive':>12}{'reduction':>11}")
     for name in PASSIVE:
         r = s["reduction_percent"]["peak"][name]
@@ -111,6 +138,25 @@ def _run(args):
     print(f"{label('control_force'):<26}{c['peak']['control_force']:>12.5g}{'-':>12}")
     print(f"ISO 2631-1 weighted RMS body acceleration: {c['comfort']['weighted_rms']:.4g} "
           f"{SIGNALS['body_acceleration'].label} controlled, {p['comfort']['weighted_rms']:.4g} passive")
+    return 0
+
+
+def _export(args):
+    from .errors import ParameterError
+    from .fmi.build import ensure_built
+    from .fmi.ssp import write_loop
+    from .scenario import paper_bump
+
+    if args.fmus == "native":
+        raise ParameterError("--fmus native: the native FMUs are not part of this version yet; use --fmus python")
+    if args.fmus != "python":
+        raise ParameterError(f"--fmus must be python or native, got {args.fmus!r}")
+    scenario = _load(args, paper_bump)
+    path = write_loop(args.ssp, scenario, ensure_built(args.fmu_dir), proxyfmu=args.proxyfmu)
+    print(f"wrote {path}: the loop with the parameter set {scenario.name!r}, {scenario.duration:g} s in steps of "
+          f"{scenario.controller.sample_time:g} s")
+    if scenario.road.profile == "file":
+        print(f"note: road.path is {scenario.road.path}: the file runs only where that profile is", file=sys.stderr)
     return 0
 
 

@@ -74,6 +74,11 @@ class AlgebraicLoopError(WiringError):
     """Outputs that depend on each other through direct feedthrough."""
 
 
+class SspError(SuspensionPreviewError):
+    """An SSP file that cannot be run: malformed, a missing FMU, a connection to an unknown variable, a type or
+    unit mismatch, an algebraic loop; the message names the file and the element."""
+
+
 def shown(value, limit=60):
     """``repr(value)``, shortened to about ``limit`` characters for messages (a value may be megabytes long)."""
     text = repr(value)

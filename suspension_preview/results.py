@@ -11,19 +11,19 @@ from .signals import COLUMNS
 
 
 
-def write_csv(path, time, values):
-    """Write ``time`` and :data:`COLUMNS` (missing ones as zeros), one row per sampling instant.
+def write_csv(path, time, values, columns=COLUMNS):
+    """Write ``time`` and ``columns`` (default :data:`COLUMNS`; missing ones as zeros), one row per sampling instant.
 
     The format is the one fmpy reads: a header of names, comma-separated ``repr`` floats (which
     read back exactly), no spaces.
     """
-    columns = [np.asarray(time, dtype=float)]
-    for name in COLUMNS:
-        columns.append(np.asarray(values[name], dtype=float) if name in values else np.zeros(len(time)))
-    table = np.column_stack(columns) if len(time) else np.zeros((0, len(COLUMNS) + 1))
+    data = [np.asarray(time, dtype=float)]
+    for name in columns:
+        data.append(np.asarray(values[name], dtype=float) if name in values else np.zeros(len(time)))
+    table = np.column_stack(data) if len(time) else np.zeros((0, len(columns) + 1))
     tmp = Path(path).with_suffix(".tmp")
     with open(tmp, "w", newline="") as f:
-        f.write(",".join(("time",) + COLUMNS) + "\n")
+        f.write(",".join(("time", *columns)) + "\n")
         for row in table:
             f.write(",".join(repr(float(v)) for v in row) + "\n")
     os.replace(tmp, path)

@@ -35,10 +35,12 @@ class RunReport:
         return self.summary["complete"]
 
 
-def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
+def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False, loop=None):
     """Run ``scenario`` controlled and passive through the FMUs; write the results to ``out_dir``.
 
-    Returns a :class:`RunReport`. Scenario errors raise before anything is written.
+    ``loop`` (a :class:`~.fmi.system.Loop`, e.g. an SSP's) gives the FMUs, their parameter values
+    and connections instead of the ones built into ``fmu_dir``. Returns a :class:`RunReport`.
+    Scenario errors raise before anything is written.
     """
     ds = design_summary(scenario)  # design errors are input errors: raise before any FMU runs
     out_dir = Path(out_dir)
@@ -47,7 +49,7 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
     runs, failures, interrupted = {}, [], False
     for label, is_passive in (("controlled", False), ("passive", True)):
         try:
-            runs[label] = cosimulate(scenario, fmu_dir, passive=is_passive, progress=progress)
+            runs[label] = cosimulate(scenario, fmu_dir, passive=is_passive, progress=progress, loop=loop)
         except CosimError as exc:
             runs[label] = exc.result
             failures.append(f"{label}: {exc}")

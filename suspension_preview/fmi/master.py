@@ -152,15 +152,7 @@ class Master:
     # --- wiring --------------------------------------------------------------------------------
     def _connect(self, connections):
         if connections is None:
-            connections = []
-            for src, inst in self.instances.items():
-                for v in inst.md.modelVariables:
-                    if v.causality != "output":
-                        continue
-                    for dst, other in self.instances.items():
-                        target = other.variables.get(v.name)
-                        if dst != src and target is not None and target.causality == "input":
-                            connections.append(((src, v.name), (dst, v.name)))
+            connections = connections_by_name({name: inst.md for name, inst in self.instances.items()})
         for (src, out), (dst, inp) in connections:
             if src not in self.instances or dst not in self.instances:
                 raise WiringError(f"connection {src}.{out} -> {dst}.{inp} names an unknown instance")
@@ -309,6 +301,17 @@ class Master:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def connections_by_name(models):
+    """Every output feeding every other instance's input of the same name.
+
+    ``models``: instance name -> fmpy model description. Returns ``[((source, output), (target,
+    input)), ...]`` in the order of the instances and of their variables.
+    """
+    inputs = {name: {v.name for v in md.modelVariables if v.causality == "input"} for name, md in models.items()}
+    return [((src, v.name), (dst, v.name)) for src, md in models.items() for v in md.modelVariables
+            if v.causality == "output" for dst in models if dst != src and v.name in inputs[dst]]
 
 
 def _where_text(instance, phase, time):

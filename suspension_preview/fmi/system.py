@@ -1,20 +1,38 @@
 """The three FMUs of a scenario, wired by equal names and run by the :class:`~.master.Master`."""
 
+from dataclasses import dataclass
+
 from .build import DEFAULT_DIR, ensure_built
 from .master import Master
 from .parameters import start_values
 
 
-def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False):
-    """Co-simulate ``scenario`` with the FMUs (built into ``fmu_dir`` if missing or stale).
+@dataclass(frozen=True)
+class Loop:
+    """The loop's FMUs, parameter values and connections, by FMU name (``controller``, ``plant``, ``road``).
+
+    ``paths``: name -> .fmu; ``parameters``: name -> {variable: value};
+    ``connections``: ``((name, output), (name, input))``, or None for the equal-name wiring. An
+    SSP's loop comes from :func:`~.ssp.loop_of`.
+    """
+
+    paths: dict
+    parameters: dict
+    connections: list = None
+
+
+def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False, loop=None):
+    """Co-simulate ``scenario`` with the FMUs (built into ``fmu_dir`` if missing or stale), or with ``loop``.
 
     ``passive`` leaves the controller out: the plant's command input stays 0. Returns a
     :class:`~.master.Result`; raises :class:`~.master.CosimError` (with the partial result) if an
     FMU fails.
     """
-    paths = ensure_built(DEFAULT_DIR if fmu_dir is None else fmu_dir)
     names = ["road", "plant"] if passive else ["road", "controller", "plant"]
-    parameters = start_values(scenario)
-    with Master({n: paths[n] for n in names}, scenario.controller.sample_time,
-                {n: parameters[n] for n in names}) as master:
+    if loop is None:
+        loop = Loop(ensure_built(DEFAULT_DIR if fmu_dir is None else fmu_dir), start_values(scenario), None)
+    connections = None if loop.connections is None else [
+        c for c in loop.connections if c[0][0] in names and c[1][0] in names]
+    with Master({n: loop.paths[n] for n in names}, scenario.controller.sample_time,
+                {n: loop.parameters[n] for n in names}, connections) as master:
         return master.run(scenario.steps if steps is None else steps, progress=progress)

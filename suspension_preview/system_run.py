@@ -1,0 +1,96 @@
+"""``run --system FILE.ssp``: any SSP 1.0 system run by the project's master.
+
+Connections and parameter values come from the file (:func:`~.fmi.ssp.read_system` checks them
+against the FMUs first). What is written to the output folder depends on the system:
+
+* **The project's loop** (:func:`~.fmi.ssp.loop_of`: the controller, plant and road FMUs wired by
+  equal names, parameter values that describe one scenario): the scenario is recovered from the
+  components' parameter values and run as ``run`` runs it, controlled and passive (the same system
+  without the controller, the plant's command input left at 0), with the FMUs of the file. The
+  files are those of ``run`` on that scenario, bit for bit.
+* **Any other system** (another plant with its own variable names, say): ``result.csv`` with the
+  time and every Real output the master logs (a name shared by two components is written
+  ``component.name``), and ``summary.json`` with the peak and RMS of each column and, under
+  ``missing``, what is not written and why (no passive run, no ride metrics or design figures,
+  no plots: they need the project's scenario).
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CosimError, SspError, WiringError, shown_name
+from .fmi.master import Master
+from .fmi.ssp import loop_of, read_system
+from .results import write_csv, write_json
+from .run import OUTPUTS, RunReport, run_scenario
+
+OTHER_OUTPUTS = ("result.csv", "summary.json")
+
+MISSING = {
+    "passive.csv": "no passive run: which component is the controller, and that leaving it out means a zero "
+                   "command, is known only of the project's loop",
+    "controlled, passive, reduction_percent": "ride metrics (ISO 2631-1 comfort, tire load, rattle space) need "
+                                              "the project's scenario",
+    "design, analytic_rms": "the controller design is known only of the project's loop",
+    "time_histories.png, acceleration_psd.png": "the plots show the project's signals",
+}
+
+
+def run_system(path, out_dir=None, progress=False):
+    """Run the SSP at ``path`` with the master; write the results to ``out_dir``.
+
+    ``out_dir`` defaults to ``results/<scenario>`` for the project's loop, ``results/<file stem>``
+    otherwise. Returns a :class:`~.run.RunReport`. Raises :class:`~.errors.SspError` (and
+    :class:`~.errors.ParameterError` for a parameter value the loop's FMUs would refuse) before
+    anything is written.
+    """
+    with read_system(path) as system:
+        loop, scenario, why = loop_of(system)
+        default = scenario.name if scenario is not None else system.path.stem
+        out_dir = Path(out_dir) if out_dir else Path("results") / default
+        if loop is not None:
+            return run_scenario(scenario, out_dir, progress=progress, loop=loop)
+        return _run_other(system, out_dir, why, progress)
+
+
+def _run_other(system, out_dir, why, progress):
+    where = shown_name(system.path.name)
+    try:
+        master = Master(system.fmus, system.step_size, system.parameters, system.connections)
+    except (WiringError, CosimError) as exc:  # an algebraic loop; an FMU that cannot be instantiated
+        raise SspError(f"{where}: {str(exc).splitlines()[0]}") from None
+    replaced = any((out_dir / name).exists() for name in OUTPUTS)
+    failure, interrupted = "", False
+    with master:
+        try:
+            result = master.run(system.steps, system.start_time, progress=progress)
+        except CosimError as exc:
+            result, failure, interrupted = exc.result, str(exc), exc.interrupted
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for name in set(OUTPUTS) - set(OTHER_OUTPUTS):  # an earlier run's files would pass for this one's
+        (out_dir / name).unlink(missing_ok=True)
+    write_csv(out_dir / "result.csv", result.time, result.values, columns=tuple(result.values))
+    summary = {
+        "system": system.name,
+        "file": str(system.path),
+        "complete": not failure,
+        "reason": failure,
+        "steps": system.steps,
+        "completed_steps": len(result.time),
+        "start_time": system.start_time,
+        "step_size": system.step_size,
+        "components": {name: c.source for name, c in system.components.items()},
+        "not_the_loop": why,
+        "signals": {name: _peak_rms(values) for name, values in result.values.items()},
+        "missing": MISSING,
+    }
+    write_json(out_dir / "summary.json", summary)
+    return RunReport(out_dir, summary, replaced, interrupted)
+
+
+def _peak_rms(values):
+    values = np.asarray(values, dtype=float)
+    if not values.size:
+        return {"peak": None, "rms": None}
+    return {"peak": float(np.max(np.abs(values))), "rms": float(np.sqrt(np.mean(values ** 2)))}
