@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CosimError, SspError, WiringError, shown_name
+from .errors import AlgebraicLoopError, CosimError, SspError, WiringError, shown_name
 from .fmi.master import Master
 from .fmi.ssp import loop_of, read_system
 from .results import write_csv, write_json
@@ -58,7 +58,9 @@ def _run_other(system, out_dir, why, progress):
     where = shown_name(system.path.name)
     try:
         master = Master(system.fmus, system.step_size, system.parameters, system.connections)
-    except (WiringError, CosimError) as exc:  # an algebraic loop; an FMU that cannot be instantiated
+    except AlgebraicLoopError as exc:
+        raise SspError(f"{where}: the master cannot order the outputs: {exc}") from None
+    except (WiringError, CosimError) as exc:  # an FMU that cannot be instantiated
         raise SspError(f"{where}: {str(exc).splitlines()[0]}") from None
     replaced = any((out_dir / name).exists() for name in OUTPUTS)
     failure, interrupted = "", False

@@ -316,6 +316,9 @@ def _validate(path, where):
     except Exception as exc:  # fmpy and lxml raise plain exceptions of several kinds
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
         detail = lines[1] if len(lines) > 1 and lines[0].startswith("Failed to validate") else " ".join(lines[:1])
+        for prefix, uri in NS.items():
+            detail = detail.replace(f"{{{uri}}}", f"{prefix}:")
+        detail = detail.removeprefix("ERROR ")
         raise SspError(f"{where}: not a valid SSP 1.0 system structure: {detail}") from None
 
 
