@@ -103,6 +103,16 @@ def test_a_scenario_comes_back_from_its_ssp(fmu_dir, tmp_path, name):
     assert flatten(back) == flatten(scenario)
 
 
+def test_proxyfmu_sources_name_the_same_fmus(fmu_dir, tmp_path):
+    """``export --proxyfmu`` writes ecos's out-of-process sources; run --system reads the FMUs they name."""
+    path = write_loop(tmp_path / "loop.ssp", paper_bump(), fmu_paths(fmu_dir), proxyfmu=True)
+    with read_system(path) as system:
+        assert system.components["plant"].source == "proxyfmu://localhost?file=resources/SuspensionPreviewPlant.fmu"
+        assert system.fmus["plant"].read_bytes() == fmu_paths(fmu_dir)["plant"].read_bytes()
+        _, scenario, why = loop_of(system)
+    assert why is None and scenario == paper_bump()
+
+
 def test_the_build_writes_the_loop_with_the_papers_values(fmu_dir, tmp_path, monkeypatch, capsys):
     """``build_fmu.py`` ends by writing the loop beside the FMUs, with the paper's values (named ``paper``).
     The FMUs come from the session's build here: building them again would add nothing."""
@@ -263,8 +273,8 @@ def test_another_plant_mapped_in_the_ssd_equals_the_core(fmu_dir, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] and summary["not_the_loop"] == "its connections are not the loop's equal-name wiring"
     assert "passive.csv" in summary["missing"]
-    assert summary["signals"][n["body_acceleration"]]["peak"] == pytest.approx(np.abs(ref["body_acceleration"][0]).max(),
-                                                                             rel=1e-12)
+    peak = np.abs(ref["body_acceleration"][0]).max()
+    assert summary["signals"][n["body_acceleration"]]["peak"] == pytest.approx(peak, rel=1e-12)
 
 
 # --- bad files -----------------------------------------------------------------------------------
@@ -289,9 +299,10 @@ def variant(source, out, ssd=None, ssv=None, drop=(), raw=None):
     return out
 
 
-def edit(old, new, count=1):
+def edit(old, new):
+    """Replace the one ``old`` by ``new``."""
     def apply(text):
-        assert text.count(old) == count, old
+        assert text.count(old) == 1, old
         return text.replace(old, new)
     return apply
 
@@ -299,8 +310,8 @@ def edit(old, new, count=1):
 def retype(name, kind, typed):
     """Give the one connector ``name`` of ``kind`` the type element ``typed``."""
     def apply(text):
-        text, count = re.subn(rf'(<ssd:Connector name="{name}" kind="{kind}"[^>]*>\s*)<ssc:Real[^>]*/>', rf"\g<1>{typed}",
-                              text)
+        pattern = rf'(<ssd:Connector name="{name}" kind="{kind}"[^>]*>\s*)<ssc:Real[^>]*/>'
+        text, count = re.subn(pattern, rf"\g<1>{typed}", text)
         assert count == 1, name
         return text
     return apply

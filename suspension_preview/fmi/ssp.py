@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..errors import ParameterError, SspError, shown_name
+from ..errors import ParameterError, SspError, shown_name, steps_of
 from ..scenario import PARAMETERS, flatten, unflatten
 from ..schema import Same
 from .build import FMUS
@@ -249,8 +249,6 @@ class System:
     @property
     def steps(self):
         """Communication steps from start to stop."""
-        from ..errors import steps_of
-
         return steps_of(f"{self.path.name}: DefaultExperiment stopTime - startTime", self.stop_time - self.start_time,
                         self.step_size)
 
@@ -331,6 +329,8 @@ def _system(path, where, root, z, names, tmp):
                            f"systems of FMU components only")
     components = {}
     for element in system.findall("ssd:Elements/ssd:Component", NS):
+        if element.get("name") in components:
+            raise SspError(f"{where}: two components are named {element.get('name')!r}")
         component = _component(where, element, z, names, tmp)
         components[component.name] = component
     connections = [_connection(where, c, components) for c in system.findall("ssd:Connections/ssd:Connection", NS)]
@@ -556,8 +556,8 @@ def loop_of(system):
     if system.step_size != scenario.controller.sample_time:
         return None, None, (f"its step size {system.step_size!r} s is not controller.sample_time "
                             f"{scenario.controller.sample_time!r} s")
-    loop = Loop({role: by_role[role].fmu for role in LOOP_ORDER}, {role: by_role[role].parameters for role in LOOP_ORDER},
-                connections)
+    loop = Loop({role: by_role[role].fmu for role in LOOP_ORDER},
+                {role: by_role[role].parameters for role in LOOP_ORDER}, connections)
     return loop, scenario, None
 
 
