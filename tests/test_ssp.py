@@ -277,6 +277,19 @@ def test_another_plant_mapped_in_the_ssd_equals_the_core(fmu_dir, tmp_path):
     assert summary["signals"][n["body_acceleration"]]["peak"] == pytest.approx(peak, rel=1e-12)
 
 
+def test_a_system_that_fails_part_way_keeps_its_rows(bump_ssp, tmp_path, capsys):
+    """A step size the FMUs refuse (0.02 s, not controller.sample_time): not the loop's run, and the FMUs
+    discard the first step; the row before it is written, the summary says why, exit 1."""
+    path = variant(bump_ssp, tmp_path / "coarse.ssp", ssd=edit('baseStepSize="0.01"', 'baseStepSize="0.02"'))
+    out = tmp_path / "out"
+    assert main(["run", "--system", str(path), "--out", str(out)]) == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["not_the_loop"] == "its step size 0.02 s is not controller.sample_time 0.01 s"
+    assert not summary["complete"] and summary["completed_steps"] == 1 and "doStep at t=0.0 s" in summary["reason"]
+    assert read_rows(out / "result.csv")[1].shape[0] == 1
+    assert "summary.json says complete: false" in capsys.readouterr().err
+
+
 # --- bad files -----------------------------------------------------------------------------------
 
 def variant(source, out, ssd=None, ssv=None, drop=(), raw=None):
