@@ -193,8 +193,8 @@ def test_ecos_runs_the_ssp(fmu_dir, bump_run, ecos, tmp_path, proxyfmu):
     program, env = ecos
     path = write_loop(tmp_path / "loop.ssp", paper_bump(), fmu_paths(fmu_dir), proxyfmu=proxyfmu)
     done = subprocess.run([str(program), "simulate", "--path", str(path), "--stepSize", "0.01", "--stopTime", "5",
-                           "--parameterSet", "paper_bump"], cwd=tmp_path, env=env, capture_output=True, text=True,
-                          timeout=300)
+                           "--parameterSet", "paper_bump"], cwd=tmp_path, env={**env, "TMPDIR": str(tmp_path)},
+                          capture_output=True, text=True, timeout=300)  # ecos unzips into TMPDIR, and leaves it
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     assert ("[proxyfmu] Booting FMU instance 'plant'" in done.stdout) == proxyfmu
     with open(tmp_path / "loop.csv") as f:
