@@ -350,6 +350,8 @@ BAD = [
     ("connection to an unknown component", dict(ssd=edit(
         'endElement="plant" endConnector="road_rate"', 'endElement="car" endConnector="road_rate"')),
      r"connection road\.road_rate -> car\.road_rate: there is no component 'car'"),
+    ("kind mismatch with the FMU", dict(ssd=edit('name="road_rate" kind="input"', 'name="road_rate" kind="output"')),
+     r"connector plant\.road_rate is an output in the SSD but an input in SuspensionPreviewPlant\.fmu"),
     ("type mismatch with the FMU", dict(ssd=retype("control_command", "input", "<ssc:Integer />")),
      r"connector plant\.control_command is Integer in the SSD but Real in SuspensionPreviewPlant\.fmu"),
     ("type mismatch between ends", dict(ssd=edit(

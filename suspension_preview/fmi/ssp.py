@@ -383,7 +383,7 @@ def _component(where, element, z, names, tmp):
         if v is None:
             raise SspError(f"{label} is not a variable of {fmu.name}")
         if ckind in KINDS and KINDS.get(v.causality) != ckind:
-            raise SspError(f"{label} is an {ckind} in the SSD but a {v.causality} in {fmu.name}")
+            raise SspError(f"{label} is {_a(ckind)} in the SSD but {_a(v.causality)} in {fmu.name}")
         if ctype is not None and ctype != v.type:
             raise SspError(f"{label} is {ctype} in the SSD but {v.type} in {fmu.name}")
         if unit and v.unit and unit != v.unit:
@@ -432,7 +432,7 @@ def _parameters(label, parameter_set, variables, fmu):
         if v is None:
             raise SspError(f"{label}: parameter {key!r} is not a variable of {fmu}")
         if v.causality not in ("parameter", "input"):
-            raise SspError(f"{label}: parameter {key!r} is an {v.causality} of {fmu}, not a parameter or an input")
+            raise SspError(f"{label}: parameter {key!r} is {_a(v.causality)} of {fmu}, not a parameter or an input")
         if kind != v.type:
             raise SspError(f"{label}: parameter {key!r} is {kind} but {v.type} in {fmu}")
         unit = typed.get("unit")
@@ -471,8 +471,8 @@ def _connection(where, element, components):
             known = "a variable" if connector in c.variables else "not a variable"
             raise SspError(f"{text}: {component} has no connector {connector!r} ({known} of {c.fmu.name})")
         if c.variables[connector].causality != causality:
-            raise SspError(f"{text}: {component}.{connector} is an {c.variables[connector].causality}, "
-                           f"not an {causality}")
+            raise SspError(f"{text}: {component}.{connector} is {_a(c.variables[connector].causality)}, "
+                           f"not {_a(causality)}")
     (_, start_type, start_unit), (_, end_type, end_unit) = (components[c].connectors[n] for c, n in ends)
     if start_type != end_type:
         raise SspError(f"{text}: type mismatch, {start_type} to {end_type}")
@@ -483,6 +483,11 @@ def _connection(where, element, components):
     if len(element):
         raise SspError(f"{text}: transformations on connections are not supported")
     return tuple(ends)
+
+
+def _a(word):
+    """``an input``, ``a parameter``."""
+    return f"{'an' if word[:1] in 'aeiou' else 'a'} {word}"
 
 
 def _experiment(where, root, components):
