@@ -122,8 +122,12 @@ def test_the_build_writes_the_loop_with_the_papers_values(fmu_dir, tmp_path, mon
     finally:
         sys.path.remove(str(REPO))
     out = tmp_path / "fmu"
-    monkeypatch.setattr(build_fmu, "build_all", lambda folder: {
-        n: Path(shutil.copy(p, out / p.name)) for n, p in fmu_paths(fmu_dir).items()} if out.mkdir() is None else None)
+
+    def build_all(folder):
+        Path(folder).mkdir()
+        return {name: Path(shutil.copy(path, folder)) for name, path in fmu_paths(fmu_dir).items()}
+
+    monkeypatch.setattr(build_fmu, "build_all", build_all)
     assert build_fmu.main(["--out", str(out)]) == 0
     assert f"{out / LOOP_NAME}.ssp  (SSP 1.0, the paper's values)" in capsys.readouterr().out
     with read_system(out / f"{LOOP_NAME}.ssp") as system:
