@@ -3,14 +3,19 @@
 
 ``python build_fmu.py [--family python|native|all] [--out DIR]``: the pythonfmu family (default,
 into build/fmu/), the native C family (into build/fmu-native/: linux64 with gcc, win64 with
-x86_64-w64-mingw32-gcc when it is installed, sources/ for any other target) or both.
+x86_64-w64-mingw32-gcc when it is installed, sources/ for any other target) or both. Beside the
+pythonfmu FMUs it writes ``SuspensionPreviewLoop.ssp``, the loop as an SSP 1.0 file with the
+paper's values.
 """
 
 import argparse
 import sys
+from pathlib import Path
 
 from suspension_preview.errors import SuspensionPreviewError
 from suspension_preview.fmi import build, native
+from suspension_preview.fmi.ssp import LOOP_NAME, write_loop
+from suspension_preview.scenario import Scenario
 
 BUILDERS = {"python": (build.DEFAULT_DIR, build.build_all), "native": (native.DEFAULT_DIR, native.build_all_native)}
 
@@ -29,11 +34,14 @@ def main(argv=None):
         out = default_dir if args.out is None else (f"{args.out}/{family}" if args.family == "all" else args.out)
         try:
             paths = build_family(out)
+            system = write_loop(Path(out) / f"{LOOP_NAME}.ssp", Scenario(), paths) if family == "python" else None
         except SuspensionPreviewError as exc:
             print(f"build_fmu: error: {exc}", file=sys.stderr)
             return 1
         for name, path in paths.items():
             print(f"{family:<6} {name:<11} {path}  (validated)")
+        if system is not None:
+            print(f"{family:<6} {'system':<11} {system}  (SSP 1.0, the paper's values)")
     return 0
 
 

@@ -40,3 +40,13 @@ def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmu")
     build_all(out)
     return out
+
+
+@pytest.fixture(scope="session")
+def native_dir(tmp_path_factory):
+    """The three native FMUs, built once per session and validated by fmpy in the build."""
+    from suspension_preview.fmi import native
+
+    out = tmp_path_factory.mktemp("fmu_native")
+    native.build_all_native(out)
+    return out

@@ -51,14 +51,6 @@ def need(*tools):
 # --- session fixtures ---------------------------------------------------------------------------------
 
 @pytest.fixture(scope="session")
-def native_dir(tmp_path_factory):
-    """The three native FMUs, built once per session and validated by fmpy in the build."""
-    out = tmp_path_factory.mktemp("fmu_native")
-    native.build_all_native(out)
-    return out
-
-
-@pytest.fixture(scope="session")
 def unzipped(native_dir, tmp_path_factory):
     """FMU name -> (folder of the extracted FMU, model description)."""
     out = {}

@@ -1,5 +1,7 @@
 """The three FMUs of a scenario, wired by equal names and run by the :class:`~.master.Master`."""
 
+from dataclasses import dataclass
+
 from . import build, native
 from .master import Master
 from .parameters import start_values
@@ -15,16 +17,33 @@ def ensure_family(family, fmu_dir=None):
     return ensure(default_dir if fmu_dir is None else fmu_dir)
 
 
-def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False, family="python"):
-    """Co-simulate ``scenario`` with the FMUs of ``family`` (built into ``fmu_dir`` if missing or stale).
+@dataclass(frozen=True)
+class Loop:
+    """The loop's FMUs, parameter values and connections, by FMU name (``controller``, ``plant``, ``road``).
+
+    ``paths``: name -> .fmu; ``parameters``: name -> {variable: value};
+    ``connections``: ``((name, output), (name, input))``, or None for the equal-name wiring. An
+    SSP's loop comes from :func:`~.ssp.loop_of`.
+    """
+
+    paths: dict
+    parameters: dict
+    connections: list = None
+
+
+def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False, family="python", loop=None):
+    """Co-simulate ``scenario`` with the FMUs of ``family`` (built into ``fmu_dir`` if missing or
+    stale), or with ``loop``'s FMUs, parameter values and connections.
 
     ``passive`` leaves the controller out: the plant's command input stays 0. Returns a
     :class:`~.master.Result`; raises :class:`~.master.CosimError` (with the partial result) if an
     FMU fails.
     """
-    paths = ensure_family(family, fmu_dir)
     names = ["road", "plant"] if passive else ["road", "controller", "plant"]
-    parameters = start_values(scenario)
-    with Master({n: paths[n] for n in names}, scenario.controller.sample_time,
-                {n: parameters[n] for n in names}) as master:
+    if loop is None:
+        loop = Loop(ensure_family(family, fmu_dir), start_values(scenario), None)
+    connections = None if loop.connections is None else [
+        c for c in loop.connections if c[0][0] in names and c[1][0] in names]
+    with Master({n: loop.paths[n] for n in names}, scenario.controller.sample_time,
+                {n: loop.parameters[n] for n in names}, connections) as master:
         return master.run(scenario.steps if steps is None else steps, progress=progress)
