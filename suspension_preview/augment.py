@@ -9,10 +9,16 @@ with ``ya = [y; yw]``, ``yw(k) = w1(k+Np) + eta``. The force in effect on ``[t_k
 ``u(k-l)``. For ``l = 0`` there is no command block, the input acts at once, and ``D_y`` carries
 the direct term ``D u(k)`` of the body-acceleration sensor (zero for ``l > 0``).
 
+Without a look-ahead sensor (``lookahead = False``, ``Np = 0``) the layout is the same,
+``xa = [x; u(k-l) ... u(k-1); w1(k)]``, but ``ya = y``: the look-ahead row leaves ``Ca``, ``Dy`` and
+``Va``, and ``w1(k)`` is an unmeasured state driven by white noise (the road rate is process
+noise to the controller).
+
 :class:`AugmentedSystem` holds the one definition of this structure: the layout of ``xa``, the
-force in effect (:meth:`~AugmentedSystem.force`) and the measurements
-(:meth:`~AugmentedSystem.outputs`). The dense ``Ca, Dy`` are the matrices of ``outputs``, and the
-predictor, the simulator and the analysis read the same methods.
+measured channels, the force in effect (:meth:`~AugmentedSystem.force`) and the measurements
+(:meth:`~AugmentedSystem.outputs`, :meth:`~AugmentedSystem.measurements`). The dense ``Ca, Dy``
+are the matrices of ``outputs``, and the predictor, the simulator and the analysis read the same
+methods.
 """
 
 from dataclasses import dataclass, field
@@ -20,11 +26,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .discretize import Discretization
+from .errors import ParameterError
 from .readonly import freeze_arrays
 from .vehicle import SENSORS, STATE_NAMES, QuarterCar
 
 #: The measured outputs ``ya``, in the order of ``Ca``'s rows: the car's sensors (eq. 9), then
-#: the look-ahead sensor (eq. 12).
+#: the look-ahead sensor (eq. 12). A controller without a look-ahead sensor measures the first two.
 CHANNELS = tuple(f"measured_{name}" for name in SENSORS) + ("preview_measurement",)
 
 
@@ -46,14 +53,17 @@ class AugmentedSystem:
     ----------
     Fa : (n, n), Ga : (n,)      state transition and command input
     Wa : float                  variance (m^2/s^2) of the newest preview element, Rw/Ts (eq. 49)
-    Va : (m, m)                 measurement noise covariance diag(Rv, R_eta)/Ts (eq. 50)
+    Va : (m, m)                 measurement noise covariance diag(Rv, R_eta)/Ts (eq. 50); Rv/Ts
+                                without the look-ahead sensor
     Qa : (n, n), Ra : float, Na : (n,)   per-step cost xa'Qa xa + 2 xa'Na u + Ra u^2
     delay_steps, preview_steps : int     l and Np
     sample_time : float                  Ts (s)
+    lookahead : bool            whether ``ya`` has the look-ahead reading (m = 3) or not (m = 2, Np = 0)
     disc : Discretization       the sampled car, whose F, G, H are blocks of Fa and Ga
     car : QuarterCar            the car, whose sensors are the first channels of ya
-    channels : tuple of str     names of the m measured channels of ya (:data:`CHANNELS`)
-    Ca : (m, n), Dy : (m,)      outputs [suspension travel, body acceleration, look-ahead]: the
+    channels : tuple of str     names of the m measured channels of ya (:data:`CHANNELS`, or its
+                                first two without the look-ahead sensor)
+    Ca : (m, n), Dy : (m,)      outputs [suspension travel, body acceleration(, look-ahead)]: the
                                 matrices of :meth:`outputs`
     force_row : (n,), force_direct : float   the force in effect, ``u(k-l) = force_row xa + force_direct u``:
                                              the matrices of :meth:`force`
@@ -73,12 +83,15 @@ class AugmentedSystem:
     sample_time: float
     disc: Discretization
     car: QuarterCar
+    lookahead: bool = True
     Ca: np.ndarray = field(init=False)
     Dy: np.ndarray = field(init=False)
     force_row: np.ndarray = field(init=False)
     force_direct: float = field(init=False)
 
     def __post_init__(self):
+        if not self.lookahead and self.preview_steps:
+            raise ParameterError(f"preview_steps must be 0 without a look-ahead sensor, got {self.preview_steps}")
         # Column i of a linear map's matrix is its value at the unit state e_i with u = 0, the
         # direct term its value at xa = 0 with u = 1. Exact: each entry is one product by 1.0
         # plus zeros (only the sign of a zero entry may differ from writing the matrix out).
@@ -94,7 +107,7 @@ class AugmentedSystem:
     @property
     def channels(self):
         """Names of the measured channels of ``ya``, in the order of :meth:`outputs` and ``Ca``'s rows."""
-        return CHANNELS
+        return CHANNELS if self.lookahead else CHANNELS[:len(SENSORS)]
 
     @property
     def dimension(self):
@@ -113,8 +126,8 @@ class AugmentedSystem:
 
     @property
     def lookahead_index(self):
-        """Index of ``w1(k+Np)``, the newest preview element: the look-ahead sensor reads it and the
-        road's white noise enters there."""
+        """Index of ``w1(k+Np)``, the newest preview element: the road's white noise enters there and
+        the look-ahead sensor (when there is one) reads it."""
         return self.dimension - 1
 
     @property
@@ -138,8 +151,8 @@ class AugmentedSystem:
     def outputs(self, xa, u):
         """Noise-free measurements ``ya = Ca xa + Dy u``, shape (..., m), columns :attr:`channels`.
 
-        The car's sensors at the plant part of ``xa`` with the force in effect, then the
-        look-ahead reading ``w1(k+Np)``.
+        The car's sensors at the plant part of ``xa`` with the force in effect, then (with the
+        look-ahead sensor) the look-ahead reading ``w1(k+Np)``.
 
         Parameters
         ----------
@@ -147,8 +160,19 @@ class AugmentedSystem:
         u : (...) array         commands u(k) (N)
         """
         sensors = self.car.outputs(xa[..., :_PLANT], self.force(xa, u))
-        lookahead = xa[..., self.lookahead_index:]
-        return np.concatenate([sensors, lookahead], axis=-1)
+        return self.measurements(sensors, xa[..., self.lookahead_index])
+
+    def measurements(self, sensors, preview):
+        """``ya`` of the readings, shape (..., m), columns :attr:`channels`.
+
+        Parameters
+        ----------
+        sensors : (..., 2) array    the car's sensors: suspension travel (m), body acceleration (m/s^2)
+        preview : (...) array       the look-ahead reading (m/s), left out without the look-ahead sensor
+        """
+        if not self.lookahead:
+            return sensors
+        return np.concatenate([sensors, np.asarray(preview)[..., None]], axis=-1)
 
     def transition(self, xa, u):
         """``Fa xa + Ga u`` for a batch, through the shift structure of ``Fa``.
@@ -174,7 +198,8 @@ class AugmentedSystem:
         return new
 
 
-def augment(disc, delay_steps, preview_steps, road_intensity, sensor_intensity, preview_intensity, car):
+def augment(disc, delay_steps, preview_steps, road_intensity, sensor_intensity, preview_intensity, car,
+            lookahead=True):
     """Build the :class:`AugmentedSystem` of a :class:`~.discretize.Discretization`.
 
     Parameters
@@ -187,9 +212,11 @@ def augment(disc, delay_steps, preview_steps, road_intensity, sensor_intensity, 
     sensor_intensity : (2,) array
         Rv diagonal: suspension travel (m^2 s), body acceleration (m^2/s^3).
     preview_intensity : float
-        R_eta (m^2/s).
+        R_eta (m^2/s); not used without the look-ahead sensor.
     car : QuarterCar
         The car ``disc`` samples; its sensors are the first channels of ``ya``.
+    lookahead : bool
+        Whether ``ya`` has the look-ahead reading; False needs ``preview_steps = 0``.
     """
     l, Np, Ts = delay_steps, preview_steps, disc.sample_time
     iu, iw, n = _layout(l, Np)
@@ -217,6 +244,8 @@ def augment(disc, delay_steps, preview_steps, road_intensity, sensor_intensity, 
         Na[:iu] = disc.Q12
         Ra = disc.Q22 + disc.Q21
 
-    Va = np.diag(np.append(np.asarray(sensor_intensity, dtype=float), preview_intensity)) / Ts
+    intensities = np.asarray(sensor_intensity, dtype=float)
+    Va = np.diag(np.append(intensities, preview_intensity) if lookahead else intensities) / Ts
     return AugmentedSystem(Fa=Fa, Ga=Ga, Wa=road_intensity / Ts, Va=Va, Qa=Qa, Ra=Ra, Na=Na,
-                           delay_steps=l, preview_steps=Np, sample_time=Ts, disc=disc, car=car)
+                           delay_steps=l, preview_steps=Np, sample_time=Ts, disc=disc, car=car,
+                           lookahead=lookahead)

@@ -1,7 +1,9 @@
 """Delay-aware stochastic optimal preview LQG design (eqs. 43-51).
 
 ``u(k) = -Kc xh(k)`` with the one-step Kalman predictor
-``xh(k+1) = Fa xh + Ga u + Ke (ya - Ca xh - Dy u)``, ``xh(0) = 0``.
+``xh(k+1) = Fa xh + Ga u + Ke (ya - Ca xh - Dy u)``, ``xh(0) = 0``. With
+``controller.lookahead = false`` the same equations hold on the augmented system without the
+look-ahead channel (see :mod:`.augment`): the delay-aware LQG that has no preview.
 
 :func:`design_lqg` is the computation, a pure function of the scenario; :func:`design` is the
 same with a cache on the inputs that matter. A design's arrays are read-only, so the cached
@@ -32,7 +34,7 @@ class Design:
     disc : Discretization         sampled plant and cost
     system : AugmentedSystem      the augmented model (eqs. 40-42)
     Kc : (n,)                     state-feedback gain (N per state unit)
-    Ke : (n, 3)                   predictor gain
+    Ke : (n, m)                   predictor gain (m = 3 measured channels, 2 without the look-ahead sensor)
     Pc, Pe : (n, n)               control and filter DARE solutions
     performance_index : float     J of eq. 51 (cost units per second)
     road_intensity : float        Rw (m^2/s)
@@ -78,9 +80,9 @@ def design(scenario=None):
     """Design the delay-aware preview LQG for ``scenario`` (default: the paper's values), cached.
 
     The same as :func:`design_lqg`, cached on the inputs that matter to the design (vehicle,
-    road roughness and speed, sample time, delay, preview, weights, noise intensities): a second
-    call with the same inputs does not solve the Riccati equations again. The result's
-    ``scenario`` is the one given.
+    road roughness and speed, sample time, delay, preview, look-ahead sensor, weights, noise
+    intensities): a second call with the same inputs does not solve the Riccati equations again.
+    The result's ``scenario`` is the one given.
 
     Parameters
     ----------
@@ -125,7 +127,7 @@ def system_for(scenario, delay_steps, disc=None):
     disc = discretize(scenario.vehicle, c.weights, c.sample_time) if disc is None else disc
     rw = road_rate_intensity(scenario.road.roughness_value, scenario.road.speed)
     return augment(disc, delay_steps, c.preview_steps, rw, (n.suspension_travel, n.body_acceleration),
-                   n.preview, scenario.vehicle)
+                   n.preview, scenario.vehicle, lookahead=c.lookahead)
 
 
 def lqg_gains(system):
@@ -176,17 +178,18 @@ def performance_index(system, Kc, Pc, Pe):
 def _design_inputs(scenario):
     """What a design depends on, as a hashable key."""
     c, n, r = scenario.controller, scenario.noise, scenario.road
-    return (scenario.vehicle, c.weights, c.sample_time, c.delay_steps, c.preview_steps,
+    return (scenario.vehicle, c.weights, c.sample_time, c.delay_steps, c.preview_steps, c.lookahead,
             r.roughness_value, r.speed, n.suspension_travel, n.body_acceleration, n.preview)
 
 
 @functools.lru_cache(maxsize=32)
 def _cached_design(inputs):
     """:func:`design_lqg` of the scenario made of ``inputs`` alone (the defaults elsewhere)."""
-    car, weights, ts, l, np_steps, roughness, speed, rv1, rv2, reta = inputs
+    car, weights, ts, l, np_steps, lookahead, roughness, speed, rv1, rv2, reta = inputs
     return design_lqg(Scenario(
         vehicle=car,
         road=RoadSettings(speed=speed, roughness=roughness),
-        controller=ControllerSettings(sample_time=ts, delay=l * ts, preview=np_steps * ts, weights=weights),
+        controller=ControllerSettings(sample_time=ts, delay=l * ts, preview=np_steps * ts, lookahead=lookahead,
+                                      weights=weights),
         noise=NoiseSettings(suspension_travel=rv1, body_acceleration=rv2, preview=reta),
     ))

@@ -16,8 +16,8 @@ from typing import Optional
 from .cost import CostWeights
 from .errors import ParameterError, ScenarioError, shown, shown_name, steps_of
 from .road import ISO_8608_ROUGHNESS, MAX_ROAD_HEIGHT, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
-from .schema import (Choice, Number, Same, Seed, Settings, Text, parameter, parameter_of, register, table,
-                     walk)
+from .schema import (Choice, Flag, Number, Same, Seed, Settings, Text, parameter, parameter_of, register,
+                     table, walk)
 from .vehicle import QuarterCar
 
 PROFILES = ("random", "bump", "file")
@@ -82,7 +82,13 @@ class RoadSettings(Settings):
 
 @dataclass(frozen=True)
 class ControllerSettings(Settings):
-    """Sample time Ts, the delay and preview the design assumes (s), and the cost weights."""
+    """Sample time Ts, the delay and preview the design assumes (s), whether there is a look-ahead
+    sensor, and the cost weights.
+
+    ``lookahead = false`` is the controller without a look-ahead sensor (the usual "no preview"
+    baseline): the same delay-aware LQG on the two measured outputs, the road rate as unmeasured
+    process noise; its ``preview`` must be 0.
+    """
 
     TABLE = "controller"
 
@@ -93,11 +99,18 @@ class ControllerSettings(Settings):
     preview: float = parameter(0.3, "s", "Preview time Tp of the look-ahead sensor (a whole number of samples); "
                                "the road's and the controller's must be equal", Number(0.0, False, 10.0),
                                fmus=("controller", "road"), on_grid=True)
+    lookahead: bool = parameter(True, None, "Whether the controller has the look-ahead sensor; false: an LQG on "
+                                "the two measured outputs with the road rate as unmeasured process noise (the "
+                                "controller then ignores preview_measurement, and preview must be 0)", Flag(),
+                                fmus=("controller",))
     weights: CostWeights = table(CostWeights)
 
     def __post_init__(self):
         super().__post_init__()
         _check_grid(self, "controller.", self.sample_time)
+        if not self.lookahead and self.preview != 0.0:
+            raise ParameterError(f"controller.preview must be 0 when controller.lookahead = false (no look-ahead "
+                                 f"sensor), got {shown(self.preview)} s")
 
     @property
     def delay_steps(self):

@@ -4,7 +4,8 @@ This is the reference a co-simulation of the FMUs is held against: it follows th
 timing contract step by step, and draws every noise from the same seeded streams as the FMUs.
 At each ``t_k``: the controller commands ``u(k) = -Kc xh(k)`` (from measurements up to k-1),
 the plant shows its truth and sensors with the force ``u(k - l_t)`` in effect on
-``[t_k, t_k+1]``, the predictor takes ``ya(k)``, and the plant advances with
+``[t_k, t_k+1]``, the predictor takes ``ya(k)`` (without the look-ahead reading for a design
+without the look-ahead sensor), and the plant advances with
 ``x(k+1) = F x + G u(k - l_t) + H w1(k)``.
 """
 
@@ -111,7 +112,7 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
 def _run(lqg, lt, heights, rates, sensors, eta, steps, passive):
     disc, car = lqg.disc, lqg.scenario.vehicle
     F, G, H = disc.F, disc.G, disc.H
-    Kc, Np = lqg.Kc, lqg.preview_steps
+    Kc, Np, system = lqg.Kc, lqg.preview_steps, lqg.system
     runs = rates.shape[0]
 
     x = np.zeros((runs, 4))
@@ -133,8 +134,7 @@ def _run(lqg, lt, heights, rates, sensors, eta, steps, passive):
         out["measured_body_acceleration"][:, k] = readings[:, 1]
 
         if not passive:
-            y = np.column_stack([readings, preview[:, k]])  # ya, in the order of CHANNELS
-            xh = predict_step(xh, u, y, lqg)
+            xh = predict_step(xh, u, system.measurements(readings, preview[:, k]), lqg)
         x = x @ F.T + np.outer(force, G) + np.outer(rates[:, k], H)
         if lt:
             commands[:, :-1] = commands[:, 1:]

@@ -30,6 +30,11 @@ def with_steps(scenario, delay_steps, preview_steps):
     return scenario.replace({"controller.delay": delay_steps * ts, "controller.preview": preview_steps * ts})
 
 
+def without_lookahead(scenario, delay_steps):
+    """The scenario's controller without a look-ahead sensor (preview 0), its delay in samples."""
+    return with_steps(scenario, delay_steps, 0).replace({"controller.lookahead": False})
+
+
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """The three FMUs, built once per test session (and validated by the build)."""

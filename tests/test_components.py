@@ -9,7 +9,7 @@ from suspension_preview.plant import QuarterCarPlant
 from suspension_preview.road import MeasuredRoad, ProfileEndError, RoadWithLookahead
 from suspension_preview.simulate import SIGNALS, simulate
 
-from conftest import with_steps
+from conftest import with_steps, without_lookahead
 
 
 def step_components(scenario, steps, plant_delay=None):
@@ -44,6 +44,25 @@ def test_components_equal_the_simulator(paper, l, Np, plant_delay):
     for name in SIGNALS:
         scale = np.abs(ref[name][0]).max()
         np.testing.assert_allclose(ours[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+@pytest.mark.parametrize("l, plant_delay", [(0, None), (5, None), (5, 0.3)])
+def test_components_without_lookahead_equal_the_simulator(paper, l, plant_delay):
+    sc = without_lookahead(paper, l)
+    ours = step_components(sc, 400, plant_delay)
+    ref = simulate(design(sc), steps=400, plant_delay=plant_delay)
+    for name in SIGNALS:
+        scale = np.abs(ref[name][0]).max()
+        np.testing.assert_allclose(ours[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+def test_dropout_without_lookahead(paper):
+    """Two channels only: a non-finite look-ahead reading is ignored, a lost sensor is counted."""
+    ctrl = PreviewController(design(without_lookahead(paper, 5)))
+    assert ctrl.channels == ("measured_suspension_travel", "measured_body_acceleration")
+    assert ctrl.step(0.01, 0.2, float("nan")) == ()
+    assert ctrl.step(float("nan"), 0.2, 0.0) == ("measured_suspension_travel",)
+    assert np.isfinite(ctrl.command) and ctrl.dropouts == [1, 0]
 
 
 def test_bump_components_equal_the_simulator(paper):

@@ -10,7 +10,7 @@ import control
 from suspension_preview.analysis import analyze
 from suspension_preview.lqg import design, design_lqg
 
-from conftest import with_steps
+from conftest import with_steps, without_lookahead
 
 
 def test_l0_np0_gains_match_python_control(paper):
@@ -24,12 +24,50 @@ def test_l0_np0_gains_match_python_control(paper):
     np.testing.assert_allclose(d.Ke, L, rtol=1e-8, atol=1e-10 * np.abs(d.Ke).max())
 
 
+@pytest.mark.parametrize("l", [0, 5, 30])
+def test_no_lookahead_gains_match_python_control(paper, l):
+    """Without the look-ahead sensor: the same DAREs on the two-output augmented system, solved by
+    python-control's dlqr and dlqe (its own DARE solver) on the same matrices, to 1e-8."""
+    d = design(without_lookahead(paper, l))
+    s = d.system
+    assert s.dimension == 5 + l and s.channels == ("measured_suspension_travel", "measured_body_acceleration")
+    assert s.Ca.shape == (2, s.dimension) and d.Ke.shape == (s.dimension, 2)
+    K, _, _ = control.dlqr(s.Fa, s.Ga[:, None], s.Qa, np.array([[s.Ra]]), s.Na[:, None])
+    L, _, _ = control.dlqe(s.Fa, np.eye(s.dimension), s.Ca, s.process_noise, s.Va)
+    np.testing.assert_allclose(d.Kc, np.ravel(K), rtol=1e-8, atol=1e-10 * np.abs(d.Kc).max())
+    np.testing.assert_allclose(d.Ke, L, rtol=1e-8, atol=1e-10 * np.abs(d.Ke).max())
+    # w1(k) is not measured and w1(k+1) is fresh noise: its prediction, and its gain row, are 0.
+    assert np.all(d.Ke[s.lookahead_index] == 0.0)
+
+
 @pytest.mark.parametrize("l, Np", [(0, 0), (0, 10), (1, 0), (5, 30), (30, 10), (10, 40)])
 def test_eq51_equals_closed_loop_covariance(paper, l, Np):
     d = design(with_steps(paper, l, Np))
     loop = analyze(d)
     assert loop.stable
     assert loop.performance_index == pytest.approx(d.performance_index, rel=1e-8)
+
+
+@pytest.mark.parametrize("l", [0, 1, 5, 30])
+def test_no_lookahead_eq51_equals_closed_loop_covariance(paper, l):
+    """J of eq. 51 of the design without the look-ahead sensor against the cost computed from the
+    closed-loop covariance of eq. 52 (a Lyapunov sum, another computation), to 1e-9."""
+    d = design(without_lookahead(paper, l))
+    loop = analyze(d)
+    assert loop.stable
+    assert loop.performance_index == pytest.approx(d.performance_index, rel=1e-9)
+
+
+def test_the_lookahead_sensor_lowers_the_cost(paper):
+    """At Tp = 0 the look-ahead sensor still reads w1(k), which the design without it must guess:
+    the design without it costs more; with the same delay and Np = 0 the systems differ only
+    in the look-ahead row of Ca and Va."""
+    with_sensor, without = design(with_steps(paper, 5, 0)), design(without_lookahead(paper, 5))
+    np.testing.assert_array_equal(with_sensor.system.Fa, without.system.Fa)
+    np.testing.assert_array_equal(with_sensor.system.Ca[:2], without.system.Ca)
+    np.testing.assert_array_equal(with_sensor.system.Va[:2, :2], without.system.Va)
+    np.testing.assert_array_equal(with_sensor.Kc, without.Kc)  # the regulator does not see the sensors
+    assert without.performance_index > 1.05 * with_sensor.performance_index
 
 
 def test_dimension_is_4_plus_l_plus_np_plus_1(paper):

@@ -54,12 +54,17 @@ def test_connections_by_equal_names(fmu_dir):
     assert inputs <= outputs
 
 
-CASES = [(0, 10, None), (5, 30, None), (30, 10, None), (0, 30, 0.3)]
+CASES = [(0, 10, None, True), (5, 30, None, True), (30, 10, None, True), (0, 30, 0.3, True),
+         (0, 0, None, False), (5, 0, None, False), (0, 0, 0.3, False)]
 
 
-@pytest.mark.parametrize("l, Np, plant_delay", CASES)
-def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay):
-    sc = with_steps(paper, l, Np).replace({"plant.delay": plant_delay, "simulation.duration": 3.0})
+@pytest.mark.parametrize("l, Np, plant_delay, lookahead", CASES)
+def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay, lookahead):
+    """The co-simulation equals the core to 1e-12. Without the look-ahead sensor (set as the FMU
+    parameter controller.lookahead) the road FMU still offers its reading and the controller ignores it."""
+    sc = with_steps(paper, l, Np).replace({"plant.delay": plant_delay, "simulation.duration": 3.0,
+                                           "controller.lookahead": lookahead})
+    assert start_values(sc)["controller"]["controller.lookahead"] is lookahead
     result = cosimulate(sc, fmu_dir)
     ref = simulate(design(sc))
     assert result.complete
@@ -90,6 +95,8 @@ BAD = [
     ("road", {"road.iso_class": "Q"}, "road.iso_class must be one of A-H, got 'Q'"),
     ("road", {"road.profile": "file", "road.path": "/no/such/profile.csv"}, "road.path must name an existing file"),
     ("road", {"controller.preview": -0.1}, "controller.preview must be >= 0, got -0.1"),
+    ("controller", {"controller.lookahead": False},
+     "controller.preview must be 0 when controller.lookahead = false (no look-ahead sensor), got 0.3 s"),
 ]
 
 _HOST = textwrap.dedent("""
@@ -176,6 +183,30 @@ def test_dropout_predicts_only_and_warns_once(fmu_dir):
         warnings = [m for s, _, m in inst.messages if s == "Warning"]
         assert sum("measured_body_acceleration is not finite" in m for m in warnings) == 1
         assert sum("preview_measurement is not finite" in m for m in warnings) == 1
+    finally:
+        inst.free()
+
+
+def test_controller_without_lookahead_ignores_the_preview_input(fmu_dir):
+    """With controller.lookahead = false the preview_measurement input is not read: NaN there is
+    no dropout, and the commands are those of any other value; a design with the sensor does read it."""
+    params = {"controller.lookahead": False, "controller.preview": 0.0}
+    rows = _inputs(25)
+    silent = rows.copy()
+    silent[:, 2] = np.nan
+    commands = []
+    for name, values in (("a", rows), ("b", silent)):
+        inst = _controller(fmu_dir, name, params)
+        try:
+            commands.append(_drive(inst, values))
+            assert inst.slave.getInteger([inst.vr("dropped_measurements")]) == [0]
+            assert not [m for s, _, m in inst.messages if s == "Warning"]
+        finally:
+            inst.free()
+    assert np.all(np.isfinite(commands[1])) and commands[0].tolist() == commands[1].tolist()
+    inst = _controller(fmu_dir, "with", {"controller.preview": 0.0})
+    try:
+        assert not np.allclose(_drive(inst, rows), commands[0])
     finally:
         inst.free()
 

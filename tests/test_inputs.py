@@ -21,6 +21,9 @@ BAD = [
     (lambda: ControllerSettings(delay=0.055),
      r"^controller\.delay must be a whole number of samples of sample_time=0\.01 s, got 0\.055 s \(5\.5\d* samples\)$"),
     (lambda: ControllerSettings(preview=0.305), r"^controller\.preview must be a whole number of samples"),
+    (lambda: ControllerSettings(lookahead=False),
+     r"^controller\.preview must be 0 when controller\.lookahead = false \(no look-ahead sensor\), got 0\.3 s$"),
+    (lambda: ControllerSettings(lookahead=1), r"^controller\.lookahead must be true or false, got 1$"),
     (lambda: CostWeights(body_acceleration=-1.0), r"^controller\.weights\.body_acceleration must be >= 0, got -1\.0$"),
     (lambda: CostWeights(control_force=0.0), r"^controller\.weights\.control_force must be > 0, got 0\.0$"),
     (lambda: NoiseSettings(body_acceleration=0.0), r"^noise\.body_acceleration must be > 0, got 0\.0$"),
@@ -80,6 +83,9 @@ BAD_FILES = [
     ("[controller.weights]\nbody_acceleration = \"x\"\n",
      r"s\.toml: controller\.weights\.body_acceleration must be a number, got 'x'$"),
     ("[simulation]\nduration = 1.005\n", r"s\.toml: simulation\.duration must be a whole number of samples"),
+    ("[controller]\nlookahead = false\npreview = 0.1\n",
+     r"s\.toml: controller\.preview must be 0 when controller\.lookahead = false \(no look-ahead sensor\), got 0\.1 s$"),
+    ("[controller]\nlookahead = \"no\"\n", r"s\.toml: controller\.lookahead must be true or false, got 'no'$"),
 ]
 
 

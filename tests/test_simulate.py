@@ -8,7 +8,7 @@ from suspension_preview.lqg import design
 from suspension_preview.noise import SENSOR_STREAM, generator
 from suspension_preview.simulate import simulate
 
-from conftest import with_steps
+from conftest import with_steps, without_lookahead
 
 SIGNALS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force")
 
@@ -29,6 +29,17 @@ def test_long_run_rms_matches_covariance(paper, l, Np, plant_delay):
     d = design(with_steps(paper, l, Np))
     loop = analyze(d, plant_delay=plant_delay)
     tr = simulate(d, steps=20000, road_seeds=range(16), noise_seeds=range(100, 116), plant_delay=plant_delay)
+    for name in SIGNALS:
+        mean, se = _mean_square_band(tr, name, skip=1000)
+        expected = loop.rms[name] ** 2
+        assert abs(mean - expected) <= 4 * se + 0.005 * expected, name
+
+
+def test_long_run_without_lookahead_matches_covariance(paper):
+    """The same check for the design without the look-ahead sensor on a plant with a longer delay."""
+    d = design(without_lookahead(paper, 5))
+    loop = analyze(d, plant_delay=0.1)
+    tr = simulate(d, steps=20000, road_seeds=range(16), noise_seeds=range(200, 216), plant_delay=0.1)
     for name in SIGNALS:
         mean, se = _mean_square_band(tr, name, skip=1000)
         expected = loop.rms[name] ** 2
