@@ -73,6 +73,9 @@ def _parser():
     p.add_argument("--out", metavar="DIR", default="results/paper", help="output folder (default: results/paper)")
     p.add_argument("--seeds", type=int, default=1000, metavar="N",
                    help="realizations for each peak's median and 90%% band (default: 1000)")
+    p.add_argument("--rho4", type=float, metavar="VALUE",
+                   help="force weight rho4 (1/N^2) of the calibrated reading (default: the effective weight "
+                        "reproduce.CALIBRATED_FORCE_WEIGHT; the paper prints 1e-4)")
     p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
                    help="where the FMUs are built and kept (default: build/fmu)")
     p.set_defaults(handler=_reproduce)
@@ -151,18 +154,21 @@ def _design(args):
 
 def _reproduce(args):
     from .errors import ParameterError
-    from .reproduce import reproduce
+    from .reproduce import CALIBRATED_FORCE_WEIGHT, reproduce
 
     if args.seeds < 2:
         raise ParameterError(f"--seeds must be >= 2, got {args.seeds}")
-    tables = reproduce(args.out, seeds=args.seeds, fmu_dir=args.fmu_dir, progress=True)
+    rho4 = CALIBRATED_FORCE_WEIGHT if args.rho4 is None else args.rho4
+    tables = reproduce(args.out, seeds=args.seeds, fmu_dir=args.fmu_dir, progress=True, control_force_weight=rho4)
     if not tables["complete"]:
         print(f"suspension-preview reproduce: incomplete: {tables['reason']}; the rows computed so far are in "
               f"{args.out}/tables.json and report.md, marked incomplete", file=sys.stderr)
         return EXIT_INCOMPLETE
     print(f"wrote {args.out}/report.md, tables.json and plots")
-    for claim in tables["claims"]:
-        print(f"  {'confirmed' if claim['holds'] else 'NOT confirmed'}: {claim['claim']}")
+    for reading in tables["readings"].values():
+        print(f"{reading['label']} (rho4 = {reading['control_force_weight']:g}):")
+        for claim in reading["claims"]:
+            print(f"  {'confirmed' if claim['holds'] else 'NOT confirmed'}: {claim['claim']}")
     return 0
 
 

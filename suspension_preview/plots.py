@@ -1,7 +1,9 @@
 """Figures (PNG): a run's Figure 2 layout and body-acceleration PSD; the reproduction's index and RMS plots.
 
 Every figure is drawn on its own :class:`matplotlib.figure.Figure` with an Agg canvas, never through
-pyplot, so a host application's matplotlib backend and open figures are left alone.
+pyplot, so a host application's matplotlib backend and open figures are left alone. The
+reproduction's figures are titled with the design delay, the plant delay and the preview
+(:func:`loop_title`), and draw both readings of the paper (as printed: solid, calibrated: dashed).
 """
 
 from .signals import SIGNALS
@@ -22,6 +24,18 @@ def _axis_label(name, scale=1.0):
     return f"{name.replace('_', ' ')} ({_unit(name, scale)})"
 
 
+def loop_title(subject, design_delay, plant_delay, preview):
+    """``subject: design delay 0.05 s, plant delay 0.05 s, preview 0.1 s`` (each a number in s or a text)."""
+    def shown(value):
+        return f"{value:g} s" if isinstance(value, (int, float)) else value
+    return (f"{subject}: design delay {shown(design_delay)}, plant delay {shown(plant_delay)}, "
+            f"preview {shown(preview)}")
+
+
+#: Line style of each reading in the reproduction's figures.
+_READING_STYLE = {"as_printed": "-", "calibrated": "--"}
+
+
 def _figure(**kwargs):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -37,14 +51,19 @@ def _save(fig, path):
 
 
 def time_histories(path, controlled, passive, title):
-    """Four time histories, passive against controlled, in the layout of the paper's Figure 2."""
+    """Four time histories, passive against controlled, in the layout of the paper's Figure 2.
+
+    ``controlled`` is one run, or a dict of label -> run for several controllers on the same road.
+    """
+    runs = controlled if isinstance(controlled, dict) else {"preview control": controlled}
     fig = _figure(figsize=(10, 6.5))
     axes = fig.subplots(2, 2, sharex=True)
     for ax, (name, scale) in zip(axes.ravel(), _SCALE.items()):
         if passive is not None and name != "control_force":
             ax.plot(passive.time, scale * passive[name], color="0.55", lw=1.0, ls="--", label="passive")
-        if controlled is not None and name in controlled.values:
-            ax.plot(controlled.time, scale * controlled[name], color="C0", lw=1.1, label="preview control")
+        for color, (label, run) in enumerate(runs.items()):
+            if run is not None and name in run.values:
+                ax.plot(run.time, scale * run[name], color=f"C{color}", lw=1.1, label=label)
         ax.set_ylabel(_axis_label(name, scale))
         ax.grid(alpha=0.3)
     for ax in axes[1]:
@@ -78,44 +97,57 @@ def acceleration_psd(path, controlled, passive, sample_time, title):
 
 
 def performance_index(path, tables, paper):
-    """Relative performance index against preview, ours beside the paper's (Tables 1 and 2)."""
-    fig = _figure(figsize=(7, 4.5))
+    """Relative performance index against preview, both readings beside the paper's (Tables 1 and 2)."""
+    fig = _figure(figsize=(7.5, 4.8))
     ax = fig.subplots()
+    delays = []
     for table, color in (("table1", "C0"), ("table2", "C3")):
-        rows = sorted(tables[table], key=lambda r: r["preview"])
-        if not rows:
+        if not paper[table]:
             continue
-        delay = rows[0]["delay"]
-        ax.plot([r["preview"] for r in rows], [r["performance_index_percent"] for r in rows], "-o", color=color,
-                ms=4, label=f"ours, delay {delay:g} s")
-        ax.plot([r["preview"] for r in paper[table]], [r["performance_index_percent"] for r in paper[table]], "s",
-                mfc="none", color=color, label=f"paper, delay {delay:g} s")
-        ax.axvline(delay, color=color, lw=0.8, ls=":")
+        delay = paper[table][0]["delay"]
+        for name, reading in tables["readings"].items():
+            rows = sorted(reading[table], key=lambda r: r["preview"])
+            if rows:
+                delays.append(delay)
+                ax.plot([r["preview"] for r in rows], [r["performance_index_percent"] for r in rows],
+                        _READING_STYLE[name], marker="o", color=color, ms=3,
+                        label=f"{reading['label']}, delay {delay:g} s")
+        if any(reading[table] for reading in tables["readings"].values()):
+            ax.plot([r["preview"] for r in paper[table]], [r["performance_index_percent"] for r in paper[table]],
+                    "s", mfc="none", color=color, label=f"paper, delay {delay:g} s")
+            ax.axvline(delay, color=color, lw=0.8, ls=":")
     ax.set_xlabel("preview time Tp (s)")
     ax.set_ylabel("relative performance index (% of Tp = 0)")
     ax.grid(alpha=0.3)
     if ax.lines:
-        ax.legend()
+        ax.legend(fontsize=8)
+    shown = " / ".join(f"{d:g} s" for d in sorted(set(delays))) or "none"
+    ax.set_title(loop_title("Tables 1-2", shown, f"{shown} (the design's)", "on the axis"), fontsize=9)
     _save(fig, path)
 
 
 def rms_against_delay(path, tables):
-    """Steady-state RMS body acceleration against delay, delay-aware and delay-ignoring (Tables 3 and 4)."""
-    fig = _figure(figsize=(10, 4.2))
+    """Steady-state RMS body acceleration against delay, delay-aware and delay-ignoring (Tables 3 and 4),
+    in both readings."""
+    fig = _figure(figsize=(10, 4.6))
     axes = fig.subplots(1, 2, sharey=True)
     passive_rms = tables["passive"]["rms"]["body_acceleration"]
     for ax, table in zip(axes, ("table3", "table4")):
-        for design_kind, style in (("delay-aware", "-o"), ("delay-ignoring", "--s")):
-            rows = sorted((r for r in tables[table] if r["design"] == design_kind), key=lambda r: r["delay"])
-            if rows:
-                ax.plot([r["delay"] for r in rows], [r["rms"]["body_acceleration"] for r in rows], style, ms=4,
-                        label=design_kind)
+        for name, reading in tables["readings"].items():
+            for color, design_kind in (("C0", "delay-aware"), ("C3", "delay-ignoring")):
+                rows = sorted((r for r in reading[table] if r["design"] == design_kind), key=lambda r: r["delay"])
+                if rows:
+                    ax.plot([r["delay"] for r in rows], [r["rms"]["body_acceleration"] for r in rows],
+                            _READING_STYLE[name], marker="o", color=color, ms=3,
+                            label=f"{design_kind}, {reading['label']}")
         ax.axhline(passive_rms, color="0.4", lw=1.0, ls=":", label="passive")
         preview = 0.1 if table == "table3" else 0.3
-        ax.set_title(f"preview {preview:g} s")
-        ax.set_xlabel("actuator delay (s)")
+        ax.set_title(f"Table {table[-1]}: preview {preview:g} s", fontsize=9)
+        ax.set_xlabel("plant (actuator) delay (s)")
         ax.grid(alpha=0.3)
         if ax.lines:
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=7)
     axes[0].set_ylabel(f"steady-state RMS {_axis_label('body_acceleration')}")
+    fig.suptitle(loop_title("Tables 3-4", "the plant's (delay-aware) or 0 (delay-ignoring)", "on the axis",
+                            "0.1 s (left), 0.3 s (right)"), fontsize=10)
     _save(fig, path)

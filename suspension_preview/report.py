@@ -1,8 +1,15 @@
 """The reproduction's report: the paper's conclusions checked on our numbers, ``report.md`` and its files.
 
-:func:`write` takes the tables :func:`~.reproduce.reproduce` computed and writes ``tables.json``,
-``report.md`` and the plots beside it. Signal names and units come from :mod:`.signals`; the
-tables print travel and tire deflection in cm and use the paper's symbols.
+:func:`write` takes the tables :func:`~.reproduce.reproduce` computed (both readings of the paper)
+and writes ``tables.json``, ``report.md`` and the plots beside it. Signal names and units come from
+:mod:`.signals`; the tables print travel and tire deflection in cm and use the paper's symbols.
+
+The account of the gap between the paper and the as-printed reading rests on numbers the tests
+pin (``tests/test_paper_conventions.py``, on the analytic index): the per-sample variance
+conventions of the noises (27 combinations), a sampled cost, the q34 of the paper's print,
+weights in cm and a delay one sample longer all leave Table 1 at least 16 points from the
+paper; the sensor noise hardly moves the index while the Tp = 0 design has the look-ahead
+sensor. What the calibrated reading changes is computed here from the tables.
 """
 
 from pathlib import Path
@@ -21,6 +28,10 @@ _DISPLAY = {"body_acceleration": ("z̈s", 1.0, 3), "suspension_travel": ("zs−z
 _PREFIX = {1.0: "", 100.0: "c"}
 #: Unit of the RMS body acceleration the claims quote (as printed for people).
 _ACCELERATION = SIGNALS["body_acceleration"].label
+
+
+#: How close to the paper a relative-index cell must be to count as reproduced (points).
+INDEX_TOLERANCE = 2.0
 
 
 def write(out_dir, tables, paper):
@@ -48,8 +59,40 @@ def _unit(signal):
     return (_PREFIX[scale] + SIGNALS[signal].label).replace("^2", "²")
 
 
+def in_band_counts(reading, passive=None):
+    """How many paper values each table of a reading reproduces, per quantity.
+
+    Returns ``{table: {signal: {"inside": k, "total": n}, "all": {...}}}`` for the peaks inside the
+    90 % band and, for Tables 1-2, ``performance_index_percent``: ``{"within": k, "total": n,
+    "tolerance": points, "largest_offset": points}``; ``passive`` (the shared row) when given.
+    """
+    out = {}
+    entries = {table: reading[table] for table in TITLES}
+    if passive is not None:
+        entries = {"passive": [passive], **entries}
+    for table, rows in entries.items():
+        counts = {}
+        for signal in PERFORMANCE:
+            marks = [r["inside_band"][signal] for r in rows if signal in r["inside_band"]]
+            if marks:
+                counts[signal] = {"inside": sum(marks), "total": len(marks)}
+        counts["all"] = {"inside": sum(c["inside"] for c in counts.values()),
+                         "total": sum(c["total"] for c in counts.values())}
+        offsets = [abs(r["performance_index_percent"] - r["paper"]["performance_index_percent"])
+                   for r in rows if "performance_index_percent" in r]
+        if offsets:
+            counts["performance_index_percent"] = {"within": sum(o <= INDEX_TOLERANCE for o in offsets),
+                                                   "total": len(offsets), "tolerance": INDEX_TOLERANCE,
+                                                   "largest_offset": max(offsets)}
+        out[table] = counts
+    return out
+
+
 def claims(tables):
-    """The paper's conclusions, each checked on our numbers: a list of {claim, holds, evidence}."""
+    """The paper's conclusions, each checked on our numbers: a list of {claim, holds, evidence}.
+
+    ``tables`` holds ``passive`` and the four tables of one reading.
+    """
     out = []
     if tables["passive"] is None:
         return out
@@ -119,75 +162,257 @@ def _header(signals):
     return " | ".join(f"{_DISPLAY[s][0]} ({_unit(s)})" for s in signals)
 
 
+def _band_cell(entry, signal):
+    """``median [lo, hi]`` of one reading's cell, with the paper value's verdict."""
+    _, scale, digits = _DISPLAY[signal]
+    lo, hi = (scale * v for v in entry["peak_band"][signal])
+    mark = "in" if entry["inside_band"][signal] else "**out**"
+    return f"{scale * entry['peak_median'][signal]:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}] {mark}"
+
+
+def _count(c):
+    return f"{c['inside']}/{c['total']}"
+
+
+def _readings_intro(t):
+    lines = ["Two readings of the paper, side by side:", ""]
+    for name, r in t["readings"].items():
+        zero = ("keeps the look-ahead sensor (which then reads w1(k) itself)" if r["lookahead_at_zero_preview"]
+                else "is the delay-aware LQG without a look-ahead sensor (two measured outputs, the road rate as "
+                     "process noise)")
+        lines.append(f"- **{r['label']}**: rho4 = {r['control_force_weight']:g} 1/N²; a Tp = 0 row {zero}.")
+    return lines + ["", "A peak cell reads: median of the 10 s peak over "
+                    f"{t['seeds']} seeds [{t['band_percentiles'][0]:g} %, {t['band_percentiles'][1]:g} % band], and "
+                    "whether the paper's value lies inside (in) or outside (**out**) that band. Peaks at the "
+                    "sampling instants; travel and tire deflection in cm as in the paper. The single co-simulated "
+                    "run and the steady-state RMS of each cell are in the details at the end and in tables.json.", ""]
+
+
+def _closeness(t):
+    """The summary table: per reading, the index offsets and the in-band counts of each table."""
+    names = list(t["readings"])
+    readings = [t["readings"][n] for n in names]
+    lines = ["## How close each reading comes", "",
+             "| | " + " | ".join(r["label"] for r in readings) + " |", "|" + " --- |" * (len(readings) + 1)]
+    for table in ("table1", "table2"):
+        cells = []
+        for r in readings:
+            c = r["in_band"][table].get("performance_index_percent")
+            cells.append(f"{c['within']} of {c['total']} within {c['tolerance']:g} points, largest offset "
+                         f"{c['largest_offset']:.1f}" if c else "–")
+        lines.append(f"| {TITLES[table].split(':')[0]}: relative index | " + " | ".join(cells) + " |")
+    for table in TITLES:
+        cells = []
+        for r in readings:
+            c = r["in_band"][table]
+            cells.append(" · ".join(_count(c[s]) for s in PERFORMANCE if s in c) or "–")
+        lines.append(f"| {TITLES[table].split(':')[0]}: peaks in band ({' · '.join(_DISPLAY[s][0] for s in PERFORMANCE)})"
+                     " | " + " | ".join(cells) + " |")
+    force = [sum(r["in_band"][tb].get("control_force", {"inside": 0})["inside"] for tb in ("table1", "table2"))
+             for r in readings]
+    total = sum(readings[0]["in_band"][tb].get("control_force", {"total": 0})["total"] for tb in ("table1", "table2"))
+    lines.append(f"| Tables 1-2: force peaks in band | " + " | ".join(f"{k} of {total}" for k in force) + " |")
+    if t["figure2"] is not None and all(r["figure2"] for r in readings):
+        k = "body_acceleration"
+        lines.append(f"| Figure 2: controlled z̈s peak (paper {t['figure2']['paper']['controlled_peak'][k]:.3f} "
+                     f"{_unit(k)}) | " + " | ".join(f"{r['figure2']['controlled_peak'][k]:.3f}" for r in readings) + " |")
+    return lines + [""]
+
+
+def _side_by_side(t, table):
+    """One paper table: the paper's value and each reading's band, cell by cell."""
+    names = list(t["readings"])
+    rows = [t["readings"][n][table] for n in names]
+    if not any(rows):
+        return []
+    labels = [t["readings"][n]["label"] for n in names]
+    pi = table in ("table1", "table2")
+    first = "Tp (s)" if pi else "delay (s)"
+    head = [first, "design"]
+    if pi:
+        head.append("index % paper · " + " · ".join(labels))
+    for signal in PERFORMANCE:
+        head += [f"{_DISPLAY[signal][0]} ({_unit(signal)}) paper"] + [f"{label}" for label in labels]
+    lines = [f"## {TITLES[table]}", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for i in range(max(len(r) for r in rows)):
+        entries = [r[i] if i < len(r) else None for r in rows]  # a reading cut short has fewer rows
+        ref = next(e for e in entries if e)
+        cells = [f"{(ref['preview'] if pi else ref['delay']):g}", ref["design"]]
+        if pi:
+            cells.append(f"{ref['paper']['performance_index_percent']:.0f} · "
+                         + " · ".join(f"{e['performance_index_percent']:.1f}" if e else "–" for e in entries))
+        for signal in PERFORMANCE:
+            _, scale, digits = _DISPLAY[signal]
+            cells.append(f"{scale * ref['paper']['peak'][signal]:.{digits}f}")
+            cells += [_band_cell(e, signal) if e else "–" for e in entries]
+        lines.append("| " + " | ".join(cells) + " |")
+    counts = " · ".join(f"{label}: {t['readings'][n]['in_band'][table]['all']['inside']} of "
+                        f"{t['readings'][n]['in_band'][table]['all']['total']}" for n, label in zip(names, labels))
+    return lines + ["", f"Paper peaks inside our 90 % band: {counts}.", ""]
+
+
+def _details(t, name):
+    """A reading's tables in full: paper (verdict) ‖ co-simulated run · median [band] · RMS."""
+    r = t["readings"][name]
+    lines = [f"### {r['label']}", ""]
+    for table, title in TITLES.items():
+        rows = r[table]
+        if not rows:
+            continue
+        pi = table in ("table1", "table2")
+        first = "Tp (s)" if pi else "delay (s)"
+        head = f"| {first} | design | " + ("index % paper / ours | " if pi else "") + _header(PERFORMANCE) + " |"
+        lines += [f"#### {title}", "", head, "|" + " --- |" * (head.count("|") - 1)]
+        for e in rows:
+            cells = [f"{(e['preview'] if pi else e['delay']):g}", e["design"]]
+            if pi:
+                cells.append(f"{e['paper']['performance_index_percent']:.0f} / {e['performance_index_percent']:.1f}")
+            cells += [_cell(e, s) for s in PERFORMANCE]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+def _figure2(t):
+    f = t["figure2"]
+    readings = [r for r in t["readings"].values() if r["figure2"]]
+    lines = ["## Figure 2: " + plots.loop_title("the bump at 10 m/s", f["design_delay"], f["plant_delay"], f["preview"]),
+             "", "![Figure 2](figure2.png)", "",
+             "| peak | paper | " + " | ".join(r["label"] for r in readings) + " |", "|" + " --- |" * (len(readings) + 2)]
+    for k in FIGURE2:
+        symbol, scale, digits = _DISPLAY[k]
+        unit = _unit(k)
+        lines.append(f"| passive {symbol} ({unit}) | {scale * f['paper']['passive_peak'][k]:.{digits + 1}f} | "
+                     + " | ".join(f"{scale * f['passive_peak'][k]:.{digits + 1}f}" for _ in readings) + " |")
+        lines.append(f"| controlled {symbol} ({unit}) | {scale * f['paper']['controlled_peak'][k]:.{digits + 1}f} | "
+                     + " | ".join(f"{scale * r['figure2']['controlled_peak'][k]:.{digits + 1}f}" for r in readings) + " |")
+        lines.append(f"| reduction of {symbol} | {f['paper']['reduction_percent'][k]:.0f} % | "
+                     + " | ".join(f"{r['figure2']['reduction_percent'][k]:.1f} %" for r in readings) + " |")
+    k = "control_force"
+    lines.append(f"| controlled {_DISPLAY[k][0]} ({_unit(k)}) | not given in the text | "
+                 + " | ".join(f"{r['figure2']['controlled_peak'][k]:.0f}" for r in readings) + " |")
+    return lines + ["", "The paper's text gives no force peak for Figure 2, so ours are shown and not judged.", ""]
+
+
 def markdown(t):
-    """The report: tables, figure, and a discussion driven by the computed claims."""
-    band = t["band_percentiles"]
-    lines = ["# Song & Xu (2013) reproduced", "",
-             "Every cell reads: **paper** (whether it lies in our band) ‖ our co-simulated 10 s run · median of the "
-             f"10 s peak over {t['seeds']} seeds [{band[0]:g} %, {band[1]:g} % band] · steady-state RMS. "
-             "Peaks and RMS at the sampling instants; travel and tire deflection in cm as in the paper.", ""]
+    """The report: both readings side by side, the figures, and a discussion driven by the numbers."""
+    lines = ["# Song & Xu (2013) reproduced", ""] + _readings_intro(t)
     if not t["complete"]:
         lines += [f"**Incomplete**: {t['reason']}. The rows below are those computed before it stopped.", ""]
     p = t["passive"]
-    if p is not None:
-        lines += ["## Passive car (the tables' uncontrolled row)", "",
-                  f"| {_header(PASSIVE)} |", "|" + " --- |" * len(PASSIVE),
-                  "| " + " | ".join(_cell(p, s) for s in PASSIVE) + " |", ""]
-    for table, title in TITLES.items():
-        rows = t[table]
-        if not rows:
-            continue
-        lines += [f"## {title}", ""]
-        first = "Tp (s)" if table in ("table1", "table2") else "delay (s)"
-        pi = table in ("table1", "table2")
-        head = f"| {first} | design | " + ("index % paper / ours | " if pi else "") + _header(PERFORMANCE) + " |"
-        lines += [head, "|" + " --- |" * (head.count("|") - 1)]
-        for r in rows:
-            key = r["preview"] if pi else r["delay"]
-            cells = [f"{key:g}", r["design"]]
-            if pi:
-                cells.append(f"{r['paper']['performance_index_percent']:.0f} / {r['performance_index_percent']:.1f}")
-            cells += [_cell(r, s) for s in PERFORMANCE]
-            lines.append("| " + " | ".join(cells) + " |")
-        inside = sum(v for r in rows for v in r["inside_band"].values())
-        total = sum(len(r["inside_band"]) for r in rows)
-        lines += ["", f"{inside} of {total} paper peaks lie inside our 90 % band.", ""]
-    f = t["figure2"]
-    if f is None:
-        return "\n".join(lines + ["Figure 2 was not reached.", ""])
-    lines += ["## Figure 2: the bump at 10 m/s (Tp = 0.1 s, delay 0.05 s)", "", "![Figure 2](figure2.png)", "",
-              "| peak | passive paper / ours | controlled paper / ours | reduction paper / ours |", "| --- | --- | --- | --- |"]
-    for k in ("body_acceleration", "tire_deflection"):
-        symbol, scale, digits = _DISPLAY[k]
-        lines.append(f"| {symbol} ({_unit(k)}) | {scale * f['paper']['passive_peak'][k]:.{digits + 1}f} / "
-                     f"{scale * f['passive_peak'][k]:.{digits + 1}f} | {scale * f['paper']['controlled_peak'][k]:.{digits + 1}f} / "
-                     f"{scale * f['controlled_peak'][k]:.{digits + 1}f} | {f['paper']['reduction_percent'][k]:.0f} % / "
-                     f"{f['reduction_percent'][k]:.1f} % |")
-    lines += ["", "![relative performance index](performance_index.png)", "",
+    if p is None:
+        return "\n".join(lines)
+    lines += _closeness(t)
+    lines += ["## Passive car (the tables' uncontrolled row, the same in both readings)", "",
+              "Paper (whether it lies in our band) ‖ our co-simulated 10 s run · median of the 10 s peak [band] · "
+              "steady-state RMS.", "",
+              f"| {_header(PASSIVE)} |", "|" + " --- |" * len(PASSIVE),
+              "| " + " | ".join(_cell(p, s) for s in PASSIVE) + " |", ""]
+    for table in TITLES:
+        lines += _side_by_side(t, table)
+    if t["figure2"] is None:
+        lines += ["Figure 2 was not reached.", ""]
+    else:
+        lines += _figure2(t)
+    lines += ["![relative performance index](performance_index.png)", "",
               "![RMS body acceleration against delay](rms_against_delay.png)", ""]
-    lines += ["## Discussion", "", "### The paper's conclusions, checked on our numbers", ""]
-    for c in t["claims"]:
-        lines.append(f"- {'Confirmed' if c['holds'] else '**Not confirmed**'}: {c['claim']}. {c['evidence']}.")
-    lines += ["", "### Where the numbers differ, and why", "",
-              "- **Peaks are single realizations.** The paper's peaks come from one 10 s road and noise sample; ours "
-              "from another. The band shows how far a 10 s peak moves between realizations; a paper value outside it "
-              "points at a difference of model or convention rather than of luck.",
-              "- **The relative performance index** has the paper's shape (it falls with Tp, steps down once Tp reaches "
-              "the delay, then saturates) but not its percentages. It depends on conventions the paper leaves open: "
-              "how white noise is sampled (variance R/Ts per sample here), the discrete cost (the road's effect "
-              "within a sample is left out, as in eq. 25), and the road rate held over each sample.",
-              "- **The control force** peaks come out about twice the paper's. They follow from the stated weights "
-              "(rho4 = 1e-4) through the LQ trade-off; the paper does not say how its force column was sampled.",
-              _stability_sentence(t), ""]
+    lines += _discussion(t)
+    lines += ["## Details per reading", "",
+              "Every cell reads: **paper** (whether it lies in our band) ‖ our co-simulated 10 s run · median of the "
+              "10 s peak [band] · steady-state RMS.", ""]
+    for name in t["readings"]:
+        lines += _details(t, name)
     return "\n".join(lines)
 
 
-def _stability_sentence(t):
-    rows = [r for table in TITLES for r in t[table]]
-    unstable = [r for r in rows if not r["stable"]]
+#: The peaks Figure 2 compares with the paper (its text gives no force peak).
+FIGURE2 = ("body_acceleration", "tire_deflection")
+
+
+def _discussion(t):
+    names = list(t["readings"])
+    readings = [t["readings"][n] for n in names]
+    lines = ["## Discussion", "", "### The paper's conclusions, checked on our numbers", ""]
+    by_claim = {}
+    for r in readings:
+        for c in r["claims"]:
+            by_claim.setdefault(c["claim"], []).append((r["label"], c))
+    for claim, verdicts in by_claim.items():
+        text = "; ".join(f"{label}: {'confirmed' if c['holds'] else '**not confirmed**'} ({c['evidence']})"
+                         for label, c in verdicts)
+        lines.append(f"- {claim[0].upper() + claim[1:]}. {text}.")
+    lines += ["", "### Where the numbers differ, and why", "",
+              "- **Peaks are single realizations.** The paper's peaks come from one 10 s road and noise sample; ours "
+              "from another. The band shows how far a 10 s peak moves between realizations; a paper value outside it "
+              "points at a difference of model or convention rather than of luck."]
+    lines += _gap_account(t)
+    lines += [_stability_sentence(t, name) for name in names] + [""]
+    return lines
+
+
+def _gap_account(t):
+    """What the numbers say about the gap between the paper and each reading."""
+    printed, calibrated = (t["readings"].get(n) for n in ("as_printed", "calibrated"))
+    out = []
+    if printed and printed["table1"]:
+        last = sorted(printed["table1"], key=lambda r: r["preview"])[-1]
+        c = printed["in_band"]["table1"].get("performance_index_percent")
+        out.append(
+            f"- **As printed, the relative index** has the paper's shape (it falls with Tp, steps down once Tp "
+            f"reaches the delay, then saturates) but not its level: {last['performance_index_percent']:.1f} % at "
+            f"Tp = {last['preview']:g} s against the paper's {last['paper']['performance_index_percent']:.0f} % "
+            + (f"(largest offset in Table 1: {c['largest_offset']:.1f} points). " if c else ". ")
+            + "Its Tp = 0 design keeps the look-ahead sensor, which reads w1(k) itself: the design then "
+            "reconstructs the road input it would otherwise have to guess, and the sensor noise Rv hardly matters "
+            "(x 1000 moves Table 1 by less than 0.5 points).")
+        out.append(
+            "- **Ruled out** (each tested on the analytic index, tests/test_paper_conventions.py): the per-sample "
+            "variance of the road, sensor and look-ahead noises (R/Ts, R or R·Ts each, 27 combinations: Table 1 "
+            "stays at least 17 points off in its worst cell); a cost sampled at the instants instead of integrated "
+            "over the sample; the q34 of the paper's print (-rho1 cs/ms²); weights read in cm; a delay one sample "
+            "longer (each at least 16 points off). None of them is the gap.")
+    if printed and calibrated and calibrated["table1"]:
+        parts = []
+        for table in ("table1", "table2"):
+            a = printed["in_band"][table].get("performance_index_percent")
+            b = calibrated["in_band"][table].get("performance_index_percent")
+            if a and b:
+                parts.append(f"{TITLES[table].split(':')[0]} from {a['largest_offset']:.1f} to "
+                             f"{b['largest_offset']:.1f} points ({b['within']} of {b['total']} cells within "
+                             f"{b['tolerance']:g})")
+        force = [sum(r["in_band"][tb].get("control_force", {"inside": 0})["inside"] for tb in ("table1", "table2"))
+                 for r in (printed, calibrated)]
+        total = sum(printed["in_band"][tb].get("control_force", {"total": 0})["total"] for tb in ("table1", "table2"))
+        table3 = [r["in_band"]["table3"].get("control_force") for r in (printed, calibrated)]
+        ratio = calibrated["control_force_weight"] / printed["control_force_weight"]
+        text = (f"- **The calibrated reading** makes two changes together: the Tp = 0 reference is the LQG without a "
+                f"look-ahead sensor, and rho4 = {calibrated['control_force_weight']:g} 1/N². The largest offset of the "
+                f"relative index moves " + "; ".join(parts) + ". Quantities that were not fitted move too: "
+                f"the force peaks of Tables 1-2 inside the band go from {force[0]} to {force[1]} of {total}")
+        if all(table3):
+            text += f", Table 3's from {table3[0]['inside']} to {table3[1]['inside']} of {table3[1]['total']}"
+        fig = t["figure2"]
+        if fig and printed["figure2"] and calibrated["figure2"]:
+            k = "body_acceleration"
+            text += (f", and the bump test's controlled acceleration peak from {printed['figure2']['controlled_peak'][k]:.3f} "
+                     f"to {calibrated['figure2']['controlled_peak'][k]:.3f} {_unit(k)} (paper "
+                     f"{fig['paper']['controlled_peak'][k]:.3f})")
+        out.append(text + ".")
+        out.append(f"- **It contradicts the printed weight.** The paper's text gives rho4 = "
+                   f"{printed['control_force_weight']:g}; the calibrated weight is {ratio:.1f} times that. No unit "
+                   "reading of the weights gives the factor (weights in cm are ruled out above), so it is an effective "
+                   "weight of the authors' computation, not a recovered convention; the as-printed reading is kept "
+                   "beside it.")
+    return out
+
+
+def _stability_sentence(t, name):
+    r = t["readings"][name]
+    rows = [e for table in TITLES for e in r[table]]
+    unstable = [e for e in rows if not e["stable"]]
     if not unstable:
-        return ("- **Stability**: the paper warns that a design ignoring a large delay may go unstable; with the "
-                f"paper's weights all {len(rows)} closed loops here are stable (spectral radius below 1), and those "
+        return (f"- **Stability ({r['label']})**: the paper warns that a design ignoring a large delay may go "
+                f"unstable; all {len(rows)} closed loops here are stable (spectral radius below 1), and those "
                 "ignoring a large delay degrade past the passive car instead.")
-    where = ", ".join(f"{r['design']} delay {r['delay']:g} s, Tp {r['preview']:g} s" for r in unstable)
-    return f"- **Stability**: {len(unstable)} of {len(rows)} closed loops are unstable: {where}."
+    where = ", ".join(f"{e['design']} delay {e['delay']:g} s, Tp {e['preview']:g} s" for e in unstable)
+    return f"- **Stability ({r['label']})**: {len(unstable)} of {len(rows)} closed loops are unstable: {where}."

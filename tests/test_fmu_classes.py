@@ -28,7 +28,8 @@ def start(name, values, instance="t"):
     refs = {v.name: vr for vr, v in slave.vars.items()}
     slave.enter_initialization_mode()
     for key, value in values.items():
-        setter = {float: slave.set_real, int: slave.set_integer, str: slave.set_string}[type(value)]
+        setter = {float: slave.set_real, int: slave.set_integer, str: slave.set_string,
+                  bool: slave.set_boolean}[type(value)]
         setter([refs[key]], [value])
     slave.exit_initialization_mode()
     return slave, refs

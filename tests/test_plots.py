@@ -21,12 +21,15 @@ from suspension_preview.scenario import paper_bump
 
 out, fmu_dir = Path(sys.argv[1]), sys.argv[2]
 run_scenario(paper_bump().replace({"simulation.duration": 0.5}), out / "run", fmu_dir)
+reading = {"label": "as printed", "control_force_weight": 1e-4, "lookahead_at_zero_preview": True, "table1": [],
+           "table2": [], "table3": [], "table4": [], "figure2": None, "claims": [], "in_band": {}}
 empty = {"complete": False, "reason": "nothing computed", "seeds": 2, "band_percentiles": [5.0, 95.0],
-         "passive": None, "table1": [], "table2": [], "table3": [], "table4": [], "figure2": None, "claims": []}
+         "passive": None, "figure2": None, "readings": {"as_printed": reading}}
 (out / "paper").mkdir()
 report.write(out / "paper", empty, paper_values())
 rows = [{"design": "delay-aware", "delay": d, "rms": {"body_acceleration": 0.7 + d}} for d in (0.0, 0.1)]
-plots.rms_against_delay(out / "rms.png", {**empty, "passive": {"rms": {"body_acceleration": 1.0}}, "table3": rows})
+plots.rms_against_delay(out / "rms.png", {**empty, "passive": {"rms": {"body_acceleration": 1.0}},
+                                          "readings": {"as_printed": {**reading, "table3": rows}}})
 print(matplotlib.get_backend(), "matplotlib.pyplot" in sys.modules)
 """
 

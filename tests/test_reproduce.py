@@ -1,10 +1,12 @@
-"""A reduced reproduction of the paper: structure, the paper's values, claims and determinism."""
+"""A reduced reproduction of the paper: structure, both readings, the paper's values, claims and determinism."""
 
 import json
 
 import pytest
 
-from suspension_preview.reproduce import TABLES, paper_values, reproduce
+from suspension_preview.errors import ParameterError
+from suspension_preview.reproduce import CALIBRATED_FORCE_WEIGHT, TABLES, paper_values, readings, reproduce
+from suspension_preview.scenario import Scenario
 
 ROWS = {"table1": [0, 2, 5], "table2": [0, 2, 3],
         "table3": [6, 15], "table4": [6, 15]}   # delay 0.4 s, delay-aware and delay-ignoring
@@ -19,6 +21,13 @@ def reduced(tmp_path_factory, fmu_dir):
 def test_rows_carry_ours_and_the_papers_values(reduced):
     out, tables = reduced
     paper = paper_values()
+    assert list(tables["readings"]) == ["as_printed", "calibrated"]
+    for name, reading in tables["readings"].items():
+        _check_reading(reading, paper)
+    assert tables == json.loads((out / "tables.json").read_text())
+
+
+def _check_reading(tables, paper):
     for table in TABLES:
         assert len(tables[table]) == len(ROWS[table])
         for row, index in zip(tables[table], ROWS[table]):
@@ -32,27 +41,72 @@ def test_rows_carry_ours_and_the_papers_values(reduced):
                 assert row["inside_band"][signal] == (lo <= source["peak"][signal] <= hi)
             if table in ("table1", "table2"):
                 assert row["paper"]["performance_index_percent"] == source["performance_index_percent"]
+        # The in-band counts are those of the rows' marks, per quantity.
+        for signal in ("body_acceleration", "control_force"):
+            marks = [r["inside_band"][signal] for r in tables[table]]
+            assert tables["in_band"][table][signal] == {"inside": sum(marks), "total": len(marks)}
     assert tables["table1"][0]["performance_index_percent"] == pytest.approx(100.0, rel=1e-12)  # Tp = 0
-    assert tables["figure2"]["paper"]["reduction_percent"] == {"body_acceleration": 30, "tire_deflection": 26}
-    assert tables == json.loads((out / "tables.json").read_text())
+    assert set(tables["figure2"]["controlled_peak"]) == {"body_acceleration", "suspension_travel",
+                                                         "tire_deflection", "control_force"}
+    assert set(tables["figure2"]["reduction_percent"]) == {"body_acceleration", "tire_deflection"}
 
 
-def test_claims_hold_on_our_numbers(reduced):
+def test_the_readings_differ_where_they_should(reduced):
+    """The calibrated reading's Tp = 0 rows have no look-ahead sensor and its designs the effective
+    rho4; the passive car and the paper's Figure 2 values are shared."""
     _, tables = reduced
-    claims = {c["claim"]: c["holds"] for c in tables["claims"]}
+    printed, calibrated = tables["readings"]["as_printed"], tables["readings"]["calibrated"]
+    assert (printed["control_force_weight"], calibrated["control_force_weight"]) == (1e-4, CALIBRATED_FORCE_WEIGHT)
+    assert [r["lookahead"] for r in printed["table1"]] == [True, True, True]
+    assert [r["lookahead"] for r in calibrated["table1"]] == [False, True, True]
+    # A heavier force weight: smaller force peaks (the median of 12 seeds) in every row.
+    for table in TABLES:
+        for a, b in zip(printed[table], calibrated[table]):
+            assert b["peak_median"]["control_force"] < a["peak_median"]["control_force"]
+    f = tables["figure2"]
+    assert (f["design_delay"], f["plant_delay"], f["preview"]) == (0.05, 0.05, 0.1)
+    assert f["paper"]["reduction_percent"] == {"body_acceleration": 30, "tire_deflection": 26}
+
+
+def test_the_as_printed_reading_is_todays_scenario():
+    """As printed, a row is designed exactly as before the readings existed (its numbers stay identical)."""
+    printed, calibrated = readings()
+    for table in TABLES:
+        for row in paper_values()[table]:
+            design_delay = row["delay"] if row["design"] == "delay-aware" else 0.0
+            today = Scenario().replace({"controller.delay": design_delay, "controller.preview": row["preview"],
+                                        "plant.delay": row["delay"]})
+            assert printed.scenario(row) == today
+            assert calibrated.scenario(row).controller.lookahead is (row["preview"] > 0)
+
+
+def test_the_calibrated_weight_can_be_overridden():
+    assert readings(2e-3)[1].scenario(paper_values()["table1"][3]).controller.weights.control_force == 2e-3
+    with pytest.raises(ParameterError, match=r"^--rho4 must be > 0, got -1\.0$"):
+        readings(-1.0)
+
+
+@pytest.mark.parametrize("reading", ["as_printed", "calibrated"])
+def test_claims_hold_on_our_numbers(reduced, reading):
+    _, tables = reduced
+    r = tables["readings"][reading]
+    claims = {c["claim"]: c["holds"] for c in r["claims"]}
     assert claims["ignoring a 0.4 s delay makes the active car worse than the passive one (Tp = 0.3 s)"] is True
     assert claims["a longer preview does not rescue a design that ignores a 0.4 s delay"] is True
     assert claims["the preview pays once Tp >= delay (table2, delay 0.3 s)"] is True
-    ignoring = next(r for r in tables["table4"] if r["design"] == "delay-ignoring")
+    ignoring = next(e for e in r["table4"] if e["design"] == "delay-ignoring")
     assert ignoring["rms"]["body_acceleration"] > tables["passive"]["rms"]["body_acceleration"]
 
 
 def test_report_has_the_tables_figure_and_discussion(reduced):
     out, tables = reduced
     text = (out / "report.md").read_text()
-    for heading in ("## Table 1", "## Table 2", "## Table 3", "## Table 4", "## Figure 2", "## Discussion"):
+    for heading in ("## How close each reading comes", "## Table 1", "## Table 2", "## Table 3", "## Table 4",
+                    "## Figure 2: the bump at 10 m/s: design delay 0.05 s, plant delay 0.05 s, preview 0.1 s",
+                    "## Discussion", "### as printed", "### calibrated"):
         assert heading in text
     assert "3.351" in text  # the paper's passive body-acceleration peak
+    assert "| controlled u (N) | not given in the text |" in text
     for png in ("figure2.png", "performance_index.png", "rms_against_delay.png"):
         assert (out / png).read_bytes()[:4] == b"\x89PNG"
         assert f"({png})" in text
@@ -82,7 +136,8 @@ def test_a_failure_part_way_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
     out = tmp_path / "partial"
     tables = reproduce(out, seeds=4, rows={"table1": [0, 1, 2, 3]}, fmu_dir=fmu_dir)
     assert tables["complete"] is False and "profile ends" in tables["reason"]
-    assert [r["preview"] for r in tables["table1"]] == [0.0, 0.02]
+    assert [r["preview"] for r in tables["readings"]["as_printed"]["table1"]] == [0.0, 0.02]
+    assert tables["readings"]["calibrated"]["table1"] == []
     assert tables["figure2"] is None
     text = (out / "report.md").read_text()
     assert "**Incomplete**: road: do_step at t=1.0 s: profile ends" in text and "## Table 1" in text

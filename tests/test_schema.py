@@ -124,6 +124,8 @@ def test_model_descriptions_carry_the_schema(fmu_dir, fmu):
         got = typed.get("start")
         if isinstance(start, float):
             assert float(got) == start and not math.isnan(float(got)), name
+        elif isinstance(start, bool):
+            assert got == str(start).lower(), name  # xs:boolean
         else:
             assert got == str(start), name
         assert params[name].get("description") == description
