@@ -8,6 +8,9 @@ for ``2^20`` powers, an upper bound of the spectral radius. The nilpotent shift 
 push it above 1: in floating point a length-m shift looks like radius ``eps^(1/m)`` (~0.7), which
 is also where ``eig`` scatters its zero eigenvalues, so neither raw eigenvalues nor this bound
 mean anything below that floor; the closed loops here sit at ~0.98, well above it.
+
+A design without the look-ahead sensor (``controller.lookahead = false``) is stacked the same way:
+the plant's model then has the same two measured channels as the controller's.
 """
 
 import math

@@ -398,6 +398,17 @@ def _gap_account(t):
                      f"to {calibrated['figure2']['controlled_peak'][k]:.3f} {_unit(k)} (paper "
                      f"{fig['paper']['controlled_peak'][k]:.3f})")
         out.append(text + ".")
+        worse = [f"{_DISPLAY[signal][0]} in {TITLES[table].split(':')[0]} ({a[signal]['inside']} to "
+                 f"{b[signal]['inside']} of {b[signal]['total']})"
+                 for table in TITLES for a, b in [(printed["in_band"][table], calibrated["in_band"][table])]
+                 for signal in PERFORMANCE if signal in a and signal in b and b[signal]["inside"] < a[signal]["inside"]]
+        if worse:
+            out.append("- **It is not better everywhere**: fewer paper peaks lie inside the calibrated bands for "
+                       + ", ".join(worse) + ".")
+        out.append("- **Neither change alone is enough** (tests/test_paper_conventions.py): without a look-ahead "
+                   "sensor at Tp = 0 but with the printed rho4, Table 1 stays more than 15 points off; with the "
+                   "effective rho4 but the look-ahead sensor kept at Tp = 0, its Tp = 0.02 s cell is more than "
+                   "3 points above the paper's.")
         out.append(f"- **It contradicts the printed weight.** The paper's text gives rho4 = "
                    f"{printed['control_force_weight']:g}; the calibrated weight is {ratio:.1f} times that. No unit "
                    "reading of the weights gives the factor (weights in cm are ruled out above), so it is an effective "

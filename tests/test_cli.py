@@ -55,3 +55,11 @@ def test_user_errors_are_one_line_exit_2(args, message):
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_a_bad_rho4_is_a_one_line_error_before_anything_is_written(tmp_path):
+    out = tmp_path / "paper"
+    result = run_cli("reproduce", "--rho4", "-0.001", "--out", str(out), "--fmu-dir", str(tmp_path / "fmu"))
+    assert result.returncode == 2
+    assert result.stderr.strip() == "suspension-preview reproduce: error: --rho4 must be > 0, got -0.001"
+    assert not out.exists() and not (tmp_path / "fmu").exists()
