@@ -52,6 +52,8 @@ def run_libcosim(paths, parameters, steps, step_ns=10_000_000):
             vr = variables[name][key].valueReference
             if isinstance(value, str):
                 ok = execution.string_initial_value(index[name], vr, value)
+            elif isinstance(value, bool):
+                ok = execution.boolean_initial_value(index[name], vr, value)
             elif isinstance(value, int):
                 ok = execution.integer_initial_value(index[name], vr, value)
             else:
@@ -73,9 +75,9 @@ def run_libcosim(paths, parameters, steps, step_ns=10_000_000):
     return out
 
 
-@pytest.mark.parametrize("l, Np", [(5, 30), (30, 10)])
-def test_libcosim_equals_the_core(paper, fmu_dir, l, Np):
-    sc = with_steps(paper, l, Np).replace({"simulation.duration": 2.0})
+@pytest.mark.parametrize("l, Np, lookahead", [(5, 30, True), (30, 10, True), (5, 0, False)])
+def test_libcosim_equals_the_core(paper, fmu_dir, l, Np, lookahead):
+    sc = with_steps(paper, l, Np).replace({"simulation.duration": 2.0, "controller.lookahead": lookahead})
     params = start_values(sc)
     params["road"].pop("road.path")  # an empty string: the start value already
     out = run_libcosim(fmu_paths(fmu_dir), params, sc.steps)
