@@ -4,7 +4,9 @@ At ``t_k`` it shows ``u(k) = -Kc xh(k)``, computed from measurements up to ``k-1
 feedthrough). :meth:`PreviewController.step` takes ``ya(k)`` and advances the predictor (eq. 46) to
 ``xh(k+1)``. A reading that is not finite, or beyond its channel's plausible range
 (``controller.measurement_range``), is a sensor dropout: it is left out of that step's update, whose
-gain is that of the steady-state predictor for the channels that did arrive.
+gain is that of the steady-state predictor for the channels that did arrive. A design without the
+look-ahead sensor (``controller.lookahead = false``) measures the car's two sensors only and
+ignores the look-ahead reading it is given.
 """
 
 from math import isfinite
@@ -40,7 +42,7 @@ def predict_step(xh, u, y, lqg, available=None, gain=None):
     xh : (runs, n) array      estimates xh(k)
     u : (runs,) array         commands u(k) (N)
     y : (runs, m) array       measurements ya(k) of the channels of ``lqg.system.channels``:
-                              travel (m), body acceleration (m/s^2), look-ahead (m/s)
+                              travel (m), body acceleration (m/s^2)(, look-ahead (m/s))
     lqg : Design
     available : (m,) bool array, optional
         Channels that arrived in every run. Default: in each run, the channels whose readings are
@@ -103,14 +105,16 @@ class PreviewController:
 
     def __init__(self, lqg):
         self.design = lqg
-        self.limits = tuple(measurement_limits(lqg).tolist())  # by channel, in the order of CHANNELS
+        self.limits = tuple(measurement_limits(lqg).tolist())  # by channel of :attr:`channels`
         n = lqg.system.dimension
         self._W = one_matrix_step(lqg.system, lqg.Kc, lqg.Ke, np.ones(len(self.limits), dtype=bool))
         self._n = n
         # Two buffers [xh; ya] used in turn: the product of one is written into the head of the
         # other, [xh(k+1); u(k+1)], so no copy is made per step.
-        self._z = np.zeros(n + 3)
-        self._spare = np.zeros(n + 3)
+        self._lookahead = lqg.system.lookahead
+        self.channels = lqg.system.channels  # the measured channels, in the order of ya
+        self._z = np.zeros(n + len(self.channels))
+        self._spare = np.zeros(n + len(self.channels))
         self._heads = {id(self._z): self._z[:n + 1], id(self._spare): self._spare[:n + 1]}
         self._product = self._W.dot
         self._partial = {}  # channels that arrived -> their W, for the steps with a dropout
@@ -121,7 +125,7 @@ class PreviewController:
         self._z[:] = 0.0
         self.command = 0.0  # u(k) = -Kc xh(k) (N)
         self.step_count = 0
-        self.dropouts = [0, 0, 0]
+        self.dropouts = [0] * len(self.channels)  # per channel of :attr:`channels`
 
     @property
     def estimate(self):
@@ -131,17 +135,19 @@ class PreviewController:
     def step(self, measured_suspension_travel, measured_body_acceleration, preview_measurement):
         """Take ``ya(k)`` (m, m/s^2, m/s) and advance to ``k+1``; :attr:`command` is then ``u(k+1)`` (N).
 
+        Without the look-ahead sensor ``preview_measurement`` is ignored (any value, NaN included).
         Returns the names of the channels dropped this step (not finite, or beyond their plausible
         range), usually ``()``. Raises :class:`~suspension_preview.errors.EstimateError` if the
         command would not be finite.
         """
-        n, z = self._n, self._z
-        travel, acceleration, preview = self.limits
+        n, z, lookahead = self._n, self._z, self._lookahead
+        travel, acceleration = self.limits[:2]
         if abs(measured_suspension_travel) <= travel and abs(measured_body_acceleration) <= acceleration \
-                and abs(preview_measurement) <= preview:  # False for NaN
+                and (not lookahead or abs(preview_measurement) <= self.limits[2]):  # False for NaN
             z[n] = measured_suspension_travel
             z[n + 1] = measured_body_acceleration
-            z[n + 2] = preview_measurement
+            if lookahead:
+                z[n + 2] = preview_measurement
             spare = self._spare
             self._product(z, out=self._heads[id(spare)])
             command = float(spare[n])
@@ -151,7 +157,8 @@ class PreviewController:
             self.step_count += 1
             self._z, self._spare = spare, z
             return ()
-        y = np.array((measured_suspension_travel, measured_body_acceleration, preview_measurement), dtype=float)
+        y = np.array((measured_suspension_travel, measured_body_acceleration, preview_measurement)[:len(self.channels)],
+                     dtype=float)
         available = plausible(y, self.limits)
         key = tuple(available.tolist())
         if key not in self._partial:
@@ -166,7 +173,7 @@ class PreviewController:
         self.step_count += 1
         for i, ok in enumerate(available):
             self.dropouts[i] += not ok
-        return tuple(name for name, ok in zip(CHANNELS, available) if not ok)
+        return tuple(name for name, ok in zip(self.channels, available) if not ok)
 
     def _diverged(self, command):
         return (f"the state estimate is no longer finite at step {self.step_count} (the next command would be "
