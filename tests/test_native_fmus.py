@@ -25,6 +25,7 @@ from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.master import FmuInstance, Master
 from suspension_preview.fmi.parameters import start_values
+from suspension_preview.controller import PreviewController
 from suspension_preview.fmi.system import cosimulate
 from suspension_preview.lqg import design
 from suspension_preview.road import MeasuredRoad
@@ -235,11 +236,16 @@ def _native_commands(path, parameters, measurements):
         inst.free()
 
 
-@pytest.mark.parametrize("case", ["bump", "random"])
+CASES = {"bump": paper_bump(), "random": Scenario(),
+         "no look-ahead": Scenario().replace({"controller.lookahead": False, "controller.preview": 0.0})}
+
+
+@pytest.mark.parametrize("case", list(CASES))
 def test_commands_equal_the_pythonfmu_controller(fmu_dir, native_dir, case):
     """On the inputs the pythonfmu controller received in a 10 s co-simulation (the paper's bump,
-    a random road), the native controller's commands equal the twin's to 1e-9 relative."""
-    scenario = (paper_bump() if case == "bump" else Scenario()).replace({"simulation.duration": 10.0})
+    a random road, a random road without the look-ahead sensor), the native controller's commands
+    equal the twin's to 1e-9 relative."""
+    scenario = CASES[case].replace({"simulation.duration": 10.0})
     result = cosimulate(scenario, fmu_dir)
     measurements = np.column_stack([result[n] for n in CHANNELS])
     ours = _native_commands(native.native_paths(native_dir)["controller"], start_values(scenario)["controller"],
@@ -247,6 +253,27 @@ def test_commands_equal_the_pythonfmu_controller(fmu_dir, native_dir, case):
     twin = result["control_command"]
     assert np.std(twin) > 10.0  # N: a moving command
     error = np.max(np.abs(ours[:-1] - twin)) / np.max(np.abs(twin))
+    assert error <= 1e-9, error
+
+
+def test_readings_beyond_the_range_are_the_same_dropouts_as_in_python(native_dir):
+    """Readings beyond controller.measurement_range (and NaN, inf) are dropouts in C as in the core
+    controller: the same commands to 1e-9 relative, the same count."""
+    scenario = Scenario().replace({"controller.measurement_range.suspension_travel": 0.5})
+    rng = np.random.default_rng(3)
+    measurements = rng.normal(0.0, [0.2, 1.0, 0.05], size=(400, 3))
+    measurements[rng.random(400) < 0.05, 0] = 2.0                    # beyond 0.5 m
+    measurements[rng.random(400) < 0.05, 1] = -1e300                  # beyond 1e4 m/s^2
+    measurements[rng.random(400) < 0.05, 2] = np.inf
+    core = PreviewController(design(scenario))
+    expected = [core.command]
+    for row in measurements:
+        core.step(*row)
+        expected.append(core.command)
+    ours = _native_commands(native.native_paths(native_dir)["controller"], start_values(scenario)["controller"],
+                            measurements)
+    assert sum(core.dropouts) > 40
+    error = np.max(np.abs(ours - expected)) / np.max(np.abs(expected))
     assert error <= 1e-9, error
 
 
