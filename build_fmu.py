@@ -4,7 +4,7 @@
 import argparse
 import sys
 
-from suspension_preview.errors import SuspensionPreviewError
+from suspension_preview.errors import FmuFolderError, SuspensionPreviewError
 from suspension_preview.fmi.build import DEFAULT_DIR, build_all
 
 
@@ -15,7 +15,11 @@ def main(argv=None):
     try:
         paths = build_all(args.out)
     except SuspensionPreviewError as exc:
-        print(f"build_fmu: error: {exc}", file=sys.stderr)
+        print(f"build_fmu: error: --out: {exc}" if isinstance(exc, FmuFolderError) else f"build_fmu: error: {exc}",
+              file=sys.stderr)
+        return 2 if isinstance(exc, FmuFolderError) else 1
+    except OSError as exc:  # a full disk, a folder that cannot be written
+        print(f"build_fmu: error: {exc.strerror or exc}: {exc.filename or args.out}", file=sys.stderr)
         return 1
     for name, path in paths.items():
         print(f"{name:<11} {path}  (validated)")

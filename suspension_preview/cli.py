@@ -1,21 +1,25 @@
 """Command line: ``suspension-preview run | design | reproduce``.
 
-User errors (bad parameters, bad scenario files) print one line to stderr and exit 2; a run that
-stops part-way keeps its partial results and exits 1 (130 when interrupted).
+User errors (bad parameters, bad scenario files, an output folder in use) print one line to stderr
+and exit 2, before anything is written; a run that stops part-way keeps its partial results and
+exits 1, or 130 after SIGINT (Ctrl-C) and 143 after SIGTERM. A closed output pipe ends the command
+quietly (exit 141, as for SIGPIPE).
 """
 
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
-from .errors import SuspensionPreviewError
+from .errors import Interrupted, ParameterError, SuspensionPreviewError, shown_name
 from .signals import PASSIVE, PERFORMANCE, SIGNALS, label
 
 EXIT_USAGE = 2
 EXIT_INCOMPLETE = 1
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
 
 
 def main(argv=None):
@@ -25,12 +29,20 @@ def main(argv=None):
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     try:
-        return args.handler(args)
+        code = args.handler(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
+    except BrokenPipeError:  # `suspension-preview design | head -1`: the reader has what it wants
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
+    except Interrupted as exc:
+        print(f"suspension-preview {args.command}: {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except SuspensionPreviewError as exc:
         print(f"suspension-preview {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except OSError as exc:  # an output folder that cannot be written, a disk that is full
-        print(f"suspension-preview {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}",
+    except OSError as exc:  # a disk that is full, a folder that cannot be written
+        print(f"suspension-preview {args.command}: error: {exc.strerror or exc}: {shown_name(exc.filename or '')}",
               file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
@@ -38,10 +50,22 @@ def main(argv=None):
         return EXIT_INTERRUPTED
 
 
+def _version():
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("suspension-preview")
+    except PackageNotFoundError:  # a checkout that is not installed
+        from . import __version__
+
+        return __version__
+
+
 def _parser():
     parser = argparse.ArgumentParser(
         prog="suspension-preview",
         description="Delay-aware stochastic optimal preview control of an active quarter-car suspension.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("design", help="design the controller and print its performance index and RMS",
@@ -76,7 +100,37 @@ def _parser():
     p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
                    help="where the FMUs are built and kept (default: build/fmu)")
     p.set_defaults(handler=_reproduce)
+
+    p = sub.add_parser("check", help="check that a results folder holds one consistent result set",
+                       description="Check that a folder written by run or reproduce holds one run's files: every "
+                                   "file listed in its manifest (summary.json or manifest.json) with a matching "
+                                   "SHA-256, and nothing else. Exit 0 if so, 1 if not.")
+    p.add_argument("folder", metavar="DIR")
+    p.set_defaults(handler=_check)
     return parser
+
+
+def _check(args):
+    from .resultset import check
+
+    problems = check(args.folder)
+    if problems:
+        for problem in problems:
+            print(f"{args.folder}: {problem}", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    summary = json.loads(next(p for p in (Path(args.folder) / "manifest.json", Path(args.folder) / "summary.json")
+                              if p.is_file()).read_text())
+    print(f"{args.folder}: one consistent result set, run {summary['run_id']}"
+          + ("" if summary.get("complete", True) else " (marked incomplete)"))
+    return 0
+
+
+def _fmu_dir(args):
+    """``--fmu-dir``, refused before any work if it names a file."""
+    if Path(args.fmu_dir).exists() and not Path(args.fmu_dir).is_dir():
+        raise ParameterError(f"--fmu-dir {shown_name(args.fmu_dir)} is a file; give a folder where the FMUs are "
+                             f"built and kept (it is created if missing)")
+    return args.fmu_dir
 
 
 def _load(args, default=None):
@@ -93,14 +147,18 @@ def _run(args):
 
     scenario = _load(args, paper_bump)
     out = Path(args.out) if args.out else Path("results") / scenario.name
-    report = run_scenario(scenario, out, args.fmu_dir, progress=True)
+    report = run_scenario(scenario, out, _fmu_dir(args), progress=True)
     s = report.summary
     if not report.complete:
         print(f"suspension-preview run: incomplete: {s['reason']}", file=sys.stderr)
         print(f"partial results written to {out}"
               + (" (replacing the earlier results there)" if report.replaced else "")
               + "; summary.json says complete: false", file=sys.stderr)
-        return EXIT_INTERRUPTED if report.interrupted else EXIT_INCOMPLETE
+        return 128 + report.signum if report.interrupted else EXIT_INCOMPLETE
+    if report.interrupted:  # the signal came after the last step: the set is complete
+        print(f"suspension-preview run: interrupted after the last step; the complete results are in {out}",
+              file=sys.stderr)
+        return 128 + report.signum
     c, p = s["controlled"], s["passive"]
     print(f"{scenario.name}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
     print(f"{'peak':<26}{'controlled':>12}{'passive':>12}{'reduction':>11}")
@@ -109,12 +167,19 @@ def _run(args):
         print(f"{label(name):<26}{c['peak'][name]:>12.5g}{p['peak'][name]:>12.5g}"
               f"{(f'{r:+.1f}%' if r is not None else '-'):>11}")
     print(f"{label('control_force'):<26}{c['peak']['control_force']:>12.5g}{'-':>12}")
-    print(f"ISO 2631-1 weighted RMS body acceleration: {c['comfort']['weighted_rms']:.4g} "
-          f"{SIGNALS['body_acceleration'].label} controlled, {p['comfort']['weighted_rms']:.4g} passive")
+    comfort = [_number(r["comfort"]["weighted_rms"], ".4g") for r in (c, p)]
+    print(f"ISO 2631-1 weighted RMS body acceleration: {comfort[0]} "
+          f"{SIGNALS['body_acceleration'].label} controlled, {comfort[1]} passive")
     return 0
 
 
+def _number(value, spec):
+    """``value`` formatted, or ``-`` when there is none (a run too short for the metric)."""
+    return "-" if value is None else format(value, spec)
+
+
 def _design(args):
+    from .memory import check_design
     from .summary import design_summary
 
     scenario = _load(args)
@@ -126,6 +191,7 @@ def _design(args):
     if args.plant_delay is not None:
         changes["plant.delay"] = args.plant_delay
     scenario = scenario.replace(changes) if changes else scenario
+    check_design(scenario)
     result = design_summary(scenario)
     if args.json:
         from .results import json_ready
@@ -150,12 +216,11 @@ def _design(args):
 
 
 def _reproduce(args):
-    from .errors import ParameterError
     from .reproduce import reproduce
 
     if args.seeds < 2:
         raise ParameterError(f"--seeds must be >= 2, got {args.seeds}")
-    tables = reproduce(args.out, seeds=args.seeds, fmu_dir=args.fmu_dir, progress=True)
+    tables = reproduce(args.out, seeds=args.seeds, fmu_dir=_fmu_dir(args), progress=True)
     if not tables["complete"]:
         print(f"suspension-preview reproduce: incomplete: {tables['reason']}; the rows computed so far are in "
               f"{args.out}/tables.json and report.md, marked incomplete", file=sys.stderr)

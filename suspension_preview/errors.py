@@ -30,6 +30,10 @@ class FmuBuildError(SuspensionPreviewError):
     """An FMU could not be built, or a built FMU fails validation."""
 
 
+class FmuFolderError(FmuBuildError):
+    """The folder for the FMUs cannot be used: it is a file, or it cannot be made."""
+
+
 class FmuError(SuspensionPreviewError):
     """A user-facing failure inside an FMU: logged without a traceback."""
 
@@ -61,9 +65,30 @@ class CosimError(SuspensionPreviewError):
 
 
 class CosimInterrupted(CosimError):
-    """The user interrupted a co-simulation (Ctrl-C); ``result`` holds the completed rows."""
+    """The user interrupted a co-simulation (SIGINT or SIGTERM, attribute ``signum``); ``result`` holds the
+    completed rows."""
 
     interrupted = True
+
+    def __init__(self, message, result=None, instance=None, phase=None, time=None, log=(), signum=2):
+        super().__init__(message, result, instance, phase, time, log)
+        self.signum = signum
+
+
+class Interrupted(SuspensionPreviewError):
+    """Work stopped by SIGINT (Ctrl-C) or SIGTERM (``signum``) after what was done was written."""
+
+    def __init__(self, message, signum=2):
+        super().__init__(message)
+        self.signum = signum
+
+
+class OutputError(SuspensionPreviewError):
+    """An output folder that cannot take a result set: a file, or a folder holding other files."""
+
+
+class OutputBusyError(OutputError):
+    """Another run is writing into the same output folder (it holds the folder's lock)."""
 
 
 class WiringError(SuspensionPreviewError):

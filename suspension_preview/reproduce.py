@@ -14,14 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import report
+from . import interrupts, report, resultset
 from .analysis import passive
+from .errors import CosimInterrupted, Interrupted
 from .lqg import design
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
 from .fmi.system import cosimulate
-from .progress import Progress
-from .run import run_scenario
+from .memory import check_batch
+from .progress import bar as progress_bar
+from .run import write_run
 from .scenario import Scenario, paper_bump
 from .signals import PASSIVE, PERFORMANCE
 from .simulate import simulate
@@ -30,6 +32,11 @@ from .summary import design_summary
 TABLES = ("table1", "table2", "table3", "table4")
 BAND = (5.0, 95.0)  # percentiles of the 90 % band
 ROAD_SEED0, NOISE_SEED0 = 1000, 5000
+MANIFEST = "manifest.json"
+#: What a reproduction's result set holds (:mod:`.resultset`); ``manifest.json`` names the run id and
+#: every other file's SHA-256, ``figure2/`` is the Figure 2 run's own set (same run id).
+OUTPUTS = ("tables.json", "report.md", "figure2.png", "performance_index.png", "rms_against_delay.png", "figure2",
+           MANIFEST)
 
 
 def paper_values():
@@ -102,38 +109,45 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
     dict, the content of ``tables.json``.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     paper = paper_values()
     chosen = {t: (range(len(paper[t])) if rows is None else rows.get(t, [])) for t in TABLES}
     work = [(t, i) for t in TABLES for i in chosen[t]]
+    largest = max([_scenario(paper[t][i]) for t, i in work] + [Scenario()],
+                  key=lambda sc: sc.controller.delay_steps + sc.controller.preview_steps)
+    check_batch("--seeds", seeds, largest.steps, 5 + largest.controller.delay_steps + largest.controller.preview_steps)
     ev = _Evaluator(seeds, fmu_dir)
-    bar = Progress(len(work) + 2, "reproduce ") if progress else None
     tables = {"complete": True, "reason": "", "seeds": seeds, "band_percentiles": list(BAND), "passive": None,
               **{t: [] for t in TABLES}, "figure2": None}
-    interrupted = False
-    try:
-        _compute(tables, work, paper, ev, out_dir, fmu_dir, bar)
-    except (CosimError, KeyboardInterrupt) as exc:
-        # Keep every row computed so far; say the tables are incomplete and why.
-        interrupted = isinstance(exc, KeyboardInterrupt)
-        tables["complete"] = False
-        tables["reason"] = "interrupted by the user" if interrupted else str(exc)
-    finally:
-        if bar:
-            bar.close()
-    tables["claims"] = report.claims(tables)
-    report.write(out_dir, tables, paper)
-    if interrupted:
-        raise KeyboardInterrupt
+    with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
+        bar = progress_bar(len(work) + 2, "reproduce") if progress else None
+        try:
+            _compute(tables, work, paper, ev, stage, fmu_dir, bar)
+        except CosimError as exc:
+            # Keep every row computed so far; say the tables are incomplete and why.
+            tables["complete"] = False
+            tables["reason"] = "interrupted by the user" if exc.interrupted else str(exc)
+        finally:
+            if bar is not None:
+                bar.close()
+        tables["claims"] = report.claims(tables)
+        report.write(stage.path, tables, paper)
+        stage.seal(MANIFEST)
+    if deferral.signum is not None:
+        raise Interrupted(f"interrupted by {interrupts.name(deferral.signum)}; the rows computed so far are in "
+                          f"{out_dir}", deferral.signum)
     return json.loads((out_dir / "tables.json").read_text())
 
 
-def _compute(tables, work, paper, ev, out_dir, fmu_dir, bar):
-    """Fill ``tables`` row by row (so that an interruption keeps what is done)."""
+def _compute(tables, work, paper, ev, stage, fmu_dir, bar):
+    """Fill ``tables`` row by row (so that an interruption keeps what is done).
+
+    A deferred SIGINT or SIGTERM stops it between rows (and inside a co-simulation at its next step).
+    """
     base = Scenario()
     tables["passive"] = {**ev.passive(base), "paper": {"peak": paper["passive"]}}
     tables["passive"]["inside_band"] = _inside(paper["passive"], tables["passive"])
     for done, (table, index) in enumerate(work, start=1):
+        _stop_if_interrupted()
         row = paper[table][index]
         sc = _scenario(row)
         ours = ev.controlled(sc)
@@ -146,19 +160,28 @@ def _compute(tables, work, paper, ev, out_dir, fmu_dir, bar):
             entry["performance_index_percent"] = 100.0 * ours["performance_index"] / reference
             entry["paper"]["performance_index_percent"] = row["performance_index_percent"]
         tables[table].append(entry)
-        if bar:
-            bar.update(done)
+        if bar is not None:
+            bar.update(1)
 
-    figure = run_scenario(paper_bump(), out_dir / "figure2", fmu_dir)
-    shutil.copyfile(out_dir / "figure2" / "time_histories.png", out_dir / "figure2.png")
-    s, f2 = figure.summary, paper["figure2"]
+    _stop_if_interrupted()
+    s = write_run(paper_bump(), stage, stage.path / "figure2", fmu_dir)
+    shutil.copyfile(stage.path / "figure2" / "time_histories.png", stage.path / "figure2.png")
+    if not s["complete"]:
+        _stop_if_interrupted()
+        raise CosimError(f"Figure 2 run: {s['reason']}")
+    f2 = paper["figure2"]
     tables["figure2"] = {
         "passive_peak": {k: s["passive"]["peak"][k] for k in ("body_acceleration", "tire_deflection")},
         "controlled_peak": {k: s["controlled"]["peak"][k] for k in ("body_acceleration", "tire_deflection")},
         "reduction_percent": {k: s["reduction_percent"]["peak"][k] for k in ("body_acceleration", "tire_deflection")},
         "paper": {k: f2[k] for k in ("passive_peak", "controlled_peak", "reduction_percent")},
     }
-    if not figure.complete:
-        raise CosimError(f"Figure 2 run: {figure.summary['reason']}")
-    if bar:
-        bar.update(len(work) + 2)
+    if bar is not None:
+        bar.update(2)
+
+
+def _stop_if_interrupted():
+    """Stop between rows after a deferred SIGINT or SIGTERM."""
+    signum = interrupts.pending()
+    if signum is not None:
+        raise CosimInterrupted(f"interrupted by {interrupts.name(signum)}", signum=signum)

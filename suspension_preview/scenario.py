@@ -15,6 +15,7 @@ from typing import Optional
 
 from .cost import CostWeights
 from .errors import ParameterError, ScenarioError, shown, shown_name, steps_of
+from .memory import design_bytes
 from .road import ISO_8608_ROUGHNESS, MAX_ROAD_HEIGHT, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
 from .schema import (Choice, Number, Same, Seed, Settings, Text, parameter, parameter_of, register, table,
                      walk)
@@ -167,7 +168,7 @@ class Scenario:
         c = self.controller
         n = 5 + c.delay_steps + c.preview_steps
         if n > MAX_AUGMENTED_DIMENSION:
-            megabytes = 256 * n * n / 1e6  # the closed-loop analysis holds a few (2n x 2n) matrices
+            megabytes = design_bytes(n) / 1e6
             raise ParameterError(
                 f"controller.delay + controller.preview = {c.delay!r} s + {c.preview!r} s "
                 f"({c.delay_steps} + {c.preview_steps} samples of {c.sample_time!r} s) make an augmented state of "

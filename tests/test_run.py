@@ -2,6 +2,8 @@
 
 import json
 import math
+import os
+import signal
 import subprocess
 import sys
 import tomllib
@@ -206,35 +208,45 @@ def test_metrics_tire_lift_off_and_rattle_space():
     assert m["rattle"]["three_sigma"] == pytest.approx(3 * np.std(values["suspension_travel"]), rel=1e-12)
 
 
-def test_interrupted_run_keeps_its_rows(monkeypatch, tmp_path, fmu_dir, capsys):
-    """Ctrl-C at step 50 of the controlled run: its 50 rows are written, marked incomplete, exit 130."""
+def _signal_in_exchange(monkeypatch, signum, at):
+    """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way)."""
     import suspension_preview.fmi.master as master
 
-    def interrupt(self, done):
-        if done == 50:
-            raise KeyboardInterrupt
+    real, calls = master.Master._exchange, []
 
-    monkeypatch.setattr(master.Progress, "update", interrupt)
+    def exchange(self, values):
+        calls.append(None)
+        if len(calls) == at + 1:  # call 0 is the initial exchange, call k that of step k
+            os.kill(os.getpid(), signum)
+        return real(self, values)
+
+    monkeypatch.setattr(master.Master, "_exchange", exchange)
+
+
+def test_interrupted_run_keeps_its_rows(monkeypatch, tmp_path, fmu_dir, capsys):
+    """SIGINT inside step 50's exchange: deferred to the next step boundary, so 51 rows of the controlled run are
+    written, marked incomplete, the passive run is not started, exit 130, and the folder is one sealed set."""
+    from suspension_preview.resultset import check
+
+    _signal_in_exchange(monkeypatch, signal.SIGINT, 50)
+    before = signal.getsignal(signal.SIGINT)
     out = tmp_path / "out"
     assert main(["run", "--out", str(out), "--fmu-dir", str(fmu_dir)]) == 130
+    assert signal.getsignal(signal.SIGINT) is before  # the previous handler is back
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False and "interrupted by the user" in summary["reason"]
-    assert read_csv(str(out / "result.csv")).size == 50
-    assert not (out / "passive.csv").exists()
+    assert read_csv(str(out / "result.csv")).size == 51 == summary["controlled"]["completed_steps"]
+    assert not (out / "passive.csv").exists() and "passive" not in summary
+    assert check(out) == []
     assert "incomplete" in capsys.readouterr().err
 
 
 def test_interruption_is_an_attribute_of_the_error(monkeypatch, fmu_dir):
-    """Ctrl-C after the 50th step: interrupted, at the plant's step at t = 0.49 s, 50 rows kept."""
-    import suspension_preview.fmi.master as master
-
-    def interrupt(self, done):
-        if done == 50:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(master.Progress, "update", interrupt)
+    """SIGTERM inside step 50's exchange: interrupted with signum SIGTERM, after the plant's step at t = 0.5 s."""
+    _signal_in_exchange(monkeypatch, signal.SIGTERM, 50)
     with pytest.raises(CosimError) as caught:
-        cosimulate(paper_bump(), fmu_dir, progress=True)
+        cosimulate(paper_bump(), fmu_dir)
     exc = caught.value
-    assert exc.interrupted is True and (exc.instance, exc.phase) == ("plant", "doStep")
-    assert exc.time == pytest.approx(0.49, abs=1e-12) and exc.result.time.size == 50
+    assert exc.interrupted is True and exc.signum == signal.SIGTERM and (exc.instance, exc.phase) == ("plant", "doStep")
+    assert exc.time == pytest.approx(0.5, abs=1e-12) and exc.result.time.size == 51
+    assert "interrupted by SIGTERM" in str(exc)

@@ -16,7 +16,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..errors import FmuBuildError
+from ..errors import FmuBuildError, FmuFolderError
 
 #: FMU name -> (script, class).
 FMUS = {
@@ -71,14 +71,69 @@ def fmu_paths(out_dir=DEFAULT_DIR):
     return {name: Path(out_dir) / f"{cls}.fmu" for name, (_, cls) in FMUS.items()}
 
 
-def ensure_built(out_dir=DEFAULT_DIR):
-    """Build the FMUs into ``out_dir`` unless they are there and their sources have not changed."""
-    out_dir = Path(out_dir)
+def _stamp(out_dir, digest):
+    """The stamp of a build: the sources' digest, then the SHA-256 of each FMU file."""
+    lines = [digest] + [f"{_file_digest(p)}  {p.name}" for p in fmu_paths(out_dir).values()]
+    return "\n".join(lines) + "\n"
+
+
+def _file_digest(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _is_current(out_dir, digest):
+    """The FMUs in ``out_dir`` were built from these sources and are intact (not truncated, not altered)."""
     stamp = out_dir / STAMP
-    paths = fmu_paths(out_dir)
-    if all(p.is_file() for p in paths.values()) and stamp.is_file() and stamp.read_text().strip() == sources_digest():
-        return paths
-    return build_all(out_dir)
+    try:
+        return stamp.read_text() == _stamp(out_dir, digest)
+    except OSError:  # a file missing
+        return False
+
+
+def ensure_built(out_dir=DEFAULT_DIR):
+    """Build the FMUs into ``out_dir`` unless they are there, intact, and their sources have not changed.
+
+    A stale, missing, truncated or altered FMU is rebuilt. Concurrent callers wait for one another's build
+    (a lock on ``build.lock`` in ``out_dir``).
+    """
+    out_dir = Path(out_dir)
+    digest = sources_digest()
+    if _is_current(out_dir, digest):
+        return fmu_paths(out_dir)
+    _make_folder(out_dir)
+    with _build_lock(out_dir):
+        if _is_current(out_dir, digest):  # another process built them while we waited
+            return fmu_paths(out_dir)
+        return build_all(out_dir)
+
+
+def _make_folder(out_dir):
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise FmuFolderError(f"the FMU folder {out_dir} is a file; give a folder where the FMUs are built and "
+                            f"kept (it is created if missing)") from None
+    except OSError as exc:
+        raise FmuFolderError(f"cannot make the FMU folder {out_dir}: {exc.strerror or exc}") from None
+
+
+class _build_lock:
+    """An exclusive lock on ``out_dir/build.lock`` (waits for another build; none where fcntl is missing)."""
+
+    def __init__(self, out_dir):
+        self.path = Path(out_dir) / "build.lock"
+
+    def __enter__(self):
+        self.file = open(self.path, "a")
+        try:
+            import fcntl
+        except ImportError:
+            return self
+        fcntl.flock(self.file.fileno(), fcntl.LOCK_EX)
+        return self
+
+    def __exit__(self, *exc):
+        self.file.close()
 
 
 def build_all(out_dir=DEFAULT_DIR):
@@ -90,7 +145,7 @@ def build_all(out_dir=DEFAULT_DIR):
     from pythonfmu import FmuBuilder
 
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    _make_folder(out_dir)
     digest = sources_digest()
     built = {}
     with tempfile.TemporaryDirectory(prefix="suspension_preview_build_") as tmp:
@@ -114,7 +169,9 @@ def build_all(out_dir=DEFAULT_DIR):
         paths = fmu_paths(out_dir)
         for name, fmu in built.items():
             os.replace(fmu, paths[name]) if _same_device(fmu, out_dir) else shutil.move(fmu, paths[name])
-    (out_dir / STAMP).write_text(digest + "\n")
+    tmp = out_dir / f"{STAMP}.tmp{os.getpid()}"
+    tmp.write_text(_stamp(out_dir, digest))
+    os.replace(tmp, out_dir / STAMP)
     return paths
 
 

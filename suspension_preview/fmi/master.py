@@ -6,6 +6,8 @@
   output dependencies, and each value is set into the inputs it feeds before any output that
   depends on them is read; a cycle of direct dependencies (an algebraic loop) is an error that
   names the variables. The same exchange runs once in initialization mode.
+* SIGINT and SIGTERM are deferred while FMU code runs (:mod:`..interrupts`) and stop the run at
+  the next step boundary, never inside an FMU call.
 * Any non-OK status stops the run with :class:`CosimError`, which says where it stopped (the
   instance, the phase and the communication point), carries the FMUs' logged reason and the rows
   computed so far, and whether the user interrupted the run.
@@ -23,7 +25,8 @@ import numpy as np
 
 from ..errors import (AlgebraicLoopError, CosimError, CosimInterrupted, ParameterError, SuspensionPreviewError,
                       WiringError)
-from ..progress import Progress
+from .. import interrupts
+from ..progress import bar as progress_bar
 from . import exit_guard
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -237,8 +240,13 @@ class Master:
         """Initialize, then record and step ``steps`` times; returns a :class:`Result`.
 
         Raises :class:`CosimError` (with ``.result`` holding the completed rows) if an FMU
-        returns a non-OK status.
+        returns a non-OK status, :class:`CosimInterrupted` at the first step boundary after a
+        SIGINT or SIGTERM. ``progress``: True for a bar of its own, or a bar (``update(n)``) to advance.
         """
+        with interrupts.deferred() as deferral:
+            return self._run(steps, start_time, progress, deferral)
+
+    def _run(self, steps, start_time, progress, deferral):
         from fmpy.fmi1 import FMICallException
 
         h = self.step_size
@@ -247,7 +255,8 @@ class Master:
         rows = 0
         where = (None, "initialization", None)  # (instance, phase, time) of the call under way
         marks = {n: len(i.messages) for n, i in self.instances.items()}
-        bar = Progress(steps, "co-simulation ") if progress else None
+        own_bar = progress is True
+        bar = progress_bar(steps, "co-simulation") if own_bar else (progress or None)
         try:
             for name, inst in self.instances.items():
                 where = (name, "initialization", None)
@@ -261,6 +270,8 @@ class Master:
                 where = (name, "exitInitializationMode", None)
                 inst.slave.exitInitializationMode()
             for k in range(steps):
+                if deferral.signum is not None:  # a step boundary: act on a deferred signal here
+                    raise KeyboardInterrupt
                 t = start_time + k * h
                 where = (None, "exchange", t)
                 if k:
@@ -270,8 +281,10 @@ class Master:
                 for name, inst in self.instances.items():
                     where = (name, "doStep", t)
                     inst.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-                if bar:
-                    bar.update(k + 1)
+                if bar is not None:
+                    bar.update(1)
+            if deferral.signum is not None:
+                raise KeyboardInterrupt
             for name, inst in self.instances.items():
                 where = (name, "terminate", None)
                 inst.slave.terminate()
@@ -285,10 +298,13 @@ class Master:
             raise CosimError(reason, self._result(start_time, logged[:rows], False, reason),
                              instance, phase, time, log) from None
         except KeyboardInterrupt:
-            reason = f"interrupted by the user ({_where_text(*where)})"
-            raise CosimInterrupted(reason, self._result(start_time, logged[:rows], False, reason), *where) from None
+            signum = deferral.signum or interrupts.SIGNALS[0]
+            who = "the user" if signum == interrupts.SIGNALS[0] else interrupts.name(signum)
+            reason = f"interrupted by {who} (after {_where_text(*where)})"
+            raise CosimInterrupted(reason, self._result(start_time, logged[:rows], False, reason), *where,
+                                   signum=signum) from None
         finally:
-            if bar:
+            if own_bar:
                 bar.close()
         return self._result(start_time, logged, True, "")
 
