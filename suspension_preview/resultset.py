@@ -93,8 +93,9 @@ def _lock(out_dir):
         owner = os.pread(fd, 32, 0).decode(errors="replace").strip()
         os.close(fd)
         raise OutputBusyError(
-            f"the output folder {shown_name(out_dir)} is in use by another run"
-            + (f" (process {owner})" if owner.isdigit() else "") + f"; it holds the lock {shown_name(path)}") from None
+            f"the output folder {shown_name(out_dir, 120)} is in use by another run"
+            + (f" (process {owner})" if owner.isdigit() else "")
+            + f"; it holds the lock {shown_name(path.name, 60)} beside the folder") from None
     except BaseException:
         os.close(fd)
         raise
@@ -130,12 +131,12 @@ def check_target(out_dir, names):
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
-        raise OutputError(f"the output folder (--out) {shown_name(out_dir)} is a file; give a folder to hold the "
+        raise OutputError(f"the output folder (--out) {shown_name(out_dir, 120)} is a file; give a folder to hold the "
                           f"results (it is created if missing)")
     if out_dir.is_dir():
         other = sorted(p.name for p in out_dir.iterdir() if p.name not in names)
         if other:
-            raise OutputError(f"the output folder (--out) {shown_name(out_dir)} holds files that are not results of "
+            raise OutputError(f"the output folder (--out) {shown_name(out_dir, 120)} holds files that are not results of "
                               f"this command ({shown_name(', '.join(other))}); give a new or empty folder, or one "
                               f"that holds only earlier results")
 
