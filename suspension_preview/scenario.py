@@ -300,19 +300,20 @@ def load_scenario(path):
         the message names the file and the key.
     """
     path = Path(path)
+    label = shown_name(path, 120)  # a path may be megabytes long
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror or exc})") from None
+        raise ScenarioError(f"{label}: cannot read the scenario file ({exc.strerror or exc})") from None
     except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: a scenario file must be UTF-8 text (TOML), byte {exc.start} is not") from None
+        raise ScenarioError(f"{label}: a scenario file must be UTF-8 text (TOML), byte {exc.start} is not") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+        raise ScenarioError(f"{label}: malformed TOML: {exc}") from None
     except RecursionError:
-        raise ScenarioError(f"{path}: malformed TOML: arrays or tables nested too deeply") from None
-    return scenario_from_dict(data, source=str(path), base=path.parent, name=path.stem)
+        raise ScenarioError(f"{label}: malformed TOML: arrays or tables nested too deeply") from None
+    return scenario_from_dict(data, source=label, base=path.parent, name=path.stem)
 
 
 def scenario_from_dict(data, source="scenario", base=None, name="scenario"):
