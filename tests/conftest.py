@@ -40,3 +40,20 @@ def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmu")
     build_all(out)
     return out
+
+
+def signal_in_exchange(monkeypatch, signum, at):
+    """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way)."""
+    import os
+
+    import suspension_preview.fmi.master as master
+
+    real, calls = master.Master._exchange, []
+
+    def exchange(self, values):
+        calls.append(None)
+        if len(calls) == at + 1:  # call 0 is the initial exchange, call k that of step k
+            os.kill(os.getpid(), signum)
+        return real(self, values)
+
+    monkeypatch.setattr(master.Master, "_exchange", exchange)

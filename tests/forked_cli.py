@@ -42,9 +42,25 @@ def cpu_seconds():
 
 
 def context():
-    """The ``forkserver`` context whose server has imported the command line and drawn its figures once."""
+    """The ``forkserver`` context whose server has imported the command line and drawn its figures once.
+
+    The server is started here, with this checkout and ``tests/`` first on its ``PYTHONPATH``: Python 3.11's
+    fork server does not take the caller's ``sys.path``, and skips a preload it cannot import.
+    """
+    from multiprocessing import forkserver
+
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload([__name__, "forked_cli_warm"])
+    ctx.set_forkserver_preload(["forked_cli_warm"])
+    here = os.path.dirname(os.path.abspath(__file__))
+    old = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = os.pathsep.join([os.path.dirname(here), here] + ([old] if old else []))
+    try:
+        forkserver.ensure_running()
+    finally:
+        if old is None:
+            del os.environ["PYTHONPATH"]
+        else:
+            os.environ["PYTHONPATH"] = old
     return ctx
 
 

@@ -5,7 +5,8 @@ import io
 
 import numpy as np
 
-from suspension_preview import cli, plots  # noqa: F401  (imported here to be inherited by the forks)
+import forked_cli  # noqa: F401  (imported here to be inherited by the forks)
+from suspension_preview import cli, plots  # noqa: F401
 from suspension_preview.fmi.master import Result
 from suspension_preview.signals import COLUMNS
 

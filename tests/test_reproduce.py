@@ -86,3 +86,47 @@ def test_a_failure_part_way_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
     assert tables["figure2"] is None
     text = (out / "report.md").read_text()
     assert "**Incomplete**: road: do_step at t=1.0 s: profile ends" in text and "## Table 1" in text
+
+
+def test_an_interrupt_in_figure_2_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
+    """SIGINT inside the Figure 2 run (which used to end in a KeyError): the rows done and the partial Figure 2
+    run are one sealed set marked incomplete, and the interruption reaches the caller (the CLI exits 130)."""
+    import signal
+
+    import suspension_preview.reproduce as rep
+    from suspension_preview.errors import Interrupted
+    from suspension_preview.resultset import check
+
+    from conftest import signal_in_exchange
+
+    real = rep.write_run
+
+    def write_run(*args, **kwargs):
+        signal_in_exchange(monkeypatch, signal.SIGINT, 100)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(rep, "write_run", write_run)
+    out = tmp_path / "partial"
+    with pytest.raises(Interrupted) as caught:
+        reproduce(out, seeds=4, rows={"table1": [0]}, fmu_dir=fmu_dir)
+    assert caught.value.signum == signal.SIGINT
+    tables = json.loads((out / "tables.json").read_text())
+    assert tables["complete"] is False and tables["reason"] == "interrupted by the user"
+    assert len(tables["table1"]) == 1 and tables["figure2"] is None
+    figure = json.loads((out / "figure2" / "summary.json").read_text())
+    assert figure["complete"] is False and figure["controlled"]["completed_steps"] == 101 and "passive" not in figure
+    assert check(out) == [] and figure["run_id"] == json.loads((out / "manifest.json").read_text())["run_id"]
+
+
+def test_the_cli_exits_128_plus_the_signal(monkeypatch, capsys):
+    import suspension_preview.reproduce as rep
+    from suspension_preview.cli import main
+    from suspension_preview.errors import Interrupted
+
+    def stopped(*args, **kwargs):
+        raise Interrupted("interrupted by SIGTERM; the rows computed so far are in results/paper", 15)
+
+    monkeypatch.setattr(rep, "reproduce", stopped)
+    assert main(["reproduce"]) == 143
+    assert capsys.readouterr().err == ("suspension-preview reproduce: interrupted by SIGTERM; the rows computed so far "
+                                       "are in results/paper\n")

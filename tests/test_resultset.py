@@ -228,3 +228,16 @@ def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_s
     print(f"\n50 SIGINT + 20 SIGKILL: {time.monotonic() - started:.1f} s, {forked_cli.cpu_seconds():.1f} CPU s in the "
           f"runs that were not killed; SIGINT outcomes {tally}")
     assert tally["mid co-simulation"] >= 5  # the moments do reach inside the co-simulation
+
+
+def test_the_check_command(tmp_path, capsys):
+    from suspension_preview.cli import main
+
+    out = tmp_path / "out"
+    with staged(out, ("a.csv", "summary.json")) as stage:
+        sealed = _sealed(stage, {"a.csv": "1\n"})
+    assert main(["check", str(out)]) == 0
+    assert capsys.readouterr().out == f"{out}: one consistent result set, run {sealed['run_id']}\n"
+    (out / "a.csv").write_text("2\n")
+    assert main(["check", str(out)]) == 1
+    assert capsys.readouterr().err == f"{out}: a.csv does not match its checksum in summary.json\n"

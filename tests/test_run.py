@@ -2,7 +2,6 @@
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -21,6 +20,8 @@ from suspension_preview.fmi.system import cosimulate
 from suspension_preview.metrics import ride_metrics
 from suspension_preview.results import COLUMNS
 from suspension_preview.scenario import flatten, paper_bump
+
+from conftest import signal_in_exchange
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -208,27 +209,12 @@ def test_metrics_tire_lift_off_and_rattle_space():
     assert m["rattle"]["three_sigma"] == pytest.approx(3 * np.std(values["suspension_travel"]), rel=1e-12)
 
 
-def _signal_in_exchange(monkeypatch, signum, at):
-    """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way)."""
-    import suspension_preview.fmi.master as master
-
-    real, calls = master.Master._exchange, []
-
-    def exchange(self, values):
-        calls.append(None)
-        if len(calls) == at + 1:  # call 0 is the initial exchange, call k that of step k
-            os.kill(os.getpid(), signum)
-        return real(self, values)
-
-    monkeypatch.setattr(master.Master, "_exchange", exchange)
-
-
 def test_interrupted_run_keeps_its_rows(monkeypatch, tmp_path, fmu_dir, capsys):
     """SIGINT inside step 50's exchange: deferred to the next step boundary, so 51 rows of the controlled run are
     written, marked incomplete, the passive run is not started, exit 130, and the folder is one sealed set."""
     from suspension_preview.resultset import check
 
-    _signal_in_exchange(monkeypatch, signal.SIGINT, 50)
+    signal_in_exchange(monkeypatch, signal.SIGINT, 50)
     before = signal.getsignal(signal.SIGINT)
     out = tmp_path / "out"
     assert main(["run", "--out", str(out), "--fmu-dir", str(fmu_dir)]) == 130
@@ -243,7 +229,7 @@ def test_interrupted_run_keeps_its_rows(monkeypatch, tmp_path, fmu_dir, capsys):
 
 def test_interruption_is_an_attribute_of_the_error(monkeypatch, fmu_dir):
     """SIGTERM inside step 50's exchange: interrupted with signum SIGTERM, after the plant's step at t = 0.5 s."""
-    _signal_in_exchange(monkeypatch, signal.SIGTERM, 50)
+    signal_in_exchange(monkeypatch, signal.SIGTERM, 50)
     with pytest.raises(CosimError) as caught:
         cosimulate(paper_bump(), fmu_dir)
     exc = caught.value
