@@ -105,15 +105,10 @@ def _lock(out_dir):
 
 
 def _try_lock(fd):
+    """``flock`` without waiting (BlockingIOError if held); where there is no ``fcntl`` (Windows), no lock."""
     try:
         import fcntl
-    except ImportError:  # Windows
-        import msvcrt
-
-        try:
-            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
-        except OSError:
-            raise BlockingIOError from None
+    except ImportError:
         return
     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
 
@@ -203,8 +198,13 @@ def staged(out_dir, names):
     """
     out_dir = Path(os.path.abspath(out_dir))
     check_target(out_dir, names)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    fd = _lock(out_dir)
+    try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        fd = _lock(out_dir)
+    except OSError as exc:  # a parent that is a file, a folder that cannot be written
+        why = "a part of its path is a file" if isinstance(exc, (FileExistsError, NotADirectoryError)) else \
+            exc.strerror or str(exc)
+        raise OutputError(f"cannot write the output folder (--out) {shown_name(out_dir, 120)}: {why}") from None
     stage = None
     try:
         _clean_leftovers(out_dir)

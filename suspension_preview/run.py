@@ -52,8 +52,8 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
     """
     from .memory import check_run
 
+    check_run(scenario)  # memory: before the design allocates anything
     ds = design_summary(scenario)  # design errors are input errors: raise before any FMU runs
-    check_run(scenario)
     out_dir = Path(out_dir)
     with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
         replaced = any((out_dir / name).exists() for name in OUTPUTS)

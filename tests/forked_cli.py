@@ -12,11 +12,10 @@ import sys
 
 
 def _main(argv, log, cpu_log):
-    from suspension_preview import cli
-
     fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     os.dup2(fd, 1)
     os.dup2(fd, 2)
+    from suspension_preview import cli  # imported by the fork server already
     try:
         code = cli.main(argv)
     finally:

@@ -82,6 +82,26 @@ def test_a_second_writer_is_refused_and_leftovers_are_cleaned(tmp_path):
     assert check(out) == []
 
 
+def test_without_an_atomic_exchange_two_renames_and_a_kill_between_them_is_repaired(tmp_path, monkeypatch):
+    """Where renameat2 is missing the swap is two renames; a writer killed between them leaves the earlier set
+    under its old name, and the next writer puts it back before anything else."""
+    from suspension_preview import resultset
+
+    monkeypatch.setattr(resultset, "_exchange", lambda a, b: False)
+    out = tmp_path / "out"
+    for text in ("1\n", "2\n"):
+        with staged(out, ("a.csv", "summary.json")) as stage:
+            _sealed(stage, {"a.csv": text})
+    assert (out / "a.csv").read_text() == "2\n" and check(out) == []
+    (tmp_path / ".out.old-19990101T000000Z-deadbeef").mkdir()  # an older leftover
+    out.rename(tmp_path / ".out.old-20000101T000000Z-feedface")  # killed between the two renames
+    with staged(out, ("a.csv", "summary.json")) as stage:
+        assert (out / "a.csv").read_text() == "2\n" and check(out) == []  # the earlier set is back
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".out.")) == [stage.path.name]
+        _sealed(stage, {"a.csv": "3\n"})
+    assert (out / "a.csv").read_text() == "3\n" and check(out) == []
+
+
 @pytest.mark.parametrize("setup, message", [
     (lambda out: out.write_text("x"), r"is a file; give a folder"),
     (lambda out: (out.mkdir(), (out / "notes.txt").write_text("mine")),

@@ -43,6 +43,8 @@ CASES = [
      "--seeds = 100000000: 100000000 runs of 1000 samples at once would take about 14 TB of memory"),
     ("long missing path", {}, ["run", "x" * 5000 + ".toml"], "(5005 characters)"),
     ("--out is a file", {"o": "mine"}, ["run", "--out", "o"], "the output folder (--out) "),
+    ("--out under a file", {"f": "mine"}, ["run", "--out", "f/o"],
+     "cannot write the output folder (--out) "),
     ("--out holds other files", {"o/notes.txt": "mine"}, ["run", "--out", "o"],
      "holds files that are not results of this command (notes.txt)"),
     ("--fmu-dir is a file", {"f": "mine"}, ["run", "--fmu-dir", "f"], "--fmu-dir f is a file"),
