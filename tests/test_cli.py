@@ -55,3 +55,48 @@ def test_user_errors_are_one_line_exit_2(args, message):
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+BAR = """
+import time
+from suspension_preview.progress import bar
+b = bar(40, "co-simulation")
+for _ in range(40):
+    time.sleep(0.05)  # 2 s in all: over the 1 s after which a bar shows
+    b.update(1)
+b.close()
+"""
+
+
+def _bar_output(terminal):
+    """What the 2 s bar writes to stderr when it is a terminal (a pty of 100 columns) or a pipe."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    if not terminal:
+        return subprocess.run([sys.executable, "-c", BAR], capture_output=True, text=True, timeout=120).stderr
+    main_fd, child_fd = pty.openpty()
+    fcntl.ioctl(child_fd, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    proc = subprocess.Popen([sys.executable, "-c", BAR], stdin=child_fd, stdout=child_fd, stderr=child_fd)
+    os.close(child_fd)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(main_fd, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        out += chunk
+    proc.wait(timeout=120)
+    os.close(main_fd)
+    return out.decode(errors="replace")
+
+
+def test_progress_shows_on_a_terminal_only():
+    shown = _bar_output(terminal=True)
+    assert "co-simulation:" in shown and "/40 [" in shown
+    assert _bar_output(terminal=False) == ""

@@ -196,9 +196,11 @@ def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_s
     """
     scenario = _scenario(tmp_path, "long", 2.0)
     rng = np.random.default_rng(20260109)
-    signals = [signal.SIGINT] * 50 + [signal.SIGKILL] * 20
+    # Moments as fractions of a whole run: half of the SIGINTs over the first 40 % (where the co-simulation
+    # runs, before the files are written), the other half and every SIGKILL over the whole run.
+    signals = [(signal.SIGINT, 0.4)] * 25 + [(signal.SIGINT, 0.9)] * 25 + [(signal.SIGKILL, 0.9)] * 20
     plan = [signals[i] for i in rng.permutation(len(signals))]
-    fractions = rng.uniform(0.0, 1.0, len(plan))
+    fractions = [rng.uniform(0.0, span) for _, span in plan]
     tally = {"before the run began": 0, "mid co-simulation": 0, "after the last step": 0}
     started = time.monotonic()
 
@@ -214,10 +216,10 @@ def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_s
         duration = time.monotonic() - t0  # a whole run, under the same load as the trials
         assert p.exitcode == 0 and check(out) == [] and _summary(out)["complete"] is True
         for trial in range(index, len(plan), 2):
-            signum = plan[trial]
+            signum, _ = plan[trial]
             earlier = _summary(out)["run_id"]
             p = run(out, log)
-            time.sleep(0.05 + fractions[trial] * duration)  # after the fork's own start, up to a whole run
+            time.sleep(0.05 + fractions[trial] * duration)  # after the fork's own start
             if p.exitcode is None:
                 os.kill(p.pid, signum)
             p.join(120)
@@ -247,7 +249,7 @@ def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_s
     _lanes(lane)
     print(f"\n50 SIGINT + 20 SIGKILL: {time.monotonic() - started:.1f} s, {forked_cli.cpu_seconds():.1f} CPU s in the "
           f"runs that were not killed; SIGINT outcomes {tally}")
-    assert tally["mid co-simulation"] >= 5  # the moments do reach inside the co-simulation
+    assert tally["mid co-simulation"] >= 10  # the moments do reach inside the co-simulation
 
 
 def test_the_check_command(tmp_path, capsys):
