@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from .errors import Interrupted, ParameterError, SuspensionPreviewError, shown_name
+from .interrupts import exit_code
 from .signals import PASSIVE, PERFORMANCE, SIGNALS, label
 
 EXIT_USAGE = 2
@@ -37,7 +38,7 @@ def main(argv=None):
         return EXIT_BROKEN_PIPE
     except Interrupted as exc:
         print(f"suspension-preview {args.command}: {exc}", file=sys.stderr)
-        return 128 + exc.signum
+        return exit_code(exc.signum)
     except SuspensionPreviewError as exc:
         print(f"suspension-preview {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -154,11 +155,11 @@ def _run(args):
         print(f"partial results written to {out}"
               + (" (replacing the earlier results there)" if report.replaced else "")
               + "; summary.json says complete: false", file=sys.stderr)
-        return 128 + report.signum if report.interrupted else EXIT_INCOMPLETE
+        return exit_code(report.signum) if report.interrupted else EXIT_INCOMPLETE
     if report.interrupted:  # the signal came after the last step: the set is complete
         print(f"suspension-preview run: interrupted after the last step; the complete results are in {out}",
               file=sys.stderr)
-        return 128 + report.signum
+        return exit_code(report.signum)
     c, p = s["controlled"], s["passive"]
     print(f"{scenario.name}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
     print(f"{'peak':<26}{'controlled':>12}{'passive':>12}{'reduction':>11}")

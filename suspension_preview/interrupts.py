@@ -66,6 +66,11 @@ def name(signum):
     return signal.Signals(signum).name
 
 
+def by(signum):
+    """Who stopped the work, for messages: ``the user`` for SIGINT (Ctrl-C), else the signal's name."""
+    return "the user" if signum == signal.SIGINT else name(signum)
+
+
 def exit_code(signum):
     """The shell's exit code for a process stopped by ``signum``: 130 for SIGINT, 143 for SIGTERM."""
     return 128 + int(signum)

@@ -125,7 +125,7 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
         except CosimError as exc:
             # Keep every row computed so far; say the tables are incomplete and why.
             tables["complete"] = False
-            tables["reason"] = "interrupted by the user" if exc.interrupted else str(exc)
+            tables["reason"] = f"interrupted by {interrupts.by(exc.signum)}" if exc.interrupted else str(exc)
         finally:
             if bar is not None:
                 bar.close()
@@ -133,7 +133,7 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
         report.write(stage.path, tables, paper)
         stage.seal(MANIFEST)
     if deferral.signum is not None:
-        raise Interrupted(f"interrupted by {interrupts.name(deferral.signum)}; the rows computed so far are in "
+        raise Interrupted(f"interrupted by {interrupts.by(deferral.signum)}; the rows computed so far are in "
                           f"{out_dir}", deferral.signum)
     return json.loads((out_dir / "tables.json").read_text())
 
@@ -184,4 +184,4 @@ def _stop_if_interrupted():
     """Stop between rows after a deferred SIGINT or SIGTERM."""
     signum = interrupts.pending()
     if signum is not None:
-        raise CosimInterrupted(f"interrupted by {interrupts.name(signum)}", signum=signum)
+        raise CosimInterrupted(f"interrupted by {interrupts.by(signum)}", signum=signum)

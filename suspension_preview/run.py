@@ -88,7 +88,7 @@ def write_run(scenario, stage, folder, fmu_dir=DEFAULT_DIR, progress=False, ds=N
             bar.close()
     controlled, base = runs.get("controlled"), runs.get("passive")
     if not runs:  # interrupted before the first co-simulation began
-        failures.append("interrupted before the co-simulation began")
+        failures.append(f"interrupted by {interrupts.by(interrupts.pending())} before the co-simulation began")
     for name, result in (("result.csv", controlled), ("passive.csv", base)):
         if result is not None:
             write_csv(folder / name, result.time, result.values)

@@ -299,8 +299,7 @@ class Master:
                              instance, phase, time, log) from None
         except KeyboardInterrupt:
             signum = deferral.signum or interrupts.SIGNALS[0]
-            who = "the user" if signum == interrupts.SIGNALS[0] else interrupts.name(signum)
-            reason = f"interrupted by {who} (after {_where_text(*where)})"
+            reason = f"interrupted by {interrupts.by(signum)} (after {_where_text(*where)})"
             raise CosimInterrupted(reason, self._result(start_time, logged[:rows], False, reason), *where,
                                    signum=signum) from None
         finally:
