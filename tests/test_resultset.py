@@ -187,21 +187,35 @@ def test_two_runs_into_one_folder_twenty_times(tmp_path, fmu_dir, fork_server):
     print(f"\n20 concurrent pairs: {time.monotonic() - started:.1f} s, {forked_cli.cpu_seconds():.1f} CPU s in the runs")
 
 
+def _wait_for(condition, timeout=120.0):
+    """Poll ``condition()`` every 2 ms until it returns something true; returns it (None at the timeout)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        found = condition()
+        if found:
+            return found
+        time.sleep(0.002)
+    return None
+
+
 def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_server):
     """SIGINT at 50 random moments of a run and SIGKILL at 20, into a folder holding an earlier complete set.
 
     After each: no crash; exit 130 after SIGINT; the folder holds one consistent set, that is the
     earlier one or (SIGINT) the new one, complete or marked incomplete, or (SIGKILL after the swap) the
     new complete one; after an interrupt inside the co-simulation the passive run was not started.
+
+    Moments: half of the SIGINTs fall inside the co-simulations (a uniform delay after the run's staging
+    folder appears, up to the time its co-simulations took in a measured run), the other half and every
+    SIGKILL anywhere in a whole run (a uniform delay after the start, up to a measured run's duration).
     """
     scenario = _scenario(tmp_path, "long", 2.0)
     rng = np.random.default_rng(20260109)
-    # Moments as fractions of a whole run: half of the SIGINTs over the first 40 % (where the co-simulation
-    # runs, before the files are written), the other half and every SIGKILL over the whole run.
-    signals = [(signal.SIGINT, 0.4)] * 25 + [(signal.SIGINT, 0.9)] * 25 + [(signal.SIGKILL, 0.9)] * 20
+    signals = [(signal.SIGINT, "co-simulation")] * 25 + [(signal.SIGINT, "run")] * 25 + [(signal.SIGKILL, "run")] * 20
     plan = [signals[i] for i in rng.permutation(len(signals))]
-    fractions = [rng.uniform(0.0, span) for _, span in plan]
-    tally = {"before the run began": 0, "mid co-simulation": 0, "after the last step": 0}
+    fractions = rng.uniform(0.0, 1.0, len(plan))
+    tally = {"not reached (the run had ended)": 0, "before the run began": 0, "mid co-simulation": 0,
+             "after the last step": 0}
     started = time.monotonic()
 
     def run(out, log):
@@ -210,18 +224,34 @@ def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_s
 
     def lane(index):
         out, log = tmp_path / f"out{index}", tmp_path / f"run{index}.log"
-        t0 = time.monotonic()
-        p = run(out, log)
-        p.join(120)
-        duration = time.monotonic() - t0  # a whole run, under the same load as the trials
-        assert p.exitcode == 0 and check(out) == [] and _summary(out)["complete"] is True
-        for trial in range(index, len(plan), 2):
-            signum, _ = plan[trial]
-            earlier = _summary(out)["run_id"]
+
+        def new_stage(known):
+            return _wait_for(lambda: set(tmp_path.glob(f".out{index}.staging-*")) - known)
+
+        for _ in range(2):  # the earlier complete set; the second run, warm, is the one measured
+            t0 = time.monotonic()
             p = run(out, log)
-            time.sleep(0.05 + fractions[trial] * duration)  # after the fork's own start
+            (stage,) = new_stage(set())
+            t_stage = time.monotonic()
+            _wait_for(lambda: (stage / "result.csv").exists() or p.exitcode is not None)
+            cosimulation = time.monotonic() - t_stage
+            p.join(120)
+            whole = time.monotonic() - t0
+            assert p.exitcode == 0 and check(out) == [] and _summary(out)["complete"] is True
+        for trial in range(index, len(plan), 2):
+            (signum, where), fraction = plan[trial], fractions[trial]
+            earlier = _summary(out)["run_id"]
+            known = set(tmp_path.glob(f".out{index}.staging-*"))  # left by a killed run
+            p = run(out, log)
+            if where == "co-simulation":
+                assert new_stage(known), "no staging folder"
+                time.sleep(fraction * cosimulation)
+            else:
+                time.sleep(fraction * whole)
             if p.exitcode is None:
                 os.kill(p.pid, signum)
+            else:
+                tally["not reached (the run had ended)"] += 1
             p.join(120)
             assert p.exitcode is not None, "hung"
             assert check(out) == [], (trial, signum)
@@ -248,8 +278,8 @@ def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_s
     forked_cli.cpu_seconds()
     _lanes(lane)
     print(f"\n50 SIGINT + 20 SIGKILL: {time.monotonic() - started:.1f} s, {forked_cli.cpu_seconds():.1f} CPU s in the "
-          f"runs that were not killed; SIGINT outcomes {tally}")
-    assert tally["mid co-simulation"] >= 10  # the moments do reach inside the co-simulation
+          f"runs that were not killed; outcomes {tally}")
+    assert tally["mid co-simulation"] >= 15  # the moments do reach inside the co-simulation
 
 
 def test_the_check_command(tmp_path, capsys):
