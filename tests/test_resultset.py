@@ -209,7 +209,7 @@ def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_s
     folder appears, up to the time its co-simulations took in a measured run), the other half and every
     SIGKILL anywhere in a whole run (a uniform delay after the start, up to a measured run's duration).
     """
-    scenario = _scenario(tmp_path, "long", 2.0)
+    scenario = _scenario(tmp_path, "long", 1.0)
     rng = np.random.default_rng(20260109)
     signals = [(signal.SIGINT, "co-simulation")] * 25 + [(signal.SIGINT, "run")] * 25 + [(signal.SIGKILL, "run")] * 20
     plan = [signals[i] for i in rng.permutation(len(signals))]
