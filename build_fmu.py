@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from suspension_preview.errors import SuspensionPreviewError
+from suspension_preview.errors import FmuFolderError, SuspensionPreviewError
 from suspension_preview.fmi import build, native
 from suspension_preview.fmi.ssp import LOOP_NAME, write_loop
 from suspension_preview.scenario import Scenario
@@ -36,7 +36,11 @@ def main(argv=None):
             paths = build_family(out)
             system = write_loop(Path(out) / f"{LOOP_NAME}.ssp", Scenario(), paths) if family == "python" else None
         except SuspensionPreviewError as exc:
-            print(f"build_fmu: error: {exc}", file=sys.stderr)
+            print(f"build_fmu: error: --out: {exc}" if isinstance(exc, FmuFolderError) else f"build_fmu: error: {exc}",
+                  file=sys.stderr)
+            return 2 if isinstance(exc, FmuFolderError) else 1
+        except OSError as exc:  # a full disk, a folder that cannot be written
+            print(f"build_fmu: error: {exc.strerror or exc}: {exc.filename or out}", file=sys.stderr)
             return 1
         for name, path in paths.items():
             print(f"{family:<6} {name:<11} {path}  (validated)")

@@ -22,14 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots, report
+from . import interrupts, plots, report, resultset
 from .analysis import passive
+from .errors import CosimInterrupted, Interrupted, check_positive
 from .lqg import design
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
 from .fmi.system import cosimulate
-from .errors import check_positive
-from .progress import Progress
+from .memory import check_batch
+from .progress import bar as progress_bar
 from .scenario import Scenario, paper_bump
 from .signals import PASSIVE, PERFORMANCE
 from .simulate import simulate
@@ -38,6 +39,10 @@ from .summary import design_summary
 TABLES = ("table1", "table2", "table3", "table4")
 BAND = (5.0, 95.0)  # percentiles of the 90 % band
 ROAD_SEED0, NOISE_SEED0 = 1000, 5000
+MANIFEST = "manifest.json"
+#: What a reproduction's result set holds (:mod:`.resultset`); ``manifest.json`` names the run id and
+#: every other file's SHA-256.
+OUTPUTS = ("tables.json", "report.md", "figure2.png", "performance_index.png", "rms_against_delay.png", MANIFEST)
 
 #: The effective force weight rho4 (1/N^2) of the calibrated reading: 17.6 times the printed 1e-4.
 #:
@@ -167,43 +172,50 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
     """
     out_dir = Path(out_dir)
     chosen_readings = readings(control_force_weight)
-    out_dir.mkdir(parents=True, exist_ok=True)
     paper = paper_values()
     chosen = {t: (range(len(paper[t])) if rows is None else rows.get(t, [])) for t in TABLES}
     work = [(r, t, i) for r in chosen_readings for t in TABLES for i in chosen[t]]
+    largest = max([r.scenario(paper[t][i]) for r, t, i in work] + [Scenario()],
+                  key=lambda sc: sc.controller.delay_steps + sc.controller.preview_steps)
+    check_batch("--seeds", seeds, largest.steps, 5 + largest.controller.delay_steps + largest.controller.preview_steps)
     ev = _Evaluator(seeds, fmu_dir)
-    bar = Progress(len(work) + 2, "reproduce ") if progress else None
     tables = {"complete": True, "reason": "", "seeds": seeds, "band_percentiles": list(BAND), "passive": None,
               "figure2": None,
               "readings": {r.name: {"label": r.label, "control_force_weight": r.control_force_weight,
                                     "lookahead_at_zero_preview": r.lookahead_at_zero_preview,
                                     **{t: [] for t in TABLES}, "figure2": None} for r in chosen_readings}}
-    interrupted = False
-    try:
-        _compute(tables, work, paper, ev, out_dir, fmu_dir, chosen_readings, bar)
-    except (CosimError, KeyboardInterrupt) as exc:
-        # Keep every row computed so far; say the tables are incomplete and why.
-        interrupted = isinstance(exc, KeyboardInterrupt)
-        tables["complete"] = False
-        tables["reason"] = "interrupted by the user" if interrupted else str(exc)
-    finally:
-        if bar:
-            bar.close()
-    for reading in tables["readings"].values():
-        reading["in_band"] = report.in_band_counts(reading, tables["passive"])
-        reading["claims"] = report.claims({**reading, "passive": tables["passive"]})
-    report.write(out_dir, tables, paper)
-    if interrupted:
-        raise KeyboardInterrupt
+    with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
+        bar = progress_bar(len(work) + 2, "reproduce") if progress else None
+        try:
+            _compute(tables, work, paper, ev, stage.path, fmu_dir, chosen_readings, bar)
+        except CosimError as exc:
+            # Keep every row computed so far; say the tables are incomplete and why.
+            tables["complete"] = False
+            tables["reason"] = f"interrupted by {interrupts.by(exc.signum)}" if exc.interrupted else str(exc)
+        finally:
+            if bar is not None:
+                bar.close()
+        for reading in tables["readings"].values():
+            reading["in_band"] = report.in_band_counts(reading, tables["passive"])
+            reading["claims"] = report.claims({**reading, "passive": tables["passive"]})
+        report.write(stage.path, tables, paper)
+        stage.seal(MANIFEST)
+    if deferral.signum is not None:
+        raise Interrupted(f"interrupted by {interrupts.by(deferral.signum)}; the rows computed so far are in "
+                          f"{out_dir}", deferral.signum)
     return json.loads((out_dir / "tables.json").read_text())
 
 
 def _compute(tables, work, paper, ev, out_dir, fmu_dir, chosen_readings, bar):
-    """Fill ``tables`` row by row (so that an interruption keeps what is done)."""
+    """Fill ``tables`` row by row (so that an interruption keeps what is done).
+
+    A deferred SIGINT or SIGTERM stops it between rows (and inside a co-simulation at its next step).
+    """
     base = Scenario()
     tables["passive"] = {**ev.passive(base), "paper": {"peak": paper["passive"]}}
     tables["passive"]["inside_band"] = _inside(paper["passive"], tables["passive"])
-    for done, (reading, table, index) in enumerate(work, start=1):
+    for reading, table, index in work:
+        _stop_if_interrupted()
         row = paper[table][index]
         sc = reading.scenario(row)
         ours = ev.controlled(sc)
@@ -217,11 +229,19 @@ def _compute(tables, work, paper, ev, out_dir, fmu_dir, chosen_readings, bar):
             entry["performance_index_percent"] = 100.0 * ours["performance_index"] / reference
             entry["paper"]["performance_index_percent"] = row["performance_index_percent"]
         tables["readings"][reading.name][table].append(entry)
-        if bar:
-            bar.update(done)
+        if bar is not None:
+            bar.update(1)
+    _stop_if_interrupted()
     _figure2(tables, paper["figure2"], chosen_readings, out_dir, fmu_dir)
-    if bar:
-        bar.update(len(work) + 2)
+    if bar is not None:
+        bar.update(2)
+
+
+def _stop_if_interrupted():
+    """Stop between rows after a deferred SIGINT or SIGTERM."""
+    signum = interrupts.pending()
+    if signum is not None:
+        raise CosimInterrupted(f"interrupted by {interrupts.by(signum)}", signum=signum)
 
 
 #: The peaks Figure 2 compares; the paper's text gives no force peak for it (ours is shown, not judged).

@@ -15,6 +15,7 @@ from typing import Optional
 
 from .cost import CostWeights
 from .errors import ParameterError, ScenarioError, shown, shown_name, steps_of
+from .memory import design_bytes
 from .road import ISO_8608_ROUGHNESS, MAX_ROAD_HEIGHT, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
 from .schema import (Choice, Flag, Number, Same, Seed, Settings, Text, parameter, parameter_of, register,
                      table, walk)
@@ -204,7 +205,7 @@ class Scenario:
         c = self.controller
         n = 5 + c.delay_steps + c.preview_steps
         if n > MAX_AUGMENTED_DIMENSION:
-            megabytes = 256 * n * n / 1e6  # the closed-loop analysis holds a few (2n x 2n) matrices
+            megabytes = design_bytes(n) / 1e6
             raise ParameterError(
                 f"controller.delay + controller.preview = {c.delay!r} s + {c.preview!r} s "
                 f"({c.delay_steps} + {c.preview_steps} samples of {c.sample_time!r} s) make an augmented state of "
@@ -336,19 +337,20 @@ def load_scenario(path):
         the message names the file and the key.
     """
     path = Path(path)
+    label = shown_name(path, 120)  # a path may be megabytes long
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror or exc})") from None
+        raise ScenarioError(f"{label}: cannot read the scenario file ({exc.strerror or exc})") from None
     except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: a scenario file must be UTF-8 text (TOML), byte {exc.start} is not") from None
+        raise ScenarioError(f"{label}: a scenario file must be UTF-8 text (TOML), byte {exc.start} is not") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+        raise ScenarioError(f"{label}: malformed TOML: {exc}") from None
     except RecursionError:
-        raise ScenarioError(f"{path}: malformed TOML: arrays or tables nested too deeply") from None
-    return scenario_from_dict(data, source=str(path), base=path.parent, name=path.stem)
+        raise ScenarioError(f"{label}: malformed TOML: arrays or tables nested too deeply") from None
+    return scenario_from_dict(data, source=label, base=path.parent, name=path.stem)
 
 
 def scenario_from_dict(data, source="scenario", base=None, name="scenario"):

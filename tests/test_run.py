@@ -2,6 +2,7 @@
 
 import json
 import math
+import signal
 import subprocess
 import sys
 import tomllib
@@ -19,6 +20,8 @@ from suspension_preview.fmi.system import cosimulate
 from suspension_preview.metrics import ride_metrics
 from suspension_preview.results import COLUMNS
 from suspension_preview.scenario import flatten, paper_bump
+
+from conftest import signal_in_exchange
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -207,34 +210,29 @@ def test_metrics_tire_lift_off_and_rattle_space():
 
 
 def test_interrupted_run_keeps_its_rows(monkeypatch, tmp_path, fmu_dir, capsys):
-    """Ctrl-C at step 50 of the controlled run: its 50 rows are written, marked incomplete, exit 130."""
-    import suspension_preview.fmi.master as master
+    """SIGINT inside step 50's exchange: deferred to the next step boundary, so 51 rows of the controlled run are
+    written, marked incomplete, the passive run is not started, exit 130, and the folder is one sealed set."""
+    from suspension_preview.resultset import check
 
-    def interrupt(self, done):
-        if done == 50:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(master.Progress, "update", interrupt)
+    signal_in_exchange(monkeypatch, signal.SIGINT, 50)
+    before = signal.getsignal(signal.SIGINT)
     out = tmp_path / "out"
     assert main(["run", "--out", str(out), "--fmu-dir", str(fmu_dir)]) == 130
+    assert signal.getsignal(signal.SIGINT) is before  # the previous handler is back
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False and "interrupted by the user" in summary["reason"]
-    assert read_csv(str(out / "result.csv")).size == 50
-    assert not (out / "passive.csv").exists()
+    assert read_csv(str(out / "result.csv")).size == 51 == summary["controlled"]["completed_steps"]
+    assert not (out / "passive.csv").exists() and "passive" not in summary
+    assert check(out) == []
     assert "incomplete" in capsys.readouterr().err
 
 
 def test_interruption_is_an_attribute_of_the_error(monkeypatch, fmu_dir):
-    """Ctrl-C after the 50th step: interrupted, at the plant's step at t = 0.49 s, 50 rows kept."""
-    import suspension_preview.fmi.master as master
-
-    def interrupt(self, done):
-        if done == 50:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(master.Progress, "update", interrupt)
+    """SIGTERM inside step 50's exchange: interrupted with signum SIGTERM, after the plant's step at t = 0.5 s."""
+    signal_in_exchange(monkeypatch, signal.SIGTERM, 50)
     with pytest.raises(CosimError) as caught:
-        cosimulate(paper_bump(), fmu_dir, progress=True)
+        cosimulate(paper_bump(), fmu_dir)
     exc = caught.value
-    assert exc.interrupted is True and (exc.instance, exc.phase) == ("plant", "doStep")
-    assert exc.time == pytest.approx(0.49, abs=1e-12) and exc.result.time.size == 50
+    assert exc.interrupted is True and exc.signum == signal.SIGTERM and (exc.instance, exc.phase) == ("plant", "doStep")
+    assert exc.time == pytest.approx(0.5, abs=1e-12) and exc.result.time.size == 51
+    assert "interrupted by SIGTERM" in str(exc)

@@ -2,6 +2,7 @@
 
 from dataclasses import dataclass
 
+from .. import interrupts
 from . import build, native
 from .master import Master
 from .parameters import start_values
@@ -37,13 +38,14 @@ def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False
 
     ``passive`` leaves the controller out: the plant's command input stays 0. Returns a
     :class:`~.master.Result`; raises :class:`~.master.CosimError` (with the partial result) if an
-    FMU fails.
+    FMU fails, :class:`~.master.CosimInterrupted` after SIGINT or SIGTERM (deferred while the FMUs
+    are instantiated, stepped and freed; :mod:`..interrupts`).
     """
     names = ["road", "plant"] if passive else ["road", "controller", "plant"]
     if loop is None:
         loop = Loop(ensure_family(family, fmu_dir), start_values(scenario), None)
     connections = None if loop.connections is None else [
         c for c in loop.connections if c[0][0] in names and c[1][0] in names]
-    with Master({n: loop.paths[n] for n in names}, scenario.controller.sample_time,
-                {n: loop.parameters[n] for n in names}, connections) as master:
+    with interrupts.deferred(), Master({n: loop.paths[n] for n in names}, scenario.controller.sample_time,
+                                       {n: loop.parameters[n] for n in names}, connections) as master:
         return master.run(scenario.steps if steps is None else steps, progress=progress)
