@@ -60,6 +60,7 @@ def second_build(tmp_path_factory):
     shutil.copytree(package_dir(), tree / "suspension_preview", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(source_dir(), tree / "fmu_src", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(REPO / "build_fmu.py", tree)
+    shutil.copytree(REPO / "native", tree / "native")  # the build script also knows the native family
     (tree / "suspension_preview" / "second_build.py").write_text('"""Only in the second build."""\n')
     plant = tree / "fmu_src" / FMUS["plant"][0]
     plant.write_text(plant.read_text().replace("from pythonfmu import",
@@ -67,8 +68,9 @@ def second_build(tmp_path_factory):
                                                "from pythonfmu import", 1))
     out = tree / "fmu"
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    subprocess.run([sys.executable, "build_fmu.py", "--out", str(out)], cwd=tree, env=env, check=True,
-                   capture_output=True, timeout=600)
+    built = subprocess.run([sys.executable, "build_fmu.py", "--out", str(out)], cwd=tree, env=env,
+                           capture_output=True, text=True, timeout=600)
+    assert built.returncode == 0, built.stderr[-2000:]
     return out
 
 

@@ -18,7 +18,7 @@ import pytest
 
 from suspension_preview.errors import SweepError
 from suspension_preview.lqg import design
-from suspension_preview.reproduce import TABLES, _scenario, paper_values
+from suspension_preview.reproduce import TABLES, paper_values, readings
 from suspension_preview.signals import PASSIVE, PERFORMANCE
 from suspension_preview.simulate import simulate
 from suspension_preview.summary import design_summary
@@ -62,11 +62,12 @@ def test_paper_tables_analytic_cells_equal_reproduce_to_1e_12(tmp_path, client):
         key = (part, res["controller.delay"][i], res["controller.preview"][i], res["plant.delay"][i])
         rows[key] = {name: values[i] for name, values in res.items()}
     paper = paper_values()
+    as_printed = readings()[0]  # the paper's conventions as printed, which paper_tables.toml sweeps
     checked = 0
     for table in TABLES:
         for row in paper[table]:
             part = table if table in ("table1", "table2") else f"{table}_{row['design'].split('-')[1]}"
-            sc = _scenario(row)  # the scenario reproduce builds for the row
+            sc = as_printed.scenario(row)  # the scenario reproduce builds for the row
             cell = rows[(part, sc.controller.delay, sc.controller.preview, sc.true_delay)]
             ours = design_summary(sc)  # what reproduce reports for it
             expected = {"performance_index": ours["performance_index"], "stable": ours["stable"],
@@ -76,7 +77,7 @@ def test_paper_tables_analytic_cells_equal_reproduce_to_1e_12(tmp_path, client):
             for name, value in expected.items():
                 assert _close(cell[name], value, 1e-12), (table, row, name, cell[name], value)
             if "performance_index_percent" in row:  # reproduce's relative index, from the sweep's J
-                reference = design_summary(_scenario({**row, "preview": 0.0}))["performance_index"]
+                reference = design_summary(as_printed.scenario(row, preview=0.0))["performance_index"]
                 zero = rows[(part, sc.controller.delay, 0.0, sc.true_delay)]["performance_index"]
                 assert _close(100.0 * cell["performance_index"] / zero,
                               100.0 * ours["performance_index"] / reference, 1e-12)

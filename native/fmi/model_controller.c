@@ -50,6 +50,14 @@ static fmu_model_status create(const sp_allocator *allocator, const fmu_value *v
     (void)resource_dir;
     fmu_steps_of("controller.delay", v[VR_CONTROLLER_DELAY].real, ts, &l, message);
     fmu_steps_of("controller.preview", v[VR_CONTROLLER_PREVIEW].real, ts, &Np, message);
+    if (!v[VR_CONTROLLER_LOOKAHEAD].boolean && v[VR_CONTROLLER_PREVIEW].real != 0.0) {  /* as ControllerSettings */
+        fmu_text_clear(message);
+        fmu_text_append(message, "controller.preview must be 0 when controller.lookahead = false (no look-ahead "
+                                 "sensor), got ");
+        fmu_text_append_real(message, v[VR_CONTROLLER_PREVIEW].real);
+        fmu_text_append(message, " s");
+        return FMU_MODEL_FAILED;
+    }
     if (5 + l + Np > FMU_MAX_AUGMENTED_DIMENSION) {
         fmu_text_clear(message);
         fmu_text_append(message, "controller.delay + controller.preview = ");
@@ -79,11 +87,7 @@ static fmu_model_status create(const sp_allocator *allocator, const fmu_value *v
     in.sample_time = ts;
     in.delay_steps = (int)l;
     in.preview_steps = (int)Np;
-#ifdef FMU_HAS_VR_CONTROLLER_LOOKAHEAD
-    in.lookahead = v[VR_CONTROLLER_LOOKAHEAD].boolean ? 1 : 0; /* without: the core's own rules (Np = 0) */
-#else
-    in.lookahead = 1;
-#endif
+    in.lookahead = v[VR_CONTROLLER_LOOKAHEAD].boolean ? 1 : 0;
     in.speed = v[VR_ROAD_SPEED].real;
     in.roughness = v[VR_ROAD_ROUGHNESS].real;
     if (in.roughness == 0.0 &&  /* unset: the class value */

@@ -137,7 +137,8 @@ _IMPORT = re.compile(r"^(from|import) suspension_preview\b(?=[.\s])", re.MULTILI
 def _bundled_sources(folder, script, name):
     """Copy the package into ``folder/name`` and the script beside it, importing ``name``."""
     bundle = folder / name
-    shutil.copytree(package_dir(), bundle, ignore=shutil.ignore_patterns("__pycache__", "fmu_src", "*.pyc"))
+    shutil.copytree(package_dir(), bundle,
+                    ignore=shutil.ignore_patterns("__pycache__", "fmu_src", "native", "*.pyc"))
     text, imports = _IMPORT.subn(rf"\1 {name}", (source_dir() / script).read_text())
     if not imports:
         raise FmuBuildError(f"{script} does not import suspension_preview at the start of a line")
