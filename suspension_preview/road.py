@@ -21,6 +21,9 @@ from .schema import check
 #: Largest road height (m) a profile may reach, either way.
 MAX_ROAD_HEIGHT = 10.0
 
+#: Samples a road draws ahead at a time (it holds about one block, whatever the run's length).
+ROAD_BLOCK = 4096
+
 #: Gd(n0) (m^3) of the ISO 8608 class means, n0 = 0.1 cycle/m.
 ISO_8608_ROUGHNESS = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
 
@@ -192,8 +195,8 @@ class RoadWithLookahead:
 
     At ``t_k`` it shows the height ``z0(k)`` (m), the mean rate ``w1(k)`` (m/s) over
     ``[t_k, t_k+1]`` and the look-ahead reading ``yw(k) = w1(k + Np) + eta(k)`` (m/s), eta of
-    variance ``R_eta / Ts`` from the preview stream of ``noise_seed``. A random profile is drawn
-    ahead in growing chunks; a measured one raises :class:`ProfileEndError` when the reading
+    variance ``R_eta / Ts`` from the preview stream of ``noise_seed``. The profile is drawn
+    ahead in blocks and only a window of it is held (flat memory on any run length); a measured one raises :class:`ProfileEndError` when the reading
     would run past its end.
 
     Parameters
@@ -211,8 +214,6 @@ class RoadWithLookahead:
         self.preview_steps = steps_of("controller.preview", check("controller.preview", preview), self.sample_time)
         self.eta_scale = math.sqrt(check("noise.preview", preview_intensity) / self.sample_time)
         self.noise_seed = check_seed("noise.seed", noise_seed)
-        self._heights = np.zeros(1)
-        self._rates = np.zeros(0)
         self.reset()
 
     @classmethod
@@ -222,26 +223,59 @@ class RoadWithLookahead:
                    scenario.noise.preview, scenario.noise.seed)
 
     def reset(self):
-        """Back to ``k = 0`` with the noise stream restarted."""
+        """Back to ``k = 0`` with the noise and road streams restarted."""
         self.step_count = 0
         self._rng = generator(self.noise_seed, PREVIEW_STREAM)
         self.eta = float(self._rng.standard_normal() * self.eta_scale)
+        self._restart_profile()
         self._ensure(self.preview_steps + 1)
 
+    def _restart_profile(self):
+        """Hold nothing but ``z0(0)``; a random profile's generator starts again."""
+        self._first = 0  # index k of _heights[0] and _rates[0]
+        if isinstance(self.profile, RandomRoad):
+            self._road_rng = generator(self.profile.seed, ROAD_STREAM)
+            self._heights = np.zeros(1)
+        else:
+            self._heights = self.profile.height_at(np.zeros(1))
+        self._rates = np.zeros(0)
+
     def _ensure(self, count):
-        """Have rates ``w1(0 .. count-1)`` at hand."""
-        if count <= self._rates.size:
-            return
+        """Have rates ``w1(k .. count-1)`` at hand, from the current ``k``, and let go of older samples.
+
+        Samples are drawn ahead in blocks of :data:`ROAD_BLOCK` and only a window of them is held, so
+        the memory does not grow with the run's length. The values equal those of the profile's
+        ``samples`` over the whole run, bit for bit.
+        """
+        limit = math.inf  # how far a block may reach
         if isinstance(self.profile, MeasuredRoad):
             available = int(math.floor(self.profile.duration / self.sample_time * (1 + 1e-12)))
-            count = min(max(count, 2 * self._rates.size), available) if count <= available else count
-        else:
-            count = max(count, 2 * self._rates.size, 1024)
-        self._heights, self._rates = self.profile.samples(self.sample_time, count)
+            if count > available:  # past the end: ProfileEndError names the distance the run needs
+                self.profile.height_at(self.sample_time * np.arange(count, count + 1))
+            limit = max(available, count)
+        while self._first + self._rates.size < count:
+            end = self._first + self._rates.size  # rates w1(_first .. end-1) are held
+            heights, rates = self._draw(end, int(min(end + ROAD_BLOCK, limit)))
+            keep = max(min(self.step_count, end) - self._first, 0)
+            self._heights = np.concatenate((self._heights[keep:], heights))
+            self._rates = np.concatenate((self._rates[keep:], rates))
+            self._first += keep
+
+    def _draw(self, end, stop):
+        """Heights ``z0(end+1 .. stop)`` (m) and rates ``w1(end .. stop-1)`` (m/s) after the held ones."""
+        ts, last = self.sample_time, self._heights[-1]
+        if isinstance(self.profile, RandomRoad):
+            scale = math.sqrt(road_rate_intensity(self.profile.roughness, self.profile.speed) / ts)
+            rates = scale * self._road_rng.standard_normal(stop - end)
+            steps = ts * rates
+            steps[0] += last  # the running sum of RandomRoad.samples, continued: the same rounding
+            return np.cumsum(steps), rates
+        heights = self.profile.height_at(ts * np.arange(end + 1, stop + 1))
+        return heights, np.diff(np.concatenate(([last], heights))) / ts
 
     def outputs(self):
         """``road_height`` (m), ``road_rate`` (m/s) and ``preview_measurement`` (m/s) at ``t_k``."""
-        k = self.step_count
+        k = self.step_count - self._first
         return {"road_height": float(self._heights[k]), "road_rate": float(self._rates[k]),
                 "preview_measurement": float(self._rates[k + self.preview_steps]) + self.eta}
 
@@ -260,4 +294,6 @@ class RoadWithLookahead:
         self.step_count = int(saved["step_count"])
         self.eta = float(saved["eta"])
         self._rng.bit_generator.state = saved["rng"]
+        if self.step_count < self._first:  # back before the held window: draw the profile again
+            self._restart_profile()
         self._ensure(self.step_count + 1 + self.preview_steps)

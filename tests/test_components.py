@@ -1,5 +1,7 @@
 """The running components (the FMUs' cores) stepped by hand equal the batched simulator."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -115,3 +117,32 @@ def test_design_with_a_delay_on_a_plant_without_one(paper):
     for name in SIGNALS:
         scale = np.abs(ref[name][0]).max()
         np.testing.assert_allclose(ours[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+@pytest.mark.parametrize("profile", ["random", "bump", "file"])
+def test_road_holds_a_window_and_equals_the_whole_profile(paper, tmp_path, profile):
+    """Over 3 blocks the road shows the profile's ``samples`` of the whole run bit for bit, holds at most
+    one block plus the look-ahead, and a state saved early restores to the very same outputs."""
+    from suspension_preview.road import ROAD_BLOCK
+
+    changes = {"road.profile": profile, "road.speed": 10.0}
+    if profile == "file":
+        path = tmp_path / "long.csv"
+        distance = np.linspace(0.0, 2000.0, 4001)
+        path.write_text("".join(f"{d!r},{0.01 * math.sin(d / 7.0)!r}\n" for d in distance.tolist()))
+        changes["road.path"] = str(path)
+    sc = paper.replace(changes)
+    road = RoadWithLookahead.from_scenario(sc)
+    steps, np_ = 3 * ROAD_BLOCK + 17, sc.controller.preview_steps
+    heights, rates = sc.road.make_profile().samples(0.01, steps + np_ + 1)
+    saved, seen = None, []
+    for k in range(steps):
+        out = road.outputs()
+        seen.append((out["road_height"], out["road_rate"]))
+        if k == 100:
+            saved = (road.get_state(), out)
+        road.step()
+        assert road._rates.size <= ROAD_BLOCK + np_ + 2
+    np.testing.assert_array_equal(np.array(seen), np.column_stack((heights[:steps], rates[:steps])))
+    road.set_state(saved[0])
+    assert road.outputs() == saved[1]
