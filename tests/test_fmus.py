@@ -61,8 +61,8 @@ CASES = [(0, 10, None), (5, 30, None), (30, 10, None), (0, 30, 0.3)]
 def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay):
     sc = with_steps(paper, l, Np).replace({"plant.delay": plant_delay, "simulation.duration": 3.0})
     result = cosimulate(sc, fmu_dir)
-    ref = simulate(design(sc))
-    assert result.complete
+    ref = simulate(design(sc), steps=sc.steps + 1)  # the co-simulation's rows include t = duration
+    assert result.complete and result.time[-1] == pytest.approx(3.0, abs=1e-12)
     for name in SIGNALS:
         scale = np.abs(ref[name][0]).max()
         np.testing.assert_allclose(result[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)
@@ -72,7 +72,7 @@ def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
     sc = paper.replace({"road.profile": "bump", "road.speed": 10.0, "controller.preview": 0.1, "simulation.duration": 3.0})
     for passive in (False, True):
         result = cosimulate(sc, fmu_dir, passive=passive)
-        ref = simulate(design(sc), passive=passive)
+        ref = simulate(design(sc), steps=sc.steps + 1, passive=passive)
         for name in ("body_acceleration", "suspension_travel", "tire_deflection", "road_height"):
             scale = np.abs(ref[name][0]).max()
             np.testing.assert_allclose(result[name], ref[name][0], rtol=0, atol=1e-12 * scale, err_msg=name)

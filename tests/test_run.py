@@ -29,7 +29,8 @@ def test_default_run_writes_everything(tmp_path, fmu_dir, capsys):
     result = read_csv(str(out / "result.csv"))
     passive = read_csv(str(out / "passive.csv"))
     assert set(("time",) + COLUMNS) <= set(result.dtype.names)
-    assert result.size == passive.size == 500
+    assert result.size == passive.size == 501  # t = 0 .. 5 s, the stop time included
+    assert result["time"][-1] == pytest.approx(5.0, abs=1e-12)
     np.testing.assert_allclose(np.diff(result["time"]), 0.01, rtol=1e-9)
     np.testing.assert_array_equal(passive["control_force"], 0.0)
     np.testing.assert_array_equal(result["road_height"], passive["road_height"])  # same road

@@ -6,6 +6,9 @@
   output dependencies, and each value is set into the inputs it feeds before any output that
   depends on them is read; a cycle of direct dependencies (an algebraic loop) is an error that
   names the variables. The same exchange runs once in initialization mode.
+* Rows are recorded at ``t_0 .. t_N`` (``steps + 1`` of them: the state at the stop time too, as
+  fmpy's own results) and handed to a sink in chunks as the run goes, so that a long run need not
+  hold them (:class:`Rows` keeps them in memory, the default).
 * Any non-OK status stops the run with :class:`CosimError`, which says where it stopped (the
   instance, the phase and the communication point), carries the FMUs' logged reason and the rows
   computed so far, and whether the user interrupted the run.
@@ -33,7 +36,8 @@ STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 class Result:
     """Logged values at ``time[k] = t0 + k h`` for the rows that completed (SI units).
 
-    ``complete`` is False when the run stopped early; ``reason`` then says why.
+    ``complete`` is False when the run stopped early; ``reason`` then says why. ``rows`` counts the
+    rows recorded; a run streamed into a sink of its own holds none of them here (``time`` empty).
     """
 
     time: np.ndarray
@@ -41,9 +45,59 @@ class Result:
     complete: bool = True
     reason: str = ""
     messages: list = field(default_factory=list)
+    rows: int = None
+
+    def __post_init__(self):
+        if self.rows is None:
+            self.rows = len(self.time)
 
     def __getitem__(self, name):
         return self.values[name]
+
+
+class Rows:
+    """The default sink: keeps every row in memory, for :class:`Result`."""
+
+    def __init__(self):
+        self.chunks = []
+
+    def write(self, time, values):
+        """Take the rows ``time`` (s, shape (m,)) and ``values`` (name -> array of shape (m,))."""
+        self.chunks.append((time, values))
+
+    def arrays(self, names):
+        """``time`` and name -> 1-D array over every row written."""
+        time = np.concatenate([t for t, _ in self.chunks]) if self.chunks else np.zeros(0)
+        return time, {n: np.concatenate([v[n] for _, v in self.chunks]) if self.chunks else np.zeros(0)
+                      for n in names}
+
+
+class _Chunks:
+    """Rows gathered into fixed-size chunks and handed to a sink as each fills (memory: one chunk)."""
+
+    def __init__(self, sink, names, start_time, step_size, size=4096):
+        self.sink, self.names, self.start_time, self.step_size = sink, names, start_time, step_size
+        self.block = np.empty((size, len(names)))
+        self.first = 0  # index k of the chunk's first row
+        self.used = 0
+
+    @property
+    def rows(self):
+        return self.first + self.used
+
+    def add(self, row):
+        self.block[self.used] = row
+        self.used += 1
+        if self.used == len(self.block):
+            self.flush()
+
+    def flush(self):
+        if self.used:
+            k = np.arange(self.first, self.first + self.used)
+            block = self.block[:self.used].copy()
+            self.sink.write(self.start_time + self.step_size * k, {n: block[:, j] for j, n in enumerate(self.names)})
+            self.first += self.used
+            self.used = 0
 
 
 class FmuInstance:
@@ -233,18 +287,20 @@ class Master:
             self.instances[name].slave.setReal(p_vrs, p_vals)
 
     # --- running -------------------------------------------------------------------------------
-    def run(self, steps, start_time=0.0, progress=False):
-        """Initialize, then record and step ``steps`` times; returns a :class:`Result`.
+    def run(self, steps, start_time=0.0, progress=False, sink=None):
+        """Initialize, then record and step ``steps`` times and record the final row; returns a :class:`Result`.
 
-        Raises :class:`CosimError` (with ``.result`` holding the completed rows) if an FMU
-        returns a non-OK status.
+        Rows at ``t_0 .. t_steps`` go to ``sink`` (an object with ``write(time, values)``, see
+        :class:`Rows`) in chunks as the run goes; without one they are kept in the returned
+        :class:`Result`. Raises :class:`CosimError` (with ``.result`` holding the completed rows) if
+        an FMU returns a non-OK status.
         """
         from fmpy.fmi1 import FMICallException
 
         h = self.step_size
-        logged = np.full((steps, len(self.log_variables)), np.nan)
+        names = self._names()
+        rows = _Chunks(Rows() if sink is None else sink, names, start_time, h)
         values = {}
-        rows = 0
         where = (None, "initialization", None)  # (instance, phase, time) of the call under way
         marks = {n: len(i.messages) for n, i in self.instances.items()}
         bar = Progress(steps, "co-simulation ") if progress else None
@@ -265,13 +321,16 @@ class Master:
                 where = (None, "exchange", t)
                 if k:
                     self._exchange(values)
-                logged[k] = [values[key] for key in self.log_variables]
-                rows = k + 1
+                rows.add([values[key] for key in self.log_variables])
                 for name, inst in self.instances.items():
                     where = (name, "doStep", t)
                     inst.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
                 if bar:
                     bar.update(k + 1)
+            where = (None, "exchange", start_time + steps * h)
+            if steps:
+                self._exchange(values)
+            rows.add([values[key] for key in self.log_variables])  # the state at the stop time
             for name, inst in self.instances.items():
                 where = (name, "terminate", None)
                 inst.slave.terminate()
@@ -282,22 +341,27 @@ class Master:
             log = [line for n, inst in self.instances.items() if instance in (None, n)
                    for line in inst.log_lines(marks[n])]
             reason = f"{_where_text(*where)}: {exc}{_log_text(log)}"
-            raise CosimError(reason, self._result(start_time, logged[:rows], False, reason),
-                             instance, phase, time, log) from None
+            raise CosimError(reason, self._result(rows, False, reason), instance, phase, time, log) from None
         except KeyboardInterrupt:
             reason = f"interrupted by the user ({_where_text(*where)})"
-            raise CosimInterrupted(reason, self._result(start_time, logged[:rows], False, reason), *where) from None
+            raise CosimInterrupted(reason, self._result(rows, False, reason), *where) from None
         finally:
             if bar:
                 bar.close()
-        return self._result(start_time, logged, True, "")
+        return self._result(rows, True, "")
 
-    def _result(self, start_time, logged, complete, reason):
-        names = [v if sum(1 for _, w in self.log_variables if w == v) == 1 else f"{i}.{v}"
-                 for i, v in self.log_variables]
-        time = start_time + self.step_size * np.arange(logged.shape[0])
+    def _names(self):
+        """Column names of the logged variables: the variable's name, or ``instance.name`` if two share it."""
+        return [v if sum(1 for _, w in self.log_variables if w == v) == 1 else f"{i}.{v}"
+                for i, v in self.log_variables]
+
+    def _result(self, rows, complete, reason):
+        rows.flush()
         messages = [(n, *m) for n, inst in self.instances.items() for m in inst.messages]
-        return Result(time, {name: logged[:, j] for j, name in enumerate(names)}, complete, reason, messages)
+        if isinstance(rows.sink, Rows):
+            time, values = rows.sink.arrays(rows.names)
+            return Result(time, values, complete, reason, messages)
+        return Result(np.zeros(0), {}, complete, reason, messages, rows=rows.rows)
 
     def close(self):
         """Terminate and free every instance (safe to call twice)."""
