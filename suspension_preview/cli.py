@@ -95,7 +95,10 @@ def _run(args):
     out = Path(args.out) if args.out else Path("results") / scenario.name
     report = run_scenario(scenario, out, args.fmu_dir, progress=True)
     s = report.summary
+    warnings = _warnings(s, scenario.vehicle)
     if not report.complete:
+        for line in warnings:
+            print(line)
         print(f"suspension-preview run: incomplete: {s['reason']}", file=sys.stderr)
         print(f"partial results written to {out}"
               + (" (replacing the earlier results there)" if report.replaced else "")
@@ -109,9 +112,32 @@ def _run(args):
         print(f"{label(name):<26}{c['peak'][name]:>12.5g}{p['peak'][name]:>12.5g}"
               f"{(f'{r:+.1f}%' if r is not None else '-'):>11}")
     print(f"{label('control_force'):<26}{c['peak']['control_force']:>12.5g}{'-':>12}")
+    print(REDUCTION_NOTE)
     print(f"ISO 2631-1 weighted RMS body acceleration: {c['comfort']['weighted_rms']:.4g} "
           f"{SIGNALS['body_acceleration'].label} controlled, {p['comfort']['weighted_rms']:.4g} passive")
+    for line in warnings or ["within the rattle space, no tire lift-off"]:
+        print(line)
     return 0
+
+
+#: One sign convention for every command's comparison with the passive car.
+REDUCTION_NOTE = "reduction = 1 - controlled / passive (+ is better than passive)"
+
+
+def _warnings(summary, vehicle):
+    """One line per run that leaves the rattle space or lifts the tire off the road."""
+    lines = []
+    for run in ("controlled", "passive"):
+        m = summary.get(run)
+        if not m or not m["samples"]:
+            continue
+        if m["rattle"]["exceeded"]:
+            lines.append(f"warning: {run}: suspension travel exceeds the rattle space of +-{vehicle.rattle_space:g} m "
+                         f"(peak {m['peak']['suspension_travel']:.4g} m, {100.0 * m['rattle']['peak_fraction']:.0f} %)")
+        if m["tire_load"]["lifts_off"]:
+            lines.append(f"warning: {run}: the tire lifts off the road (peak dynamic load "
+                         f"{m['tire_load']['peak_fraction']:.2f} x the static load)")
+    return lines
 
 
 def _design(args):
@@ -139,13 +165,14 @@ def _design(args):
     print(f"performance index J (eq. 51): {result['performance_index']:.6g}")
     print(f"closed loop: {'stable' if result['stable'] else 'UNSTABLE'} "
           f"(spectral radius {result['spectral_radius']:.6f})")
-    print(f"{'steady-state RMS':<26}{'active':>12}{'passive':>12}{'change':>10}")
+    print(f"{'steady-state RMS':<26}{'active':>12}{'passive':>12}{'reduction':>11}")
     for name in PERFORMANCE:
         active = result["rms"][name]
         ref = result["passive_rms"].get(name)
-        change = f"{100.0 * (active / ref - 1.0):+.1f}%" if ref and math.isfinite(ref * active) else ""
+        reduction = f"{100.0 * (1.0 - active / ref):+.1f}%" if ref and math.isfinite(ref * active) else ""
         ref_text = f"{ref:.5g}" if ref is not None else "-"
-        print(f"{label(name):<26}{active:>12.5g}{ref_text:>12}{change:>10}")
+        print(f"{label(name):<26}{active:>12.5g}{ref_text:>12}{reduction:>11}")
+    print(REDUCTION_NOTE.replace("controlled", "active"))
     return 0
 
 

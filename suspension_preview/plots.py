@@ -36,44 +36,96 @@ def _save(fig, path):
     fig.savefig(path, dpi=DPI)
 
 
-def time_histories(path, controlled, passive, title):
-    """Four time histories, passive against controlled, in the layout of the paper's Figure 2."""
-    fig = _figure(figsize=(10, 6.5))
-    axes = fig.subplots(2, 2, sharex=True)
-    for ax, (name, scale) in zip(axes.ravel(), _SCALE.items()):
-        if passive is not None and name != "control_force":
-            ax.plot(passive.time, scale * passive[name], color="0.55", lw=1.0, ls="--", label="passive")
-        if controlled is not None and name in controlled.values:
-            ax.plot(controlled.time, scale * controlled[name], color="C0", lw=1.1, label="preview control")
+def limits(vehicle, summary):
+    """The lines a run's time histories mark: signal -> [(value (SI), label, exceeded by a run)].
+
+    Suspension travel: the rattle space each way; tire deflection: the deflection at which the tire
+    lifts off (``static load / kt``). ``exceeded`` names the runs that went past it.
+    """
+    runs = [r for r in ("controlled", "passive") if r in summary]
+    rattle = [r for r in runs if summary[r]["rattle"]["exceeded"]]
+    lift = [r for r in runs if summary[r]["tire_load"]["lifts_off"]]
+    space, off = vehicle.rattle_space, vehicle.static_tire_load / vehicle.tire_stiffness
+    return {"suspension_travel": [(space, "rattle space", rattle), (-space, None, rattle)],
+            "tire_deflection": [(off, "tire lift-off", lift)]}
+
+
+def _mark_limits(ax, lines, scale):
+    for value, text, exceeded in lines:
+        color = "C3" if exceeded else "0.3"
+        label = None if text is None else text + (f" (exceeded: {', '.join(exceeded)})" if exceeded else "")
+        ax.axhline(scale * value, color=color, lw=1.0, ls=":", label=label)
+
+
+_STYLE = {"passive": dict(color="0.55", ls="--"), "preview control": dict(color="C0")}
+
+
+def time_histories(path, controlled, passive, title, limits=None, complete=True):
+    """Four time histories, passive against controlled, in the layout of the paper's Figure 2.
+
+    ``controlled`` and ``passive`` are :class:`~.running.Trace` objects (either may be None). A
+    record that fits the trace's window is drawn whole, at full resolution; a longer one as its
+    min/max envelope (left) beside its last seconds at full resolution (right). ``limits`` (from
+    :func:`limits`) are drawn as dotted lines, red when a run went past them; an incomplete run
+    says so on every panel.
+    """
+    traces = [(t, label) for t, label in ((passive, "passive"), (controlled, "preview control")) if t is not None]
+    whole = all(t.whole for t, _ in traces)
+    fig = _figure(figsize=(10, 6.5) if whole else (12, 11))
+    axes = fig.subplots(2, 2, sharex=True) if whole else fig.subplots(4, 2, sharex="col")
+    panels = list(zip(axes.ravel(), _SCALE.items())) if whole else \
+        [(ax, item) for row, item in zip(axes, _SCALE.items()) for ax in row]
+    for i, (ax, (name, scale)) in enumerate(panels):
+        envelope = not whole and i % 2 == 0
+        for trace, label in traces:
+            if name == "control_force" and label == "passive":
+                continue
+            style = _STYLE[label]
+            if envelope:
+                t, low, high = trace.envelope(name)
+                ax.fill_between(t, scale * low, scale * high, step="post", lw=0.0, alpha=0.45, label=label,
+                                color=style["color"])
+            else:
+                ax.plot(trace.tail("time"), scale * trace.tail(name), lw=1.0 if label == "passive" else 1.1,
+                        label=label, **style)
+        _mark_limits(ax, (limits or {}).get(name, []), scale)
         ax.set_ylabel(_axis_label(name, scale))
         ax.grid(alpha=0.3)
-    for ax in axes[1]:
+        if not complete and not any(trace.count for trace, _ in traces):
+            ax.text(0.5, 0.5, "incomplete: no rows computed", transform=ax.transAxes, ha="center", va="center",
+                    color="C3")
+    bottom = axes[-1]
+    for ax in bottom:
         ax.set_xlabel("time (s)")
-    if axes[0, 0].lines:
-        axes[0, 0].legend(loc="best", fontsize=8)
-    fig.suptitle(title)
+    if not whole:
+        axes[0, 0].set_title("whole run: min/max envelope", fontsize=9)
+        axes[0, 1].set_title("last seconds at full resolution", fontsize=9)
+    for i, (ax, (name, _)) in enumerate(panels):
+        if (i == 0 or name in (limits or {})) and (whole or i % 2 == 0) and ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title, color="black" if complete else "C3")
     _save(fig, path)
 
 
-def acceleration_psd(path, controlled, passive, sample_time, title):
-    """Welch PSD of body acceleration, passive against controlled (log-log)."""
-    from scipy.signal import welch
-
+def acceleration_psd(path, controlled, passive, title, complete=True):
+    """Welch PSD of body acceleration, passive against controlled (log-log), from :class:`~.running.WelchPSD`."""
     fig = _figure(figsize=(7, 4.5))
     ax = fig.subplots()
-    for result, label, style in ((passive, "passive", dict(color="0.55", ls="--")),
-                                 (controlled, "preview control", dict(color="C0"))):
-        if result is None or len(result.time) < 16:
+    for psd, label in ((passive, "passive"), (controlled, "preview control")):
+        result = psd.result() if psd is not None and psd.count >= 16 else None
+        if result is None:
             continue
-        x = result["body_acceleration"]
-        f, p = welch(x, fs=1.0 / sample_time, nperseg=min(len(x), 512))
-        ax.loglog(f[1:], p[1:], label=label, **style)
+        f, p = result
+        ax.loglog(f[1:], p[1:], label=label, **_STYLE[label])
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel(f"body acceleration PSD (({_unit('body_acceleration')})$^2$/Hz)")
     ax.grid(alpha=0.3, which="both")
     if ax.lines:
         ax.legend()
-    ax.set_title(title)
+    elif not complete:
+        ax.text(0.5, 0.5, "incomplete: too few rows for a spectrum", transform=ax.transAxes, ha="center",
+                va="center", color="C3")
+    ax.set_title(title, color="black" if complete else "C3", fontsize=9)
     _save(fig, path)
 
 

@@ -10,23 +10,52 @@ import numpy as np
 from .signals import COLUMNS
 
 
-
 def write_csv(path, time, values):
     """Write ``time`` and :data:`COLUMNS` (missing ones as zeros), one row per sampling instant.
 
     The format is the one fmpy reads: a header of names, comma-separated ``repr`` floats (which
     read back exactly), no spaces.
     """
-    columns = [np.asarray(time, dtype=float)]
-    for name in COLUMNS:
-        columns.append(np.asarray(values[name], dtype=float) if name in values else np.zeros(len(time)))
-    table = np.column_stack(columns) if len(time) else np.zeros((0, len(COLUMNS) + 1))
-    tmp = Path(path).with_suffix(".tmp")
-    with open(tmp, "w", newline="") as f:
-        f.write(",".join(("time",) + COLUMNS) + "\n")
-        for row in table:
-            f.write(",".join(repr(float(v)) for v in row) + "\n")
-    os.replace(tmp, path)
+    with CsvWriter(path) as writer:
+        writer.write(time, values)
+
+
+class CsvWriter:
+    """A result CSV written row chunk by row chunk, in the format of :func:`write_csv`.
+
+    Rows go to a temporary file beside ``path``; :meth:`close` (or leaving the ``with`` block)
+    moves it into place, so ``path`` holds either the earlier file or every row written.
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.rows = 0
+        self._tmp = self.path.with_suffix(".tmp")
+        self._file = open(self._tmp, "w", newline="")
+        self._file.write(",".join(("time",) + COLUMNS) + "\n")
+
+    def write(self, time, values):
+        """Append rows: ``time`` (s, 1-D) and ``values`` (name -> 1-D array; missing columns are zeros)."""
+        n = len(time)
+        columns = [np.asarray(time, dtype=float)]
+        for name in COLUMNS:
+            columns.append(np.asarray(values[name], dtype=float) if name in values else np.zeros(n))
+        if n:
+            # repr of a Python float: the shortest text that reads back exactly.
+            self._file.writelines(",".join(map(repr, row)) + "\n" for row in np.column_stack(columns).tolist())
+        self.rows += n
+
+    def close(self):
+        """Finish the file and move it into place (safe to call twice)."""
+        if not self._file.closed:
+            self._file.close()
+            os.replace(self._tmp, self.path)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def write_json(path, data):

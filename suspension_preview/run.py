@@ -4,6 +4,10 @@ Writes into the output folder: ``result.csv`` (controlled), ``passive.csv``, ``s
 ``time_histories.png`` (the paper's Figure 2 layout) and ``acceleration_psd.png``. When an FMU
 fails part-way the rows computed so far are still written and ``summary.json`` says
 ``"complete": false`` and why.
+
+The rows are streamed: each co-simulation writes into a :class:`~.stream.RunRecorder`, which
+writes the CSV and keeps the statistics and plot data as the run goes, so memory stays flat
+whatever the duration.
 """
 
 from dataclasses import dataclass
@@ -13,8 +17,9 @@ from . import plots
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
 from .fmi.system import cosimulate
-from .metrics import reductions, ride_metrics
-from .results import write_csv, write_json
+from .metrics import reductions
+from .results import write_json
+from .stream import RunRecorder
 from .summary import design_summary
 
 OUTPUTS = ("result.csv", "passive.csv", "summary.json", "time_histories.png", "acceleration_psd.png")
@@ -45,20 +50,18 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
     replaced = any((out_dir / name).exists() for name in OUTPUTS)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs, failures, interrupted = {}, [], False
-    for label, is_passive in (("controlled", False), ("passive", True)):
+    for label, is_passive, csv in (("controlled", False, "result.csv"), ("passive", True, "passive.csv")):
+        runs[label] = recorder = RunRecorder(out_dir / csv, scenario, scenario.steps + 1)
         try:
-            runs[label] = cosimulate(scenario, fmu_dir, passive=is_passive, progress=progress)
+            cosimulate(scenario, fmu_dir, passive=is_passive, progress=progress, sink=recorder)
         except CosimError as exc:
-            runs[label] = exc.result
             failures.append(f"{label}: {exc}")
             if exc.interrupted:
                 interrupted = True
-                runs.setdefault("passive", None)
                 break
-    controlled, base = runs["controlled"], runs["passive"]
-    for name, result in (("result.csv", controlled), ("passive.csv", base)):
-        if result is not None:
-            write_csv(out_dir / name, result.time, result.values)
+        finally:
+            recorder.close()
+    controlled, base = runs["controlled"], runs.get("passive")
 
     summary = {
         "scenario": scenario.name,
@@ -71,20 +74,21 @@ def run_scenario(scenario, out_dir, fmu_dir=DEFAULT_DIR, progress=False):
         "analytic_rms": {"controlled": ds["rms"], "passive": ds["passive_rms"],
                          "note": "steady state on the random road the design assumes"},
     }
-    for label, result in runs.items():
-        if result is not None:
-            summary[label] = {"completed_steps": len(result.time), **ride_metrics(_with_zero_force(result), scenario)}
+    for label, recorder in runs.items():
+        summary[label] = recorder.metrics()
     if "controlled" in summary and "passive" in summary:
         summary["reduction_percent"] = reductions(summary["controlled"], summary["passive"])
     write_json(out_dir / "summary.json", summary)
 
-    title = f"{scenario.name}: delay {scenario.controller.delay:g} s, preview {scenario.controller.preview:g} s"
-    plots.time_histories(out_dir / "time_histories.png", controlled, base, title)
-    plots.acceleration_psd(out_dir / "acceleration_psd.png", controlled, base, scenario.controller.sample_time, title)
+    c = scenario.controller
+    title = (f"{scenario.name}: design delay {c.delay:g} s, plant delay {scenario.true_delay:g} s, "
+             f"preview {c.preview:g} s")
+    if failures:
+        title += "\nINCOMPLETE: " + ", ".join(
+            f"{label} " + (f"to t = {(r.rows - 1) * c.sample_time:g} s" if r.rows else "no rows")
+            for label, r in runs.items()) + f" of {scenario.duration:g} s"
+    plots.time_histories(out_dir / "time_histories.png", controlled.trace, base and base.trace, title,
+                         limits=plots.limits(scenario.vehicle, summary), complete=not failures)
+    plots.acceleration_psd(out_dir / "acceleration_psd.png", controlled.psd, base and base.psd, title,
+                           complete=not failures)
     return RunReport(out_dir, summary, replaced, interrupted)
-
-
-def _with_zero_force(result):
-    values = dict(result.values)
-    values.setdefault("control_force", 0.0 * values["body_acceleration"])
-    return values

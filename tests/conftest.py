@@ -24,6 +24,25 @@ def paper():
     return Scenario()
 
 
+def _leaves(d, prefix=""):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def assert_metrics_agree(streamed, batch, rel, where=""):
+    """Two nested dicts of metrics hold the same keys, floats within ``rel`` relative, the rest equal."""
+    streamed, batch = dict(_leaves(streamed)), dict(_leaves(batch))
+    assert streamed.keys() == batch.keys()
+    for key, value in batch.items():
+        if isinstance(value, float):
+            assert streamed[key] == pytest.approx(value, rel=rel), f"{where}{key}"
+        else:
+            assert streamed[key] == value, f"{where}{key}"
+
+
 def with_steps(scenario, delay_steps, preview_steps):
     """The scenario with the design's delay and preview given in samples."""
     ts = scenario.controller.sample_time

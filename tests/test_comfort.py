@@ -5,9 +5,11 @@ import pytest
 from scipy import integrate, signal
 
 from suspension_preview.comfort import (
+    WkFilter,
     vibration_dose_value,
     weighted_acceleration,
     weighted_rms,
+    wk_filter,
     wk_weighting,
     wk_weighting_tf,
 )
@@ -133,3 +135,53 @@ def test_bad_input_raises_value_error(metric, acceleration, sample_time, message
 def test_wk_weighting_rejects_non_finite_frequency():
     with pytest.raises(ValueError, match=r"frequency must be finite, got inf at index 2"):
         wk_weighting([1.0, 2.0, float("inf")])
+
+
+# --- the causal filter ----------------------------------------------------------------------------
+
+
+def test_chunked_causal_filter_equals_the_one_shot_filter():
+    """WkFilter over uneven chunks (1 to 5000 samples) against weighted_acceleration(causal=True) over the
+    whole record: the same recursion with its state carried, so equal to 1e-12 relative (of the peak)."""
+    rng = np.random.default_rng(11)
+    acceleration = rng.normal(0.0, 1.0, 60_000)
+    cuts = np.sort(rng.choice(np.arange(1, acceleration.size), 40, replace=False))
+    cuts = np.r_[cuts, 1, 2]  # chunks of one sample too
+    wk = WkFilter(0.01)
+    chunked = np.concatenate([wk(chunk) for chunk in np.split(acceleration, np.sort(cuts))])
+    whole = weighted_acceleration(acceleration, 0.01, causal=True)
+    np.testing.assert_allclose(chunked, whole, rtol=0, atol=1e-12 * np.abs(whole).max())
+
+
+@pytest.mark.parametrize("sample_time, band, tolerance", [
+    (0.01, 10.0, 0.015), (0.01, 20.0, 0.05), (0.01, 49.9, 0.10),   # the run's sample time: the stated limits
+    (0.0005, 50.0, 0.002),                                          # and it converges to the analogue filter
+])  # fmt: skip
+def test_causal_filter_magnitude_is_the_weighting(sample_time, band, tolerance):
+    """|H(exp(j 2 pi f Ts))| of the discretized filter against the exact |W_k(f)| (an independent formula,
+    section by section): within 1.5 % below 10 Hz, 5 % below 20 Hz and 10 % below Nyquist at 0.01 s;
+    within 0.2 % up to 50 Hz at 0.5 ms, where the step-invariant discretization approaches the analogue filter."""
+    frequency = np.linspace(0.1, band, 2000)
+    _, response = signal.sosfreqz(wk_filter(sample_time), worN=2.0 * np.pi * frequency * sample_time)
+    np.testing.assert_allclose(np.abs(response), wk_weighting(frequency), rtol=tolerance)
+
+
+def test_causal_weighted_rms_agrees_with_the_frequency_domain_one():
+    """Noise low-passed below 8 Hz, 600 s: the causal and the rFFT weighted RMS agree within 1.5 % (the
+    filter's magnitude error below 10 Hz, 1.2 %, plus the start from rest over 0.2 % of the record)."""
+    rng = np.random.default_rng(5)
+    b, a = signal.butter(6, 8.0, fs=100.0)
+    acceleration = signal.lfilter(b, a, rng.normal(0.0, 1.0, 60_000))
+    causal = weighted_rms(acceleration, 0.01, causal=True)
+    assert causal == pytest.approx(weighted_rms(acceleration, 0.01), rel=0.015)
+
+
+def test_causal_vdv_of_a_sine():
+    """4 Hz over 200 s: VDV^4 = 3/8 T (A |H(f)|)^4 with the filter's own gain |H| (sosfreqz). The start
+    from rest (the high-pass settles in a few seconds) changes VDV^4 by under 2 %, so VDV within 0.5 %."""
+    sample_time, duration, amplitude, frequency = 0.01, 200.0, 1.3, 4.0
+    t = np.arange(round(duration / sample_time)) * sample_time
+    _, response = signal.sosfreqz(wk_filter(sample_time), worN=[2.0 * np.pi * frequency * sample_time])
+    expected = (3.0 / 8.0 * duration * (amplitude * np.abs(response[0])) ** 4) ** 0.25
+    acceleration = amplitude * np.sin(2.0 * np.pi * frequency * t)
+    assert vibration_dose_value(acceleration, sample_time, causal=True) == pytest.approx(expected, rel=5e-3)

@@ -20,6 +20,8 @@ from suspension_preview.metrics import ride_metrics
 from suspension_preview.results import COLUMNS
 from suspension_preview.scenario import flatten, paper_bump
 
+from conftest import assert_metrics_agree
+
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
@@ -46,7 +48,55 @@ def test_default_run_writes_everything(tmp_path, fmu_dir, capsys):
         analyze(design(paper_bump())).rms["body_acceleration"], rel=1e-12)
     for png in ("time_histories.png", "acceleration_psd.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "paper_bump" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "paper_bump" in printed and "reduction = 1 - controlled / passive (+ is better" in printed
+    # The passive car leaves the 8 cm rattle space on the bump (8.7 cm); the controlled one does not.
+    assert summary["passive"]["rattle"]["exceeded"] and not summary["controlled"]["rattle"]["exceeded"]
+    assert "warning: passive: suspension travel exceeds the rattle space of +-0.08 m" in printed
+    assert "warning: controlled" not in printed
+
+
+def test_streamed_summary_equals_the_batch_metrics_of_the_written_rows(tmp_path, fmu_dir):
+    """summary.json, computed while the rows streamed to disk, against ride_metrics of the CSV rows read
+    back (exact: repr floats): numbers within 1e-12 relative (sums by chunk against sums at once), flags equal."""
+    from suspension_preview.run import run_scenario
+
+    sc = load_scenario(SCENARIOS / "rough_class_e.toml").replace({"simulation.duration": 12.0})
+    run_scenario(sc, tmp_path, fmu_dir)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    for label, csv in (("controlled", "result.csv"), ("passive", "passive.csv")):
+        rows = read_csv(str(tmp_path / csv))
+        assert rows.size == sc.steps + 1
+        assert_metrics_agree(summary[label], ride_metrics({n: rows[n] for n in rows.dtype.names}, sc), 1e-12,
+                             f"{label}.")
+
+
+def test_plots_of_a_run_that_fails_at_step_0_are_marked_incomplete(monkeypatch, tmp_path, fmu_dir):
+    """The FMUs refuse their parameters: no rows. The plots are drawn with complete=False and a title that
+    says INCOMPLETE and how far each run got."""
+    import suspension_preview.fmi.system as system
+    import suspension_preview.plots as plots
+    from suspension_preview.run import run_scenario
+
+    real = system.start_values
+
+    def bad(scenario):
+        params = real(scenario)
+        params["plant"]["vehicle.sprung_mass"] = -1.0
+        return params
+
+    drawn = {}
+    for name in ("time_histories", "acceleration_psd"):
+        def spy(path, *args, _name=name, _real=getattr(plots, name), **kwargs):
+            drawn[_name] = (args[-1], kwargs)
+            return _real(path, *args, **kwargs)
+        monkeypatch.setattr(plots, name, spy)
+    monkeypatch.setattr(system, "start_values", bad)
+    run_scenario(paper_bump(), tmp_path, fmu_dir)
+    for name, (title, kwargs) in drawn.items():
+        assert kwargs["complete"] is False, name
+        assert "INCOMPLETE: controlled no rows, passive no rows of 5 s" in title, name
+        assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def _loaded(scenario, table, key):
@@ -112,7 +162,7 @@ def test_profile_that_ends_early_keeps_partial_results(tmp_path, fmu_dir):
     assert summary["complete"] is False and "ends at 40.0 m" in summary["reason"]
     rows = read_csv(str(out / "result.csv"))
     # 2 s of road, 0.3 s look-ahead: the reading at k needs w1(k + 30) < 200 samples.
-    assert rows.size == 170 == summary["controlled"]["completed_steps"]
+    assert rows.size == 170 == summary["controlled"]["samples"]
 
 
 def test_failed_run_says_it_replaced_earlier_results(tmp_path, fmu_dir, capsys):
@@ -141,7 +191,7 @@ def test_parameter_only_the_fmu_rejects(monkeypatch, tmp_path, fmu_dir):
     report = run_scenario(paper_bump(), tmp_path / "out", fmu_dir)
     assert not report.complete
     assert "vehicle.sprung_mass must be > 0, got -1.0" in report.summary["reason"]
-    assert report.summary["controlled"]["completed_steps"] == 0
+    assert report.summary["controlled"]["samples"] == 0
 
 
 def test_cosim_error_says_which_fmu_failed_where(fmu_dir):
