@@ -80,7 +80,7 @@ def main(argv=None):
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)],
                                capture_output=True)
     short, long = durations[0], durations[-1]
-    for name in codes:
+    for name in codes if long > short else ():
         (rss0, wall0), (rss1, wall1) = results[name, short], results[name, long]
         slope = (rss1 - rss0) / (long - short)
         day = rss1 + slope * (DAY - long)
