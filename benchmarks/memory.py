@@ -82,7 +82,7 @@ def main(argv=None):
     short, long = durations[0], durations[-1]
     for name in codes if long > short else ():
         (rss0, wall0), (rss1, wall1) = results[name, short], results[name, long]
-        slope = (rss1 - rss0) / (long - short)
+        slope = max((rss1 - rss0) / (long - short), 0.0)  # a bound: a falling peak is taken as flat
         day = rss1 + slope * (DAY - long)
         how = "measured" if long >= DAY else f"extrapolated linearly from {short:g} s and {long:g} s"
         print(f"{name}: peak RSS {rss0:.1f} MB at {short:g} s -> {rss1:.1f} MB at {long:g} s "

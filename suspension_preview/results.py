@@ -10,21 +10,13 @@ import numpy as np
 from .signals import COLUMNS
 
 
-def write_csv(path, time, values):
-    """Write ``time`` and :data:`COLUMNS` (missing ones as zeros), one row per sampling instant.
+class CsvWriter:
+    """A result CSV written chunk of rows by chunk of rows: ``time`` and :data:`COLUMNS`.
 
     The format is the one fmpy reads: a header of names, comma-separated ``repr`` floats (which
-    read back exactly), no spaces.
-    """
-    with CsvWriter(path) as writer:
-        writer.write(time, values)
-
-
-class CsvWriter:
-    """A result CSV written row chunk by row chunk, in the format of :func:`write_csv`.
-
-    Rows go to a temporary file beside ``path``; :meth:`close` (or leaving the ``with`` block)
-    moves it into place, so ``path`` holds either the earlier file or every row written.
+    read back exactly), no spaces; one row per sampling instant. Rows go to a temporary file
+    beside ``path``; :meth:`close` (or leaving the ``with`` block) moves it into place, so ``path``
+    holds either the earlier file or every row written.
     """
 
     def __init__(self, path):
