@@ -83,7 +83,7 @@ def time_histories(path, controlled, passive, title, limits=None, complete=True)
             style = _STYLE[label]
             if envelope:
                 t, low, high = trace.envelope(name)
-                ax.fill_between(t, scale * low, scale * high, step="post", lw=0.0, alpha=0.45, label=label,
+                ax.fill_between(t, scale * low, scale * high, lw=0.3, alpha=0.45, label=label,
                                 color=style["color"])
             else:
                 ax.plot(trace.tail("time"), scale * trace.tail(name), lw=1.0 if label == "passive" else 1.1,
