@@ -36,17 +36,18 @@ def measure(code_root, duration, work, fmu_dir):
     scenario.write_text(SCENARIO.format(duration=float(duration)))
     out = work / f"out_{code_root.name}_{duration:g}"
     env = {**os.environ, "PYTHONPATH": str(code_root)}
-    start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "suspension_preview.cli", "run", str(scenario), "--out", str(out),
-                             "--fmu-dir", str(fmu_dir)], cwd=code_root, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - start
+    log = work / f"stderr_{code_root.name}_{duration:g}.txt"
+    with open(log, "w") as err:  # a file, not a pipe: the child never blocks on a full pipe
+        start = time.perf_counter()
+        proc = subprocess.Popen([sys.executable, "-m", "suspension_preview.cli", "run", str(scenario), "--out",
+                                 str(out), "--fmu-dir", str(fmu_dir)], cwd=code_root, env=env,
+                                stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - start
     proc.returncode = os.waitstatus_to_exitcode(status)
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stderr.close()
     if proc.returncode != 0:
-        raise SystemExit(f"{code_root.name} run of {duration:g} s failed ({proc.returncode}): {err.strip()}")
+        raise SystemExit(f"{code_root.name} run of {duration:g} s failed ({proc.returncode}): "
+                         f"{log.read_text().strip()}")
     return usage.ru_maxrss / 1024.0, wall  # ru_maxrss is in KiB on Linux
 
 
