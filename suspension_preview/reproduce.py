@@ -263,7 +263,7 @@ def _figure2(tables, paper, chosen_readings, out_dir, fmu_dir):
             "controlled_peak": peak,
             "reduction_percent": {k: 100.0 * (1.0 - peak[k] / passive_peak[k]) for k in FIGURE2_SIGNALS},
         }
-    plots.time_histories(out_dir / "figure2.png",
+    plots.result_histories(out_dir / "figure2.png",
                          {f"{r.label} (rho4 = {r.control_force_weight:g})": runs[r.name] for r in chosen_readings},
                          passive_run, plots.loop_title("Figure 2, bump at 10 m/s", sc.controller.delay,
                                                        sc.true_delay, sc.controller.preview))

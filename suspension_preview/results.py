@@ -10,23 +10,51 @@ import numpy as np
 from .signals import COLUMNS
 
 
-
-def write_csv(path, time, values, columns=COLUMNS):
-    """Write ``time`` and ``columns`` (default :data:`COLUMNS`; missing ones as zeros), one row per sampling instant.
+class CsvWriter:
+    """A result CSV written chunk of rows by chunk of rows: ``time`` and ``columns`` (default :data:`COLUMNS`).
 
     The format is the one fmpy reads: a header of names, comma-separated ``repr`` floats (which
-    read back exactly), no spaces.
+    read back exactly), no spaces; one row per sampling instant. Rows go to a temporary file
+    beside ``path``; :meth:`close` (or leaving the ``with`` block) moves it into place, so ``path``
+    holds either the earlier file or every row written.
     """
-    data = [np.asarray(time, dtype=float)]
-    for name in columns:
-        data.append(np.asarray(values[name], dtype=float) if name in values else np.zeros(len(time)))
-    table = np.column_stack(data) if len(time) else np.zeros((0, len(columns) + 1))
-    tmp = Path(path).with_suffix(".tmp")
-    with open(tmp, "w", newline="") as f:
-        f.write(",".join(("time", *columns)) + "\n")
-        for row in table:
-            f.write(",".join(repr(float(v)) for v in row) + "\n")
-    os.replace(tmp, path)
+
+    def __init__(self, path, columns=COLUMNS):
+        self.path = Path(path)
+        self.columns = tuple(columns)
+        self.rows = 0
+        self._tmp = self.path.with_suffix(".tmp")
+        self._file = open(self._tmp, "w", newline="")
+        self._file.write(",".join(("time",) + self.columns) + "\n")
+
+    def write(self, time, values):
+        """Append rows: ``time`` (s, 1-D) and ``values`` (name -> 1-D array; missing columns are zeros)."""
+        n = len(time)
+        columns = [np.asarray(time, dtype=float)]
+        for name in self.columns:
+            columns.append(np.asarray(values[name], dtype=float) if name in values else np.zeros(n))
+        if n:
+            # repr of a Python float: the shortest text that reads back exactly.
+            self._file.writelines(",".join(map(repr, row)) + "\n" for row in np.column_stack(columns).tolist())
+        self.rows += n
+
+    def close(self):
+        """Finish the file and move it into place (safe to call twice)."""
+        if not self._file.closed:
+            self._file.close()
+            os.replace(self._tmp, self.path)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def write_csv(path, time, values, columns=COLUMNS):
+    """Write ``time`` and ``columns`` (default :data:`COLUMNS`; missing ones as zeros) at once (see :class:`CsvWriter`)."""
+    with CsvWriter(path, columns) as csv:
+        csv.write(time, values)
 
 
 def write_json(path, data):

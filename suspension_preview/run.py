@@ -6,6 +6,10 @@ Writes into the output folder, as one result set (:mod:`.resultset`): ``result.c
 part-way, or SIGINT or SIGTERM stops the run (at a step boundary), the rows computed so far are still
 written and ``summary.json`` says ``"complete": false`` and why; the passive run is not started
 after an interruption.
+
+The rows are streamed: each co-simulation writes into a :class:`~.stream.RunRecorder`, which
+writes the CSV and keeps the statistics and plot data as the run goes, so memory stays flat
+whatever the duration.
 """
 
 from dataclasses import dataclass
@@ -14,9 +18,9 @@ from pathlib import Path
 from . import interrupts, plots, resultset
 from .fmi.master import CosimError
 from .fmi.system import cosimulate
-from .metrics import reductions, ride_metrics
+from .metrics import reductions
 from .progress import bar as progress_bar
-from .results import write_csv
+from .stream import RunRecorder
 from .summary import design_summary
 
 SUMMARY = "summary.json"
@@ -66,35 +70,36 @@ def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python
 def write_run(scenario, stage, folder, fmu_dir=None, progress=False, ds=None, family="python", loop=None):
     """Co-simulate ``scenario`` and write its files into ``folder`` of the result set ``stage``.
 
-    ``folder`` is the stage's folder or a sub-folder of it (reproduce's ``figure2/``); its
-    ``summary.json`` is sealed with the stage's run id; ``family`` and ``loop`` as for
-    :func:`run_scenario`. Returns the summary.
+    ``folder`` is the stage's folder or a sub-folder of it; its ``summary.json`` is sealed with the
+    stage's run id; ``family`` and ``loop`` as for :func:`run_scenario`. Returns the summary.
     """
     ds = design_summary(scenario) if ds is None else ds
     folder = Path(folder)
     folder.mkdir(exist_ok=True)
     runs, failures = {}, []
-    bar = progress_bar(2 * scenario.steps, scenario.name) if progress else None
+    bar = progress_bar(2 * (scenario.steps + 1), scenario.name) if progress else None
     try:
-        for label, is_passive in (("controlled", False), ("passive", True)):
+        for label, is_passive, csv in (("controlled", False, "result.csv"), ("passive", True, "passive.csv")):
             if interrupts.pending() is not None:  # never start the passive run after an interrupt
                 break
+            runs[label] = recorder = RunRecorder(folder / csv, scenario, scenario.steps + 1)
             try:
-                runs[label] = cosimulate(scenario, fmu_dir, passive=is_passive, progress=bar, family=family, loop=loop)
+                cosimulate(scenario, fmu_dir, passive=is_passive, progress=bar, family=family, loop=loop,
+                           sink=recorder)
             except CosimError as exc:
-                runs[label] = exc.result
                 failures.append(f"{label}: {exc}")
                 if exc.interrupted:
                     break
+            finally:
+                recorder.close()
     finally:
         if bar is not None:
             bar.close()
-    controlled, base = runs.get("controlled"), runs.get("passive")
     if not runs:  # interrupted before the first co-simulation began
         failures.append(f"interrupted by {interrupts.by(interrupts.pending())} before the co-simulation began")
-    for name, result in (("result.csv", controlled), ("passive.csv", base)):
-        if result is not None:
-            write_csv(folder / name, result.time, result.values)
+        runs["controlled"] = RunRecorder(folder / "result.csv", scenario, scenario.steps + 1)
+        runs["controlled"].close()
+    controlled, base = runs["controlled"], runs.get("passive")
 
     summary = {
         "scenario": scenario.name,
@@ -107,19 +112,20 @@ def write_run(scenario, stage, folder, fmu_dir=None, progress=False, ds=None, fa
         "analytic_rms": {"controlled": ds["rms"], "passive": ds["passive_rms"],
                          "note": "steady state on the random road the design assumes"},
     }
-    for label, result in runs.items():
-        if result is not None:
-            summary[label] = {"completed_steps": len(result.time), **ride_metrics(_with_zero_force(result), scenario)}
+    for label, recorder in runs.items():
+        summary[label] = recorder.metrics()
     if "controlled" in summary and "passive" in summary:
         summary["reduction_percent"] = reductions(summary["controlled"], summary["passive"])
 
-    title = f"{scenario.name}: delay {scenario.controller.delay:g} s, preview {scenario.controller.preview:g} s"
-    plots.time_histories(folder / "time_histories.png", controlled, base, title)
-    plots.acceleration_psd(folder / "acceleration_psd.png", controlled, base, scenario.controller.sample_time, title)
+    c = scenario.controller
+    title = (f"{scenario.name}: design delay {c.delay:g} s, plant delay {scenario.true_delay:g} s, "
+             f"preview {c.preview:g} s")
+    if failures:
+        title += "\nINCOMPLETE: " + ", ".join(
+            f"{label} " + (f"to t = {(r.rows - 1) * c.sample_time:g} s" if r.rows else "no rows")
+            for label, r in runs.items()) + f" of {scenario.duration:g} s"
+    plots.time_histories(folder / "time_histories.png", controlled.trace, base and base.trace, title,
+                         limits=plots.limits(scenario.vehicle, summary), complete=not failures)
+    plots.acceleration_psd(folder / "acceleration_psd.png", controlled.psd, base and base.psd, title,
+                           complete=not failures)
     return stage.seal(SUMMARY, summary, folder)
-
-
-def _with_zero_force(result):
-    values = dict(result.values)
-    values.setdefault("control_force", 0.0 * values["body_acceleration"])
-    return values

@@ -16,6 +16,7 @@ solve it once per worker process, and it reports how many designs it solved.
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -184,20 +185,24 @@ def ride_figures(metrics, prefix=""):
 
 
 def _cosim(scenario, fmu_dir):
+    import tempfile
+
     from .fmi.master import CosimError
     from .fmi.system import cosimulate
-    from .metrics import ride_metrics
-    from .run import _with_zero_force
+    from .stream import RunRecorder
 
     out, reasons = {}, []
-    for label, prefix, is_passive in (("controlled", "", False), ("passive", "passive_", True)):
-        try:
-            result = cosimulate(scenario, fmu_dir, passive=is_passive)
-        except CosimError as exc:  # as run: the rows computed so far are judged, and the cell says why
-            result = exc.result
-            reasons.append(f"{label}: {exc}")
-        if result is not None:
-            out.update(ride_figures(ride_metrics(_with_zero_force(result), scenario), prefix))
+    with tempfile.TemporaryDirectory(prefix="suspension_preview_cell_") as tmp:
+        for label, prefix, is_passive in (("controlled", "", False), ("passive", "passive_", True)):
+            recorder = RunRecorder(Path(tmp) / f"{label}.csv", scenario, scenario.steps + 1)  # as run records it
+            try:
+                cosimulate(scenario, fmu_dir, passive=is_passive, sink=recorder)
+            except CosimError as exc:  # as run: the rows computed so far are judged, and the cell says why
+                reasons.append(f"{label}: {exc}")
+            finally:
+                recorder.close()
+            if recorder.rows:
+                out.update(ride_figures(recorder.metrics(), prefix))
     out["complete"] = not reasons
     out["reason"] = "; ".join(reasons)
     return out

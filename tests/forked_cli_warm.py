@@ -12,5 +12,5 @@ from suspension_preview.signals import COLUMNS
 
 _time = 0.01 * np.arange(64)
 _result = Result(_time, {name: np.sin(_time) for name in COLUMNS})
-plots.time_histories(io.BytesIO(), _result, _result, "warm")
+plots.result_histories(io.BytesIO(), _result, _result, "warm")
 plots.acceleration_psd(io.BytesIO(), _result, _result, 0.01, "warm")

@@ -66,8 +66,8 @@ def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay, lookahead)
                                            "controller.lookahead": lookahead})
     assert start_values(sc)["controller"]["controller.lookahead"] is lookahead
     result = cosimulate(sc, fmu_dir)
-    ref = simulate(design(sc))
-    assert result.complete
+    ref = simulate(design(sc), steps=sc.steps + 1)  # the co-simulation's rows include t = duration
+    assert result.complete and result.time[-1] == pytest.approx(3.0, abs=1e-12)
     assert [m for m in result.messages if m[1] == "Warning"] == []  # no dropout, road height as the rate says
     for name in SIGNALS:
         scale = np.abs(ref[name][0]).max()
@@ -78,7 +78,7 @@ def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
     sc = paper.replace({"road.profile": "bump", "road.speed": 10.0, "controller.preview": 0.1, "simulation.duration": 3.0})
     for passive in (False, True):
         result = cosimulate(sc, fmu_dir, passive=passive)
-        ref = simulate(design(sc), passive=passive)
+        ref = simulate(design(sc), steps=sc.steps + 1, passive=passive)
         assert [m for m in result.messages if m[1] == "Warning"] == []
         for name in ("body_acceleration", "suspension_travel", "tire_deflection", "road_height"):
             scale = np.abs(ref[name][0]).max()

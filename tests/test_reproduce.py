@@ -144,8 +144,8 @@ def test_a_failure_part_way_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
 
 
 def test_an_interrupt_in_figure_2_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
-    """SIGINT inside the Figure 2 run (which used to end in a KeyError): the rows done and the partial Figure 2
-    run are one sealed set marked incomplete, and the interruption reaches the caller (the CLI exits 130)."""
+    """SIGINT inside a Figure 2 co-simulation (which used to end in a KeyError): the rows done are one sealed
+    set marked incomplete, and the interruption reaches the caller (the CLI exits 130)."""
     import signal
 
     import suspension_preview.reproduce as rep
@@ -154,23 +154,23 @@ def test_an_interrupt_in_figure_2_keeps_the_rows_done(monkeypatch, tmp_path, fmu
 
     from conftest import signal_in_exchange
 
-    real = rep.write_run
+    real = rep._figure2
 
-    def write_run(*args, **kwargs):
+    def figure2(*args, **kwargs):
         signal_in_exchange(monkeypatch, signal.SIGINT, 100)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(rep, "write_run", write_run)
+    monkeypatch.setattr(rep, "_figure2", figure2)
     out = tmp_path / "partial"
     with pytest.raises(Interrupted) as caught:
         reproduce(out, seeds=4, rows={"table1": [0]}, fmu_dir=fmu_dir)
     assert caught.value.signum == signal.SIGINT
     tables = json.loads((out / "tables.json").read_text())
     assert tables["complete"] is False and tables["reason"] == "interrupted by the user"
-    assert len(tables["table1"]) == 1 and tables["figure2"] is None
-    figure = json.loads((out / "figure2" / "summary.json").read_text())
-    assert figure["complete"] is False and figure["controlled"]["completed_steps"] == 101 and "passive" not in figure
-    assert check(out) == [] and figure["run_id"] == json.loads((out / "manifest.json").read_text())["run_id"]
+    assert tables["figure2"] is None
+    for reading in tables["readings"].values():
+        assert len(reading["table1"]) == 1 and reading["figure2"] is None
+    assert check(out) == []
 
 
 def test_the_cli_exits_128_plus_the_signal(monkeypatch, capsys):

@@ -54,6 +54,16 @@ def bump_run(fmu_dir, tmp_path_factory):
     return out
 
 
+def assert_same_results(a, b):
+    """The result sets in folders ``a`` and ``b`` are the same bit for bit but for their run ids: the CSVs
+    byte for byte, ``summary.json`` key for key (its ``files`` checksums included)."""
+    for name in ("result.csv", "passive.csv"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    summaries = [json.loads((folder / "summary.json").read_text()) for folder in (a, b)]
+    assert summaries[0].pop("run_id") != summaries[1].pop("run_id")
+    assert summaries[0] == summaries[1]
+
+
 def read_rows(path):
     """A result CSV as a header and a float array."""
     with open(path) as f:
@@ -210,7 +220,7 @@ def test_ecos_runs_the_ssp(fmu_dir, bump_run, ecos, tmp_path, proxyfmu):
     np.testing.assert_allclose(time, 0.01 * np.arange(501), rtol=0, atol=1e-9)
     for name, values in (("body_acceleration", acceleration), ("control_command", command)):
         expected = column(bump_run / "result.csv", name)
-        np.testing.assert_allclose(values[:500], expected, rtol=0, atol=1e-6 * max(1.0, np.abs(expected).max()),
+        np.testing.assert_allclose(values, expected, rtol=0, atol=1e-6 * max(1.0, np.abs(expected).max()),
                                    err_msg=name)
 
 
@@ -218,8 +228,7 @@ def test_ecos_runs_the_ssp(fmu_dir, bump_run, ecos, tmp_path, proxyfmu):
 
 def test_run_system_equals_run_bit_for_bit(bump_ssp, bump_run, tmp_path, capsys):
     assert main(["run", "--system", str(bump_ssp), "--out", str(tmp_path)]) == 0
-    for name in ("result.csv", "passive.csv", "summary.json"):
-        assert (tmp_path / name).read_bytes() == (bump_run / name).read_bytes(), name
+    assert_same_results(tmp_path, bump_run)
     assert capsys.readouterr().out.startswith(f"paper_bump: 500 steps of 0.01 s, results in {tmp_path}")
 
 
@@ -267,7 +276,7 @@ def test_another_plant_mapped_in_the_ssd_equals_the_core(fmu_dir, tmp_path):
     out = tmp_path / "out"
     assert main(["run", "--system", str(path), "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["result.csv", "summary.json"]
-    ref = simulate(design(sc))
+    ref = simulate(design(sc), steps=sc.steps + 1)  # the rows include t = duration
     header, _ = read_rows(out / "result.csv")
     assert n["body_acceleration"] in header and "body_acceleration" not in header
     for name in ("body_acceleration", "suspension_travel", "tire_deflection", "control_command", "control_force",
@@ -410,8 +419,7 @@ def test_the_native_loop_as_an_ssp_equals_run_with_the_native_fmus(native_dir, t
             assert any(n.startswith("sources/") for n in zipfile.ZipFile(fmu).namelist())  # a native FMU
     assert main(["run", "--system", str(path), "--out", str(tmp_path / "system")]) == 0
     assert main(["run", "--fmus", "native", "--fmu-dir", str(native_dir), "--out", str(tmp_path / "run")]) == 0
-    for name in ("result.csv", "passive.csv", "summary.json"):
-        assert (tmp_path / "system" / name).read_bytes() == (tmp_path / "run" / name).read_bytes(), name
+    assert_same_results(tmp_path / "system", tmp_path / "run")
     capsys.readouterr()
 
 

@@ -32,9 +32,12 @@ class Loop:
     connections: list = None
 
 
-def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False, family="python", loop=None):
+def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False, family="python", loop=None,
+               sink=None):
     """Co-simulate ``scenario`` with the FMUs of ``family`` (built into ``fmu_dir`` if missing or
-    stale), or with ``loop``'s FMUs, parameter values and connections.
+    stale), or with ``loop``'s FMUs, parameter values and connections. The rows, at ``t_0 .. t_steps``
+    (``steps + 1``, the stop time included), go to ``sink`` as the run goes if one is given (see
+    :meth:`~.master.Master.run`).
 
     ``passive`` leaves the controller out: the plant's command input stays 0. Returns a
     :class:`~.master.Result`; raises :class:`~.master.CosimError` (with the partial result) if an
@@ -48,4 +51,4 @@ def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False
         c for c in loop.connections if c[0][0] in names and c[1][0] in names]
     with interrupts.deferred(), Master({n: loop.paths[n] for n in names}, scenario.controller.sample_time,
                                        {n: loop.parameters[n] for n in names}, connections) as master:
-        return master.run(scenario.steps if steps is None else steps, progress=progress)
+        return master.run(scenario.steps if steps is None else steps, progress=progress, sink=sink)
