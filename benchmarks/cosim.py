@@ -19,7 +19,7 @@ from fmu_step import build_empty  # noqa: E402
 from suspension_preview import Scenario  # noqa: E402
 from suspension_preview.fmi.build import build_all  # noqa: E402
 from suspension_preview.fmi.master import Master  # noqa: E402
-from suspension_preview.fmi.system import fmu_parameters  # noqa: E402
+from suspension_preview.fmi.parameters import start_values  # noqa: E402
 
 
 def timed(fmus, parameters, steps):
@@ -36,7 +36,7 @@ def main(repeat=5):
     with tempfile.TemporaryDirectory() as tmp:
         ours = build_all(Path(tmp) / "fmu")
         empty = {name: build_empty(f"empty_{name}", Path(tmp) / "empty") for name in ("controller", "plant", "road")}
-        params = fmu_parameters(sc)
+        params = start_values(sc)
         best_ours = best_empty = float("inf")
         for _ in range(repeat):
             t = timed(ours, params, steps) + timed({n: ours[n] for n in ("road", "plant")},

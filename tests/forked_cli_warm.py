@@ -2,15 +2,21 @@
 drawn once so that forked runs find matplotlib's caches filled."""
 
 import io
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
 import forked_cli  # noqa: F401  (imported here to be inherited by the forks)
 from suspension_preview import cli, plots  # noqa: F401
-from suspension_preview.fmi.master import Result
+from suspension_preview.scenario import Scenario
 from suspension_preview.signals import COLUMNS
+from suspension_preview.stream import RunRecorder
 
 _time = 0.01 * np.arange(64)
-_result = Result(_time, {name: np.sin(_time) for name in COLUMNS})
-plots.result_histories(io.BytesIO(), _result, _result, "warm")
-plots.acceleration_psd(io.BytesIO(), _result, _result, 0.01, "warm")
+with tempfile.TemporaryDirectory() as _tmp:
+    _recorder = RunRecorder(Path(_tmp) / "warm.csv", Scenario(), len(_time))
+    _recorder.write(_time, {name: np.sin(_time) for name in COLUMNS})
+    _recorder.close()
+plots.time_histories(io.BytesIO(), _recorder.trace, _recorder.trace, "warm")
+plots.acceleration_psd(io.BytesIO(), _recorder.psd, _recorder.psd, "warm")

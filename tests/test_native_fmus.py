@@ -327,7 +327,7 @@ def test_c_host_runs_the_loop_without_python_20_times(unzipped, host, native_dir
     with Master(paths, 0.01, start_values(scenario)) as master:
         result = master.run(scenario.steps)
     for i, (fmu, name) in enumerate(LOGGED):
-        reference = result[name]
+        reference = result[name][:scenario.steps]  # the master also records the state at the stop time
         np.testing.assert_allclose(first[:, 1 + i], reference, rtol=0, atol=1e-12 * np.max(np.abs(reference)),
                                    err_msg=name)
     assert np.std(first[:, 1]) > 10.0
