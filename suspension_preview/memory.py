@@ -13,9 +13,11 @@ LIMIT = 8e9
 
 #: Bytes per augmented dimension squared: the closed-loop analysis holds a few (2n x 2n) matrices.
 DESIGN_BYTES_PER_N2 = 256
-#: Bytes per step of a ``run``: both runs' logged rows (2 x 13 values), the CSV table (14), the plot
-#: lines (7 lines of x and y) and the metrics' temporaries; 480 B a step are measured.
-RUN_BYTES_PER_STEP = 512
+#: Bytes a ``run`` holds beyond the design, whatever its duration: the rows are streamed (chunks of
+#: 4096 rows to the CSV, running statistics, the Welch segments, the plot envelope and its last 10 s,
+#: the road's blocks), so this is a fixed budget. ``benchmarks/memory.py`` measures the whole process
+#: (libraries and FMUs included) flat at about 167 MB from 3600 s to 14,400 s of simulated time.
+RUN_BYTES = 64e6
 #: Bytes per seed and step of a batched simulation: 10 logged signals, the sensor, look-ahead and
 #: road samples, and one temporary for each peak.
 BATCH_BYTES_PER_SAMPLE = 136
@@ -73,7 +75,7 @@ def check_design(scenario):
 
 def run_bytes(scenario):
     """Memory a ``run`` of ``scenario`` takes beyond the libraries and the FMUs (bytes)."""
-    return design_bytes(_dimension(scenario)) + RUN_BYTES_PER_STEP * scenario.steps
+    return design_bytes(_dimension(scenario)) + RUN_BYTES
 
 
 def check_run(scenario):

@@ -38,9 +38,6 @@ CASES = [
      "controller.sample_time must be >= 1e-05, got 1e-07"),
     ("huge duration", {"s.toml": "[simulation]\nduration = 1e9\n"}, ["run", "s.toml"],
      "simulation.duration must be <= 1e+06, got 1000000000.0"),
-    ("run out of memory", {"s.toml": "[simulation]\nduration = 1e6\n"}, ["run", "s.toml", "--out", "o"],
-     "simulation.duration = 1000000.0 s (100000000 samples of 0.01 s): the run would take about 51 GB of memory, "
-     "over the limit of 8 GB"),
     ("reproduce out of memory", {}, ["reproduce", "--seeds", "100000000", "--out", "o"],
      "--seeds = 100000000: 100000000 runs of 1000 samples at once would take about 14 TB of memory"),
     ("long missing path", {}, ["run", "x" * 5000 + ".toml"], "(5005 characters)"),
@@ -74,10 +71,17 @@ def test_user_error_is_one_line_and_leaves_nothing(tmp_path, monkeypatch, capsys
     assert _files(tmp_path) == before  # nothing created (no output folder, no lock, no FMUs)
 
 
+def test_a_run_needs_the_same_memory_whatever_its_duration():
+    """Rows are streamed: a 1e6 s run is planned with the memory of a 10 s one (the design's and a fixed budget)."""
+    short, long = (Scenario().replace({"simulation.duration": d}) for d in (10.0, 1e6))
+    assert memory.run_bytes(long) == memory.run_bytes(short) == memory.design_bytes(40) + memory.RUN_BYTES
+    memory.check_run(long)  # under the limit
+
+
 def test_the_memory_available_is_checked_too(monkeypatch):
     monkeypatch.setattr(memory, "available", lambda: 10e6)
     with pytest.raises(ParameterError, match=r"^simulation\.duration = 300\.0 s \(30000 samples of 0\.01 s\): the "
-                                             r"run would take about 16 MB of memory, over the 10 MB available "
+                                             r"run would take about 64 MB of memory, over the 10 MB available "
                                              r"\(limit 8 GB\)$"):
         memory.check_run(Scenario().replace({"simulation.duration": 300.0}))
     monkeypatch.setattr(memory, "available", lambda: None)  # a system that does not say: the limit alone
