@@ -686,3 +686,32 @@ def test_run_with_either_family_writes_the_same_files(fmu_dir, native_dir, tmp_p
         return {k: keys(v) for k, v in tree.items()} if isinstance(tree, dict) else None
     summaries = [json.loads((tmp_path / f / "summary.json").read_text()) for f in ("python", "native")]
     assert keys(summaries[0]) == keys(summaries[1]) and summaries[1]["complete"]
+
+
+def _native_plant_log(native_dir, heights, rates):
+    """The native plant's logged road-height warnings after stepping on ``heights`` and ``rates``."""
+    inst = FmuInstance(native.native_paths(native_dir)["plant"], "road_check")
+    try:
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.slave.exitInitializationMode()
+        vrs = [inst.vr("road_height"), inst.vr("road_rate")]
+        for k, (height, rate) in enumerate(zip(heights, rates)):
+            inst.slave.setReal(vrs, [float(height), float(rate)])
+            inst.slave.doStep(k * 0.01, 0.01)
+        return [m[2] for m in inst.messages if "road_height" in m[2]]
+    finally:
+        inst.free()
+
+
+def test_native_plant_checks_road_height_against_road_rate_as_the_twin(native_dir):
+    """The inputs of the Python plant's tests: a 5 cm step fed as a height only is reported once, at
+    t = 0.1 s; the road's own heights and rates are not; a micrometre more is."""
+    logged = _native_plant_log(native_dir, np.where(np.arange(40) >= 10, 0.05, 0.0), np.zeros(40))
+    assert len(logged) == 1 and "t=0.1 s" in logged[0] and "moved by 0.05 m" in logged[0], logged
+    rng = np.random.default_rng(4)
+    rates = rng.standard_normal(300) * 3.0
+    heights = 5.0 + np.concatenate([[0.0], np.cumsum(0.01 * rates)])
+    assert _native_plant_log(native_dir, heights[:-1], rates[:-1]) == []
+    heights[150:] += 1e-6
+    assert len(_native_plant_log(native_dir, heights[:-1], rates[:-1])) == 1

@@ -10,13 +10,10 @@
 #include "fmu_config.h"
 #include "fmu_models.h"
 
-/* The road height must follow the road rate: z0(k+1) = z0(k) + Ts w1(k) within this fraction of
- * (1 m + max |z0|), else a warning is logged once (the dynamics follow road_rate only). */
-#define ROAD_HEIGHT_TOLERANCE 1e-9
-
 typedef struct plant_model {
     sp_quarter_car_plant plant;
-    double road[2];    /* road_height and road_rate of the previous step */
+    double road[2];    /* road_height and road_rate of the previous step: z0(k+1) = z0(k) + Ts w1(k)
+                        * within FMU_ROAD_HEIGHT_TOLERANCE (1 m + max |z0|), else one warning */
     int has_road;      /* road[] holds a step's inputs */
     int road_warned;   /* the road-height warning was logged */
 } plant_model;
@@ -83,7 +80,7 @@ static fmu_model_status step(void *model, const fmu_value *v, fmu_text *message)
     if (m->has_road && !m->road_warned) {
         const double gap = height - m->road[0] - ts * m->road[1];
         const double scale = 1.0 + fmax(fabs(height), fabs(m->road[0]));
-        if (fabs(gap) > ROAD_HEIGHT_TOLERANCE * scale) {
+        if (fabs(gap) > FMU_ROAD_HEIGHT_TOLERANCE * scale) {  /* plant.ROAD_HEIGHT_TOLERANCE */
             m->road_warned = 1;
             fmu_text_clear(message);
             fmu_text_append(message, "t=");

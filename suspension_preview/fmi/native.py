@@ -30,6 +30,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..errors import FmuBuildError, ParameterError
+from ..plant import ROAD_HEIGHT_TOLERANCE
 from ..road import MAX_ROAD_HEIGHT
 from ..scenario import MAX_AUGMENTED_DIMENSION, PARAMETERS, RoadSettings
 from ..schema import Choice, Flag, Number, Same, Seed, Text
@@ -185,6 +186,7 @@ def config_header(fmu):
               f"#define FMU_MAX_AUGMENTED_DIMENSION {MAX_AUGMENTED_DIMENSION}",
               f"#define FMU_MAX_ROAD_HEIGHT {_c_real(MAX_ROAD_HEIGHT)}",
               f"#define FMU_MAX_ROAD_HEIGHT_TEXT \"{MAX_ROAD_HEIGHT:g}\"",
+              f"#define FMU_ROAD_HEIGHT_TOLERANCE {_c_real(ROAD_HEIGHT_TOLERANCE)}",
               f"#define FMU_PATH_SIZE {PATH_SIZE}", "", "#endif", ""]
     return "\n".join(lines)
 
