@@ -10,6 +10,7 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 class EmptySlave(Fmi2Slave):
     INPUTS = ()
     OUTPUTS = ()
+    CALCULATED = ()  # no calculated parameters (the build reads the attribute of every FMU class)
     DEPENDENCIES = {}
 
     def __init__(self, **kwargs):
