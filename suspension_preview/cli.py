@@ -94,6 +94,9 @@ def _parser():
     p.add_argument("--system", metavar="FILE.ssp",
                    help="run an SSP 1.0 system instead (connections and parameter values from the file); "
                         "for the project's own loop the same files as run on its scenario")
+    p.add_argument("--real-time", nargs="?", const="1", metavar="FACTOR",
+                   help="pace the controlled run on the wall clock, FACTOR simulated seconds per second "
+                        "(default 1); summary.json gains the achieved factor, the overruns and the step latencies")
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's Tables 1-4 and Figure 2",
@@ -184,21 +187,21 @@ def _run(args):
     from .run import run_scenario
     from .scenario import paper_bump
 
+    real_time = _real_time_factor(args.real_time)
     if args.system:
-        from .errors import ParameterError
         from .system_run import run_system
 
         if args.scenario:
             raise ParameterError(f"give a scenario or --system, not both (got {args.scenario} and {args.system})")
-        report = run_system(args.system, args.out, progress=True)
+        report = run_system(args.system, args.out, progress=True, real_time=real_time)
     else:
         scenario = _load(args, paper_bump)
         report = run_scenario(scenario, Path(args.out) if args.out else Path("results") / scenario.name,
-                              _fmu_dir(args), progress=True, family=args.fmus)
+                              _fmu_dir(args), progress=True, family=args.fmus, real_time=real_time)
     out, s = report.out_dir, report.summary
-    warnings = _warnings(s)
+    warnings, paced = _warnings(s), _real_time_lines(s.get("real_time"))
     if not report.complete:
-        for line in warnings:
+        for line in warnings + paced:
             print(line)
         print(f"suspension-preview run: incomplete: {s['reason']}", file=sys.stderr)
         print(f"partial results written to {out}"
@@ -212,6 +215,8 @@ def _run(args):
     if "controlled" not in s:  # an SSP system that is not the project's loop
         print(f"{s['system']}: {s['steps']} steps of {s['step_size']:g} s, results in {out}: result.csv and "
               f"summary.json only, as it is not the project's loop ({s['not_the_loop']})")
+        for line in paced:
+            print(line)
         return 0
     c, p = s["controlled"], s["passive"]
     print(f"{s['scenario']}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
@@ -225,9 +230,41 @@ def _run(args):
     print(REDUCTION_NOTE)
     print(f"ISO 2631-1 weighted RMS body acceleration: {comfort[0]} "
           f"{SIGNALS['body_acceleration'].label} controlled, {comfort[1]} passive")
-    for line in warnings or ["within the rattle space, no tire lift-off"]:
+    for line in (warnings or ["within the rattle space, no tire lift-off"]) + paced:
         print(line)
     return 0
+
+
+def _real_time_factor(text):
+    """``--real-time``'s factor (None when not given); a clear error unless a finite number > 0."""
+    if text is None:
+        return None
+    try:
+        factor = float(text)
+    except ValueError:
+        factor = None
+    if factor is None or not (math.isfinite(factor) and factor > 0):
+        raise ParameterError(f"--real-time must be a finite number > 0 (simulated seconds per wall-clock second), "
+                             f"got {text!r}")
+    return factor
+
+
+def _real_time_lines(figures):
+    """The paced run in a line, and a warning if it fell behind."""
+    if figures is None:
+        return []
+    step = figures["latency"]["macro_step"]
+    if step["max"] is None:
+        return ["real time: no step was run"]
+    share = step["fraction_of_sample_time"]
+    lines = [f"real time: factor {figures['achieved_factor']:.4f} achieved ({figures['factor']:g} asked), "
+             f"{figures['overruns']} overruns in {figures['steps']} steps; macro step p50 {step['p50'] * 1e3:.3g} ms, "
+             f"p99.9 {step['p99.9'] * 1e3:.3g} ms, max {step['max'] * 1e3:.3g} ms "
+             f"({100 * share['max']:.3g} % of the sample time)"]
+    if figures["overruns"]:
+        lines.append(f"warning: real time: the run fell behind: {figures['overruns']} of {figures['steps']} steps "
+                     f"finished after their slot, the worst by {figures['worst_lateness'] * 1e3:.3g} ms")
+    return lines
 
 
 def _export(args):

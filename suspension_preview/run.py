@@ -47,12 +47,14 @@ class RunReport:
         return self.summary["complete"]
 
 
-def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python", loop=None):
+def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python", loop=None, real_time=None):
     """Run ``scenario`` controlled and passive through the FMUs of ``family`` ("python" or
     "native", built into ``fmu_dir`` or the family's default folder); write the results to ``out_dir``.
 
     ``loop`` (a :class:`~.fmi.system.Loop`, e.g. an SSP's) gives the FMUs, their parameter values
-    and connections instead of the ones built into ``fmu_dir``. Returns a :class:`RunReport`.
+    and connections instead of the ones built into ``fmu_dir``. ``real_time``: a factor > 0 paces
+    the controlled run on the wall clock (the passive reference after it runs unpaced); its figures
+    go to the summary's ``real_time``. Returns a :class:`RunReport`.
     Scenario errors, a memory need over the limit, and an output folder that is in use or holds
     other files raise before anything is written.
     """
@@ -63,35 +65,40 @@ def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python
     out_dir = Path(out_dir)
     with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
         replaced = any((out_dir / name).exists() for name in OUTPUTS)
-        summary = write_run(scenario, stage, stage.path, fmu_dir, progress, ds, family, loop)
+        summary = write_run(scenario, stage, stage.path, fmu_dir, progress, ds, family, loop, real_time)
     return RunReport(out_dir, summary, replaced, deferral.signum is not None, deferral.signum)
 
 
-def write_run(scenario, stage, folder, fmu_dir=None, progress=False, ds=None, family="python", loop=None):
+def write_run(scenario, stage, folder, fmu_dir=None, progress=False, ds=None, family="python", loop=None,
+              real_time=None):
     """Co-simulate ``scenario`` and write its files into ``folder`` of the result set ``stage``.
 
     ``folder`` is the stage's folder or a sub-folder of it; its ``summary.json`` is sealed with the
-    stage's run id; ``family`` and ``loop`` as for :func:`run_scenario`. Returns the summary.
+    stage's run id; ``family``, ``loop`` and ``real_time`` as for :func:`run_scenario`. Returns the summary.
     """
     ds = design_summary(scenario) if ds is None else ds
     folder = Path(folder)
     folder.mkdir(exist_ok=True)
-    runs, failures = {}, []
+    runs, failures, paced = {}, [], None
     bar = progress_bar(2 * (scenario.steps + 1), scenario.name) if progress else None
     try:
         for label, is_passive, csv in (("controlled", False, "result.csv"), ("passive", True, "passive.csv")):
             if interrupts.pending() is not None:  # never start the passive run after an interrupt
                 break
             runs[label] = recorder = RunRecorder(folder / csv, scenario, scenario.steps + 1)
+            pace, result = (None if is_passive else real_time), None
             try:
-                cosimulate(scenario, fmu_dir, passive=is_passive, progress=bar, family=family, loop=loop,
-                           sink=recorder)
+                result = cosimulate(scenario, fmu_dir, passive=is_passive, progress=bar, family=family, loop=loop,
+                                    sink=recorder, real_time=pace)
             except CosimError as exc:
                 failures.append(f"{label}: {exc}")
+                result = exc.result
                 if exc.interrupted:
                     break
             finally:
                 recorder.close()
+                if pace is not None and result is not None:
+                    paced = result.real_time
     finally:
         if bar is not None:
             bar.close()
@@ -112,6 +119,8 @@ def write_run(scenario, stage, folder, fmu_dir=None, progress=False, ds=None, fa
         "analytic_rms": {"controlled": ds["rms"], "passive": ds["passive_rms"],
                          "note": "steady state on the random road the design assumes"},
     }
+    if real_time is not None:
+        summary["real_time"] = paced
     for label, recorder in runs.items():
         summary[label] = recorder.metrics()
     if "controlled" in summary and "passive" in summary:

@@ -37,11 +37,12 @@ MISSING = {
 }
 
 
-def run_system(path, out_dir=None, progress=False):
+def run_system(path, out_dir=None, progress=False, real_time=None):
     """Run the SSP at ``path`` with the master; write the results to ``out_dir``.
 
     ``out_dir`` defaults to ``results/<scenario>`` for the project's loop, ``results/<file stem>``
-    otherwise. Returns a :class:`~.run.RunReport`. Raises :class:`~.errors.SspError` (and
+    otherwise. ``real_time``: pace the run on the wall clock at this factor (for the project's loop,
+    its controlled run; see :func:`~.run.run_scenario`). Returns a :class:`~.run.RunReport`. Raises :class:`~.errors.SspError` (and
     :class:`~.errors.ParameterError` for a parameter value the loop's FMUs would refuse) before
     anything is written.
     """
@@ -50,11 +51,11 @@ def run_system(path, out_dir=None, progress=False):
         default = scenario.name if scenario is not None else system.path.stem
         out_dir = Path(out_dir) if out_dir else Path("results") / default
         if loop is not None:
-            return run_scenario(scenario, out_dir, progress=progress, loop=loop)
-        return _run_other(system, out_dir, why, progress)
+            return run_scenario(scenario, out_dir, progress=progress, loop=loop, real_time=real_time)
+        return _run_other(system, out_dir, why, progress, real_time)
 
 
-def _run_other(system, out_dir, why, progress):
+def _run_other(system, out_dir, why, progress, real_time):
     where = shown_name(system.path.name)
     try:
         master = Master(system.fmus, system.step_size, system.parameters, system.connections)
@@ -66,7 +67,7 @@ def _run_other(system, out_dir, why, progress):
     failure, interrupted = "", False
     with master:
         try:
-            result = master.run(system.steps, system.start_time, progress=progress)
+            result = master.run(system.steps, system.start_time, progress=progress, real_time=real_time)
         except CosimError as exc:
             result, failure, interrupted = exc.result, str(exc), exc.interrupted
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -87,6 +88,8 @@ def _run_other(system, out_dir, why, progress):
         "signals": {name: _peak_rms(values) for name, values in result.values.items()},
         "missing": MISSING,
     }
+    if real_time is not None:
+        summary["real_time"] = result.real_time
     write_json(out_dir / "summary.json", summary)
     return RunReport(out_dir, summary, replaced, interrupted)
 

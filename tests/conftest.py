@@ -84,10 +84,10 @@ def signal_in_exchange(monkeypatch, signum, at):
 
     real, calls = master.Master._exchange, []
 
-    def exchange(self, values):
+    def exchange(self):
         calls.append(None)
         if len(calls) == at + 1:  # call 0 is the initial exchange, call k that of step k
             os.kill(os.getpid(), signum)
-        return real(self, values)
+        return real(self)
 
     monkeypatch.setattr(master.Master, "_exchange", exchange)

@@ -258,7 +258,7 @@ def renamed_plant(fmu, out):
 def test_another_plant_mapped_in_the_ssd_equals_the_core(fmu_dir, tmp_path):
     """The SSD maps the controller and the road onto a plant with other variable names: connections come
     from the file, and the run equals the core's discrete simulation (1e-12 of each signal's scale, as
-    the other FMU-against-core tests)."""
+    the other FMU-against-core tests). It is paced at 4x real time: the summary says so, the rows are the same."""
     sc = paper_bump().replace({"simulation.duration": 2.0})
     paths = fmu_paths(fmu_dir)
     plant = renamed_plant(paths["plant"], tmp_path / "OtherPlant.fmu")
@@ -274,7 +274,7 @@ def test_another_plant_mapped_in_the_ssd_equals_the_core(fmu_dir, tmp_path):
                      parameters, name="OtherPlantLoop", parameter_set=sc.name, start_time=0.0, stop_time=2.0,
                      step_size=0.01, connections=connections)
     out = tmp_path / "out"
-    assert main(["run", "--system", str(path), "--out", str(out)]) == 0
+    assert main(["run", "--system", str(path), "--out", str(out), "--real-time", "4"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["result.csv", "summary.json"]
     ref = simulate(design(sc), steps=sc.steps + 1)  # the rows include t = duration
     header, _ = read_rows(out / "result.csv")
@@ -289,6 +289,10 @@ def test_another_plant_mapped_in_the_ssd_equals_the_core(fmu_dir, tmp_path):
     assert "passive.csv" in summary["missing"]
     peak = np.abs(ref["body_acceleration"][0]).max()
     assert summary["signals"][n["body_acceleration"]]["peak"] == pytest.approx(peak, rel=1e-12)
+    paced = summary["real_time"]
+    assert (paced["factor"], paced["steps"]) == (4.0, sc.steps)
+    assert paced["wall_time"] == pytest.approx(2.0 / 4, rel=0.02)
+    assert set(paced["latency"]) == {"exchange", "road", "controller", "plant", "macro_step"}
 
 
 def test_a_system_that_fails_part_way_keeps_its_rows(bump_ssp, tmp_path, capsys):

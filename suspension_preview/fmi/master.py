@@ -5,7 +5,11 @@
 * At every communication point the outputs are read in an order derived from the FMUs' declared
   output dependencies, and each value is set into the inputs it feeds before any output that
   depends on them is read; a cycle of direct dependencies (an algebraic loop) is an error that
-  names the variables. The same exchange runs once in initialization mode.
+  names the variables. The same exchange runs once in initialization mode. It is planned once,
+  as a fixed list of fmi2GetReal/fmi2SetReal calls on preallocated buffers, made straight into the
+  FMUs' functions (the step loop's Python cost is what a native loop's speed is bounded by).
+* ``run(real_time=FACTOR)`` paces the steps on the wall clock and measures their latencies
+  (:mod:`.pacing`).
 * SIGINT and SIGTERM are deferred while FMU code runs (:mod:`..interrupts`) and stop the run at
   the next step boundary, never inside an FMU call.
 * Rows are recorded at ``t_0 .. t_N`` (``steps + 1`` of them: the state at the stop time too, as
@@ -19,9 +23,11 @@ With the project's FMUs, which follow the timing contract (README, "The FMUs"), 
 equals the core's discrete simulator to rounding.
 """
 
+import gc
 import math
 import shutil
-from ctypes import c_void_p
+from contextlib import contextmanager
+from ctypes import c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +37,7 @@ from ..errors import (AlgebraicLoopError, CosimError, CosimInterrupted, Paramete
 from .. import interrupts
 from ..progress import bar as progress_bar
 from . import exit_guard
+from .pacing import Pacer
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
@@ -41,6 +48,7 @@ class Result:
 
     ``complete`` is False when the run stopped early; ``reason`` then says why. ``rows`` counts the
     rows recorded; a run streamed into a sink of its own holds none of them here (``time`` empty).
+    ``real_time``: a paced run's figures (:meth:`.pacing.Pacer.summary`), else None.
     """
 
     time: np.ndarray
@@ -49,6 +57,7 @@ class Result:
     reason: str = ""
     messages: list = field(default_factory=list)
     rows: int = None
+    real_time: dict = None
 
     def __post_init__(self):
         if self.rows is None:
@@ -171,6 +180,47 @@ class FmuInstance:
                 shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
 
+class _Call:
+    """One fmi2GetReal or fmi2SetReal of an instance on fixed value references and a fixed buffer.
+
+    A set copies its ``sources`` (``(buffer, index)`` of the values read before it) into its buffer
+    first. The call goes straight to the FMU's function with arguments converted once, not through
+    fmpy's wrapper, which builds the arrays anew on every call; a status above Warning raises
+    fmpy's :class:`FMICallException`, as the wrapper does.
+    """
+
+    __slots__ = ("function", "name", "arguments", "values", "sources")
+
+    def __init__(self, instance, name, vrs, sources=()):
+        self.function, self.name = _function(instance.slave, name), name
+        self.values = (c_double * len(vrs))()
+        self.arguments = (c_void_p(instance.slave.component), (c_uint * len(vrs))(*vrs), c_size_t(len(vrs)),
+                          self.values)
+        self.sources = tuple(sources)
+
+    def __call__(self):
+        values = self.values
+        for j, (buffer, i) in enumerate(self.sources):
+            values[j] = buffer[i]
+        status = self.function(*self.arguments)
+        if status > 1:
+            raise _call_error(self.name, status)
+
+
+def _function(slave, name):
+    """The FMU's function ``name`` as an object of its own (``dll[name]`` is new: fmpy's prototype is
+    untouched), returning an int status; its arguments must be ctypes objects of the right types."""
+    function = slave.dll[name]
+    function.restype = c_int
+    return function
+
+
+def _call_error(name, status):
+    from fmpy.fmi1 import FMICallException
+
+    return FMICallException(function=name, status=status)
+
+
 class Master:
     """Fixed-step master for a set of FMUs.
 
@@ -258,31 +308,44 @@ class Master:
                 self._schedule[-1][1].append(out)
             else:
                 self._schedule.append((name, [out]))
-        self._schedule = [(name, [self.instances[name].vr(o) for o in outs], outs) for name, outs in self._schedule]
-        self._targets = {}
+        targets = {}
         for src, (dst, inp) in self.connections:
             if self.instances[src[0]].variables[src[1]].type == "Real":
-                self._targets.setdefault(src, []).append((dst, self.instances[dst].vr(inp)))
+                targets.setdefault(src, []).append((dst, self.instances[dst].vr(inp)))
+        self._compile(self._schedule, targets)
 
-    def _exchange(self, values):
-        """Read every output in dependency order, setting connected inputs on the way."""
-        pending = {}  # instance -> ([vrs], [values]) to set before it is next read or stepped
-        for name, vrs, outs in self._schedule:
+    def _compile(self, schedule, targets):
+        """The exchange as a fixed list of fmi2GetReal/fmi2SetReal calls on preallocated buffers.
+
+        Each instance's inputs are set just before it is next read (or, at the end, before it is
+        stepped); a value read lands in its call's buffer and is copied from there into the buffers
+        of the sets it feeds. ``self._slots`` says where each output's latest value is.
+        """
+        self._calls, self._slots, pending = [], {}, {}
+        for name, outs in schedule:
             if name in pending:
-                p_vrs, p_vals = pending.pop(name)
-                self.instances[name].slave.setReal(p_vrs, p_vals)
-            got = self.instances[name].slave.getReal(vrs)
-            for out, value in zip(outs, got):
-                values[(name, out)] = value
-                for dst, vr in self._targets.get((name, out), ()):
-                    p_vrs, p_vals = pending.setdefault(dst, ([], []))
-                    p_vrs.append(vr)
-                    p_vals.append(value)
-        for name, (p_vrs, p_vals) in pending.items():
-            self.instances[name].slave.setReal(p_vrs, p_vals)
+                self._calls.append(_Call(self.instances[name], "fmi2SetReal", *zip(*pending.pop(name))))
+            call = _Call(self.instances[name], "fmi2GetReal", [self.instances[name].vr(o) for o in outs])
+            self._calls.append(call)
+            for i, out in enumerate(outs):
+                self._slots[(name, out)] = (call.values, i)
+                for dst, vr in targets.get((name, out), ()):
+                    pending.setdefault(dst, []).append((vr, (call.values, i)))
+        for name, sets in pending.items():
+            self._calls.append(_Call(self.instances[name], "fmi2SetReal", *zip(*sets)))
+        for key in self.log_variables:  # logged variables that feed nothing: read them last
+            if key not in self._slots:
+                call = _Call(self.instances[key[0]], "fmi2GetReal", [self.instances[key[0]].vr(key[1])])
+                self._calls.append(call)
+                self._slots[key] = (call.values, 0)
+
+    def _exchange(self):
+        """Read every output in dependency order, setting connected inputs on the way."""
+        for call in self._calls:
+            call()
 
     # --- running -------------------------------------------------------------------------------
-    def run(self, steps, start_time=0.0, progress=False, sink=None):
+    def run(self, steps, start_time=0.0, progress=False, sink=None, real_time=None):
         """Initialize, then record and step ``steps`` times and record the final row; returns a :class:`Result`.
 
         Rows at ``t_0 .. t_steps`` go to ``sink`` (an object with ``write(time, values)``, see
@@ -290,21 +353,31 @@ class Master:
         :class:`Result`. Raises :class:`CosimError` (with ``.result`` holding the completed rows) if
         an FMU returns a non-OK status, :class:`CosimInterrupted` at the first step boundary after a
         SIGINT or SIGTERM. ``progress``: True for a bar of its own, or a bar (``update(n)``) to advance.
-        """
-        with interrupts.deferred() as deferral:
-            return self._run(steps, start_time, progress, sink, deferral)
 
-    def _run(self, steps, start_time, progress, sink, deferral):
+        ``real_time``: a factor > 0 paces the steps on the wall clock, ``factor`` simulated seconds
+        per second (:mod:`.pacing`); the result's ``real_time`` then holds the achieved factor, the
+        overruns and the step latencies.
+        """
+        pacer = None if real_time is None else Pacer(self.step_size, real_time, self.instances)
+        with interrupts.deferred() as deferral, _collector_frozen(pacer is not None):
+            if pacer is not None:
+                pacer.deferral = deferral
+            return self._run(steps, start_time, progress, sink, deferral, pacer)
+
+    def _run(self, steps, start_time, progress, sink, deferral, pacer):
         from fmpy.fmi1 import FMICallException
 
         h = self.step_size
-        names = self._names()
-        rows = _Chunks(Rows() if sink is None else sink, names, start_time, h)
-        values = {}
+        rows = _Chunks(Rows() if sink is None else sink, self._names(), start_time, h)
+        slots = [self._slots[key] for key in self.log_variables]
+        steppers = [(name, _function(inst.slave, "fmi2DoStep"), c_void_p(inst.slave.component))
+                    for name, inst in self.instances.items()]
+        step_size, no_earlier_state = c_double(h), c_int(1)  # noSetFMUStatePriorToCurrentPoint = fmi2True
         where = (None, "initialization", None)  # (instance, phase, time) of the call under way
         marks = {n: len(i.messages) for n, i in self.instances.items()}
         own_bar = progress is True
         bar = progress_bar(steps, "co-simulation") if own_bar else (progress or None)
+        paced = pacer is not None
         try:
             for name, inst in self.instances.items():
                 where = (name, "initialization", None)
@@ -313,29 +386,41 @@ class Master:
                 inst.slave.enterInitializationMode()
                 inst.set(self.parameters.get(name, {}))
             where = (None, "initial exchange", None)
-            self._exchange(values)
+            self._exchange()
             for name, inst in self.instances.items():
                 where = (name, "exitInitializationMode", None)
                 inst.slave.exitInitializationMode()
             for k in range(steps):
                 if deferral.signum is not None:  # a step boundary: act on a deferred signal here
                     raise KeyboardInterrupt
+                if paced:
+                    pacer.start(k)
                 t = start_time + k * h
                 where = (None, "exchange", t)
                 if k:
-                    self._exchange(values)
-                rows.add([values[key] for key in self.log_variables])
-                for name, inst in self.instances.items():
+                    self._exchange()
+                rows.add([buffer[i] for buffer, i in slots])
+                if paced:
+                    pacer.mark()
+                for name, do_step, component in steppers:
                     where = (name, "doStep", t)
-                    inst.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+                    status = do_step(component, c_double(t), step_size, no_earlier_state)
+                    if status > 1:
+                        raise _call_error("fmi2DoStep", status)
+                    if paced:
+                        pacer.mark()
+                if paced:
+                    pacer.finish(k)
                 if bar is not None:
                     bar.update(1)
+            if paced:
+                pacer.end()
             if deferral.signum is not None:
                 raise KeyboardInterrupt
             where = (None, "exchange", start_time + steps * h)
             if steps:
-                self._exchange(values)
-            rows.add([values[key] for key in self.log_variables])  # the state at the stop time
+                self._exchange()
+            rows.add([buffer[i] for buffer, i in slots])  # the state at the stop time
             for name, inst in self.instances.items():
                 where = (name, "terminate", None)
                 inst.slave.terminate()
@@ -346,29 +431,30 @@ class Master:
             log = [line for n, inst in self.instances.items() if instance in (None, n)
                    for line in inst.log_lines(marks[n])]
             reason = f"{_where_text(*where)}: {exc}{_log_text(log)}"
-            raise CosimError(reason, self._result(rows, False, reason), instance, phase, time, log) from None
+            raise CosimError(reason, self._result(rows, False, reason, pacer), instance, phase, time, log) from None
         except KeyboardInterrupt:
             signum = deferral.signum or interrupts.SIGNALS[0]
             reason = f"interrupted by {interrupts.by(signum)} (after {_where_text(*where)})"
-            raise CosimInterrupted(reason, self._result(rows, False, reason), *where,
+            raise CosimInterrupted(reason, self._result(rows, False, reason, pacer), *where,
                                    signum=signum) from None
         finally:
             if own_bar:
                 bar.close()
-        return self._result(rows, True, "")
+        return self._result(rows, True, "", pacer)
 
     def _names(self):
         """Column names of the logged variables: the variable's name, or ``instance.name`` if two share it."""
         return [v if sum(1 for _, w in self.log_variables if w == v) == 1 else f"{i}.{v}"
                 for i, v in self.log_variables]
 
-    def _result(self, rows, complete, reason):
+    def _result(self, rows, complete, reason, pacer=None):
         rows.flush()
         messages = [(n, *m) for n, inst in self.instances.items() for m in inst.messages]
+        real_time = None if pacer is None else pacer.summary(pacer.end())
         if isinstance(rows.sink, Rows):
             time, values = rows.sink.arrays(rows.names)
-            return Result(time, values, complete, reason, messages)
-        return Result(np.zeros(0), {}, complete, reason, messages, rows=rows.rows)
+            return Result(time, values, complete, reason, messages, real_time=real_time)
+        return Result(np.zeros(0), {}, complete, reason, messages, rows=rows.rows, real_time=real_time)
 
     def close(self):
         """Terminate and free every instance (safe to call twice)."""
@@ -380,6 +466,22 @@ class Master:
 
     def __exit__(self, *exc):
         self.close()
+
+
+@contextmanager
+def _collector_frozen(frozen):
+    """For a paced run: collect once, then keep the objects alive now out of the garbage collector's
+    scans (:func:`gc.freeze`) until the run ends, so that a full collection over the whole heap (tens
+    of ms with numpy, scipy and matplotlib loaded) cannot stall a step past its slot."""
+    if not frozen:
+        yield
+        return
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def connections_by_name(models):

@@ -33,7 +33,7 @@ class Loop:
 
 
 def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False, family="python", loop=None,
-               sink=None):
+               sink=None, real_time=None):
     """Co-simulate ``scenario`` with the FMUs of ``family`` (built into ``fmu_dir`` if missing or
     stale), or with ``loop``'s FMUs, parameter values and connections. The rows, at ``t_0 .. t_steps``
     (``steps + 1``, the stop time included), go to ``sink`` as the run goes if one is given (see
@@ -42,7 +42,8 @@ def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False
     ``passive`` leaves the controller out: the plant's command input stays 0. Returns a
     :class:`~.master.Result`; raises :class:`~.master.CosimError` (with the partial result) if an
     FMU fails, :class:`~.master.CosimInterrupted` after SIGINT or SIGTERM (deferred while the FMUs
-    are instantiated, stepped and freed; :mod:`..interrupts`).
+    are instantiated, stepped and freed; :mod:`..interrupts`). ``real_time``: pace the run on the
+    wall clock at this factor (:mod:`.pacing`).
     """
     names = ["road", "plant"] if passive else ["road", "controller", "plant"]
     if loop is None:
@@ -51,4 +52,5 @@ def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False
         c for c in loop.connections if c[0][0] in names and c[1][0] in names]
     with interrupts.deferred(), Master({n: loop.paths[n] for n in names}, scenario.controller.sample_time,
                                        {n: loop.parameters[n] for n in names}, connections) as master:
-        return master.run(scenario.steps if steps is None else steps, progress=progress, sink=sink)
+        return master.run(scenario.steps if steps is None else steps, progress=progress, sink=sink,
+                          real_time=real_time)
