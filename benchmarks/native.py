@@ -7,7 +7,9 @@ then prints, all measured in this one run:
   get the command; best of 7 blocks of 10,000) against a bare C loop doing the same
   matrix-vector product (W of (n + 1) x (n + 3), n = 135), and their ratio;
 * the real-time factor of the paper's 10 s loop (road, controller, plant) under the project's fmpy
-  master with the native FMUs and with the pythonfmu FMUs, and their ratio;
+  master with the native FMUs and with the pythonfmu FMUs, and their ratio: the run (initialization
+  and every step) of FMUs already loaded, best of 3; the one-time cost of loading (unzip, load the
+  library, instantiate) and freeing them is printed beside it, and the ratio with it included;
 * the native initialization (the whole design in C, fmi2ExitInitializationMode) at (30, 100)
   against scipy's pair of DAREs on the same matrices (best of 5), and their ratio;
 * the worst single step over 100,000 steps in the C host, as a fraction of sample_time.
@@ -69,13 +71,20 @@ def dare_pair_time(repeat=5):
 
 
 def loop_time(paths, scenario, repeat=3):
-    best = np.inf
+    """Best of ``repeat``: (the run: initialization and every step, loading the FMUs: unzip, load, instantiate,
+    and free them), in seconds."""
+    best_run = best_load = np.inf
     for _ in range(repeat):
         start = time.perf_counter()
-        with Master(paths, scenario.controller.sample_time, start_values(scenario)) as master:
+        master = Master(paths, scenario.controller.sample_time, start_values(scenario))
+        loaded = time.perf_counter()
+        with master:
             master.run(scenario.steps)
-        best = min(best, time.perf_counter() - start)
-    return best
+            ran = time.perf_counter()
+        freed = time.perf_counter()
+        best_run = min(best_run, ran - loaded)
+        best_load = min(best_load, (loaded - start) + (freed - ran))
+    return best_run, best_load
 
 
 def main():
@@ -93,10 +102,15 @@ def main():
     print(f"  native FMU (set 3 inputs, doStep, get command): {figures['step'] * 1e6:8.2f} us")
     print(f"  bare C loop, W of {n + 1} x {n + 3} times [xh; y]:     {figures['bare'] * 1e6:8.2f} us")
     print(f"  ratio: {figures['step'] / figures['bare']:.2f}  (target <= 1.5)")
-    print(f"paper's 10 s loop under the fmpy master (road, controller, plant):")
-    print(f"  native:   {t_native:.3f} s   real-time factor {scenario.duration / t_native:.0f}x")
-    print(f"  pythonfmu: {t_python:.3f} s   real-time factor {scenario.duration / t_python:.0f}x")
-    print(f"  ratio of real-time factors: {t_python / t_native:.1f}  (target >= 3)")
+    print(f"paper's 10 s loop under the fmpy master (road, controller, plant), the run (initialization and "
+          f"{scenario.steps} steps):")
+    (run_native, load_native), (run_python, load_python) = t_native, t_python
+    print(f"  native:    {run_native:.3f} s   real-time factor {scenario.duration / run_native:.0f}x "
+          f"(loading and freeing the FMUs besides: {load_native:.3f} s)")
+    print(f"  pythonfmu: {run_python:.3f} s   real-time factor {scenario.duration / run_python:.0f}x "
+          f"(loading and freeing the FMUs besides: {load_python:.3f} s)")
+    print(f"  ratio of real-time factors: {run_python / run_native:.1f}  (target >= 3); with the loading: "
+          f"{(run_python + load_python) / (run_native + load_native):.1f}")
     print(f"initialization at (30, 100): the design in C {figures['init'] * 1e3:.1f} ms, "
           f"scipy's DARE pair {dares * 1e3:.1f} ms, ratio {figures['init'] / dares:.2f}  (target <= 5)")
     print(f"worst step over {WORST_STEPS} steps in the C host: {figures['worst'] * 1e6:.1f} us = "
