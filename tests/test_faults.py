@@ -152,11 +152,13 @@ def test_batched_predictor_drops_what_the_controller_drops():
     np.testing.assert_array_equal(batched[1], predict_step(xh[1:2], u[1:2], y[1:2], lqg, np.ones(3, bool))[0])
 
 
-def test_a_diverged_estimate_is_discard_until_reset(fmu_dir):
+@pytest.mark.parametrize("family", ["python", "native"])
+def test_a_diverged_estimate_is_discard_until_reset(request, family):
     """A range as wide as floating point lets 1.7e308 in: the estimate overflows, doStep says Discard with the
-    reason, the command shown stays finite, and only fmi2Reset brings the instance back."""
+    reason, the command shown stays finite, and only fmi2Reset brings the instance back (both families)."""
     wide = {"controller.measurement_range.suspension_travel": 1.7e308}
-    inst = _initialized(fmu_dir, "controller", "wide", wide)
+    inst = _initialized(request.getfixturevalue("fmu_dir" if family == "python" else "native_dir"), "controller",
+                        "wide", wide)
     try:
         travel, out = inst.vr("measured_suspension_travel"), [inst.vr("control_command")]
         statuses = []

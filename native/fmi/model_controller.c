@@ -147,7 +147,16 @@ static fmu_model_status step(void *model, const fmu_value *v, fmu_text *message)
         reading[c] = v[CHANNEL_VRS[c]].real;
         y[c] = fabs(reading[c]) <= m->range[c] ? reading[c] : NAN;
     }
-    sp_preview_controller_step(&m->controller, y, &dropped);
+    if (sp_preview_controller_step(&m->controller, y, &dropped) == SP_ERROR_DIVERGED) {
+        /* As controller.PreviewController._diverged: left as it was, Discard until fmi2Reset. */
+        fmu_text_clear(message);
+        fmu_text_append(message, "the state estimate is no longer finite at step ");
+        fmu_text_append_integer(message, m->controller.step_count);
+        fmu_text_append(message, " (the next command would be ");
+        fmu_text_append_real(message, m->controller.rejected_command);
+        fmu_text_append(message, " N); the controller must be reset");
+        return FMU_MODEL_FAILED;
+    }
     first = dropped & ~m->warned;
     if (first == 0) {
         return FMU_MODEL_OK;

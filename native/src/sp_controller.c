@@ -210,7 +210,6 @@ sp_status sp_preview_controller_step(sp_preview_controller *controller, const do
     size_t c;
     double *z = controller->z;
 
-    controller->step_count += 1;
     for (c = 0; c < m; ++c) {
         if (isfinite(y[c])) {
             available |= 1u << c;
@@ -226,15 +225,32 @@ sp_status sp_preview_controller_step(sp_preview_controller *controller, const do
         }
         /* The product of one buffer goes into the head of the other, [xh(k+1); u(k+1)]. */
         sp_gemv(0, n + 1, n + m, 1.0, controller->W, n + m, z, 0.0, spare);
+        if (!isfinite(spare[n])) {
+            controller->rejected_command = spare[n];
+            return SP_ERROR_DIVERGED;
+        }
         controller->command = spare[n];
         controller->spare = z;
         controller->z = spare;
+        controller->step_count += 1;
         return SP_OK;
     }
     sp_predict_step(controller->design, z, controller->command, y, available,
                     available ? controller->gains[available] : NULL, controller->next);
-    memcpy(z, controller->next, n * sizeof(double));
-    controller->command = -sp_dot(n, controller->design->Kc, z);
+    {
+        const double command = -sp_dot(n, controller->design->Kc, controller->next);
+        int finite = isfinite(command);
+        for (c = 0; c < n && finite; ++c) {
+            finite = isfinite(controller->next[c]);
+        }
+        if (!finite) {
+            controller->rejected_command = command;
+            return SP_ERROR_DIVERGED;
+        }
+        memcpy(z, controller->next, n * sizeof(double));
+        controller->command = command;
+    }
+    controller->step_count += 1;
     for (c = 0; c < m; ++c) {
         if (!(available & (1u << c))) {
             controller->dropouts[c] += 1;

@@ -31,6 +31,7 @@ typedef struct sp_preview_controller {
     double *gains[SP_CHANNEL_SUBSETS]; /* n x popcount(mask) for 0 < mask < full; NULL otherwise */
     double *next;              /* n: scratch of the dropout path */
     double command;            /* u(k) = -Kc xh(k) (N) */
+    double rejected_command;   /* the non-finite command of the last step refused with SP_ERROR_DIVERGED (N) */
     long step_count;
     long dropouts[SP_MAX_CHANNELS];
     void *block_;
@@ -58,7 +59,10 @@ void sp_preview_controller_reset(sp_preview_controller *controller);
 
 /* Take ya(k) (m entries: suspension travel m, body acceleration m/s^2(, look-ahead m/s)) and
  * advance to k+1; controller->command is then u(k+1) (N). *dropped (may be NULL) receives the mask
- * of the channels left out this step (non-finite values), usually 0. Allocates nothing. */
+ * of the channels left out this step (non-finite values), usually 0. Allocates nothing.
+ * SP_ERROR_DIVERGED if the new command (or, on the dropout path, the new estimate) would not be
+ * finite: the controller is left as it was, the would-be command in rejected_command
+ * (controller.PreviewController.step raises EstimateError there). */
 sp_status sp_preview_controller_step(sp_preview_controller *controller, const double *y, unsigned *dropped);
 
 /* xh(k) (n entries, read-only view). */

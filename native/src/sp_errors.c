@@ -19,6 +19,7 @@ static const char *const MESSAGES[SP_STATUS_COUNT] = {
     "road profile ends before the run does",
     "road profile table is invalid (a non-finite value, or distance not increasing)",
     "step input must be finite",
+    "the state estimate would no longer be finite",
 };
 
 const char *sp_status_message(sp_status status)

@@ -30,6 +30,7 @@ typedef enum sp_status {
     SP_ERROR_PROFILE_END,          /* a measured road profile is shorter than the run needs */
     SP_ERROR_PROFILE_INVALID,      /* a profile table holds a non-finite value or a distance that does not increase */
     SP_ERROR_INPUT_NOT_FINITE,     /* a step input (command, road rate) is NaN or infinite */
+    SP_ERROR_DIVERGED,             /* a controller step would make the estimate or the command non-finite */
     SP_STATUS_COUNT
 } sp_status;
 
