@@ -148,7 +148,7 @@ class AugmentedSystem:
         """
         return xa[..., self.command_index] if self.delay_steps else u
 
-    def outputs(self, xa, u):
+    def outputs(self, xa, u, out=None):
         """Noise-free measurements ``ya = Ca xa + Dy u``, shape (..., m), columns :attr:`channels`.
 
         The car's sensors at the plant part of ``xa`` with the force in effect, then (with the
@@ -158,44 +158,67 @@ class AugmentedSystem:
         ----------
         xa : (..., n) array     augmented states
         u : (...) array         commands u(k) (N)
+        out : (..., m) array, optional   where to write them; returned
         """
-        sensors = self.car.outputs(xa[..., :_PLANT], self.force(xa, u))
-        return self.measurements(sensors, xa[..., self.lookahead_index])
+        if out is None:
+            sensors = self.car.outputs(xa[..., :_PLANT], self.force(xa, u))
+            return self.measurements(sensors, xa[..., self.lookahead_index])
+        self.car.outputs(xa[..., :_PLANT], self.force(xa, u), out=out[..., :len(SENSORS)])
+        return self.measurements(out[..., :len(SENSORS)], xa[..., self.lookahead_index], out=out)
 
-    def measurements(self, sensors, preview):
+    def measurements(self, sensors, preview, out=None):
         """``ya`` of the readings, shape (..., m), columns :attr:`channels`.
 
         Parameters
         ----------
         sensors : (..., 2) array    the car's sensors: suspension travel (m), body acceleration (m/s^2)
         preview : (...) array       the look-ahead reading (m/s), left out without the look-ahead sensor
+        out : (..., m) array, optional
+            Where to write ``ya`` (``sensors`` may be its first two columns); returned.
         """
-        if not self.lookahead:
-            return sensors
-        return np.concatenate([sensors, np.asarray(preview)[..., None]], axis=-1)
+        if out is None:
+            if not self.lookahead:
+                return sensors
+            return np.concatenate([sensors, np.asarray(preview)[..., None]], axis=-1)
+        sensor_columns = out[..., :len(SENSORS)]
+        if not np.shares_memory(sensors, sensor_columns):
+            sensor_columns[...] = sensors
+        if self.lookahead:
+            out[..., len(SENSORS)] = preview
+        return out
 
-    def transition(self, xa, u):
+    def transition(self, xa, u, add_to=None):
         """``Fa xa + Ga u`` for a batch, through the shift structure of ``Fa``.
 
         Parameters
         ----------
         xa : (runs, n) array    augmented states xa(k)
         u : (runs,) array       commands u(k) (N)
+        add_to : (runs, n) array, optional
+            An array (not ``xa``) to add ``Fa xa + Ga u`` to, in place: the predictor's step is its
+            gain term plus the transition, with no array of its own for the transition.
 
         Returns
         -------
-        (runs, n) array, the noise-free xa(k+1). Cost O(runs n) instead of O(runs n^2).
+        (runs, n) array, the noise-free xa(k+1) (``add_to`` plus it, when given). Cost O(runs n)
+        instead of O(runs n^2).
         """
         disc = self.disc
         iu, iw, n = _layout(self.delay_steps, self.preview_steps)
-        new = np.empty_like(xa)
-        new[:, :iu] = xa[:, :iu] @ disc.F.T + np.outer(self.force(xa, u), disc.G) + np.outer(xa[:, iw], disc.H)
+        new = np.empty_like(xa) if add_to is None else add_to
+        put = np.copyto if add_to is None else _add_into
+        put(new[:, :iu], xa[:, :iu] @ disc.F.T + np.outer(self.force(xa, u), disc.G) + np.outer(xa[:, iw], disc.H))
         if self.delay_steps:
-            new[:, iu:iw - 1] = xa[:, iu + 1:iw]
-            new[:, iw - 1] = u
-        new[:, iw:n - 1] = xa[:, iw + 1:n]
-        new[:, n - 1] = 0.0
+            put(new[:, iu:iw - 1], xa[:, iu + 1:iw])
+            put(new[:, iw - 1], u)
+        put(new[:, iw:n - 1], xa[:, iw + 1:n])
+        put(new[:, n - 1], 0.0)
         return new
+
+
+def _add_into(target, value):
+    """``target += value``: the same sum, bit for bit, as ``value + target`` (IEEE addition commutes)."""
+    np.add(target, value, out=target)
 
 
 def augment(disc, delay_steps, preview_steps, road_intensity, sensor_intensity, preview_intensity, car,

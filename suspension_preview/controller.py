@@ -34,7 +34,7 @@ def plausible(y, limits):
     return np.abs(y) <= limits
 
 
-def predict_step(xh, u, y, lqg, available=None, gain=None):
+def predict_step(xh, u, y, lqg, available=None, gain=None, out=None):
     """One step of eq. 46 for a batch of estimates, using the shift structure of ``Fa``.
 
     Parameters
@@ -50,6 +50,9 @@ def predict_step(xh, u, y, lqg, available=None, gain=None):
     gain : (n, k) array, optional
         Predictor gain of the ``k`` available channels, if already at hand (default:
         ``lqg.predictor_gain(available)``).
+    out : (runs, n) array, optional
+        Where to write xh(k+1) when every channel arrived (not ``xh`` itself): a simulation's step
+        loop alternates two arrays. A step with a dropout returns a new array.
 
     Returns
     -------
@@ -64,12 +67,14 @@ def predict_step(xh, u, y, lqg, available=None, gain=None):
                 runs = (arrived == pattern).all(axis=1)
                 new[runs] = predict_step(xh[runs], u[runs], np.where(pattern, y[runs], 0.0), lqg, pattern)
             return new
-    new = system.transition(xh, u)
-    innovation = y - system.outputs(xh, u)
     if available is None or available.all():
-        return new + innovation @ lqg.Ke.T
+        innovation = y - system.outputs(xh, u, out=np.empty_like(y))
+        # xh(k+1) = Ke (ya - Ca xh - Dy u) + (Fa xh + Ga u), summed in place of the gain term.
+        return system.transition(xh, u, add_to=np.matmul(innovation, lqg.Ke.T, out=out))
+    new = system.transition(xh, u)
     if not available.any():
         return new
+    innovation = y - system.outputs(xh, u)
     gain = lqg.predictor_gain(available) if gain is None else gain
     return new + innovation[:, available] @ gain.T
 

@@ -14,14 +14,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controller import predict_step
+from .controller import measurement_limits, plausible, predict_step
 from .errors import ParameterError, steps_of
 from .noise import PREVIEW_STREAM, SENSOR_STREAM, generator
+from .readonly import freeze_arrays
 from .road import RandomRoad, heights_from_rates
 from .signals import SIMULATED
 
 #: Logged signals, in the order of result files (units in :mod:`~suspension_preview.signals`).
 SIGNALS = SIMULATED
+#: The signals the step loop writes (the road and the look-ahead reading are known beforehand).
+_STEPPED = tuple(name for name in SIGNALS if name not in ("road_height", "road_rate", "preview_measurement"))
 
 
 @dataclass(frozen=True)
@@ -73,7 +76,85 @@ def road_samples(scenario, seeds, count):
     return np.tile(heights, (len(seeds), 1)), np.tile(rates, (len(seeds), 1))
 
 
-def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False):
+@dataclass(frozen=True)
+class Draws:
+    """The random samples of a batch of runs, drawn once for every design simulated on the same seeds.
+
+    Every design simulated on the same road, noise settings and seeds sees the same samples (common
+    random numbers), so a command that simulates many designs (``reproduce``) draws them once, for
+    the longest preview among them: a shorter request is a prefix of a longer one (each stream is
+    drawn in order).
+
+    Attributes
+    ----------
+    key : tuple                     what they were drawn for (:func:`_draws_key`)
+    heights : (runs, count + 1)     road heights z0 (m)
+    rates : (runs, count)           road rates w1 (m/s)
+    rates_by_step : (count, runs)   the same rates, step-major (the step loop's layout)
+    sensors_by_step : (steps, runs, 2)   sensor noise, variances Rv / Ts (m, m/s^2)
+    preview_noise : (runs, steps)   look-ahead sensor noise eta, variance R_eta / Ts (m/s)
+
+    The arrays are read-only.
+    """
+
+    key: tuple
+    heights: np.ndarray
+    rates: np.ndarray
+    rates_by_step: np.ndarray
+    sensors_by_step: np.ndarray
+    preview_noise: np.ndarray
+
+    def __post_init__(self):
+        freeze_arrays(self)
+
+    @property
+    def steps(self):
+        """Samples of sensor noise per run."""
+        return self.preview_noise.shape[1]
+
+    @property
+    def count(self):
+        """Samples of road rate per run (steps plus the longest preview they serve)."""
+        return self.rates.shape[1]
+
+
+def draw(scenario, steps=None, road_seeds=None, noise_seeds=None, preview_steps=None):
+    """The road and noise samples of ``simulate(..., steps, road_seeds, noise_seeds)``, for designs on
+    ``scenario``'s road and noise settings with up to ``preview_steps`` (default the scenario's) of preview.
+
+    Returns
+    -------
+    Draws, to give to :func:`simulate` for each of those designs.
+    """
+    steps, road_seeds, noise_seeds = _batch(scenario, steps, road_seeds, noise_seeds)
+    preview_steps = scenario.controller.preview_steps if preview_steps is None else preview_steps
+    heights, rates = road_samples(scenario, road_seeds, steps + preview_steps)
+    sensors, eta = sensor_noise(scenario, noise_seeds, steps)
+    arrays = {"heights": heights, "rates": rates, "rates_by_step": np.ascontiguousarray(rates.T),
+              "sensors_by_step": np.ascontiguousarray(sensors.transpose(1, 0, 2)), "preview_noise": eta}
+    for array in arrays.values():
+        array.setflags(write=False)  # fresh arrays: read-only as they are, not copied
+    return Draws(key=_draws_key(scenario, road_seeds, noise_seeds), **arrays)
+
+
+def _draws_key(scenario, road_seeds, noise_seeds):
+    return (scenario.controller.sample_time, scenario.road, scenario.noise, tuple(road_seeds), tuple(noise_seeds))
+
+
+def _batch(scenario, steps, road_seeds, noise_seeds):
+    """``steps``, ``road_seeds``, ``noise_seeds`` with their defaults, checked."""
+    steps = scenario.steps if steps is None else steps
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ParameterError(f"steps must be an integer >= 1, got {steps!r}")
+    road_seeds = [scenario.road.seed] if road_seeds is None else list(road_seeds)
+    noise_seeds = [scenario.noise.seed] * len(road_seeds) if noise_seeds is None else list(noise_seeds)
+    if len(noise_seeds) != len(road_seeds):
+        raise ParameterError(f"noise_seeds must have one seed per road seed ({len(road_seeds)}), "
+                             f"got {len(noise_seeds)}")
+    return steps, road_seeds, noise_seeds
+
+
+def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False, draws=None):
     """Simulate runs of the design ``lqg``'s controller on its scenario's plant and road.
 
     Parameters
@@ -87,59 +168,73 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
         True actuator delay (s); default the scenario's ``plant.delay`` (or the design's delay).
     passive : bool
         Apply no force (u = 0): the passive car on the same road and noise.
+    draws : Draws, optional
+        The samples of these seeds, if already drawn (:func:`draw`) on this scenario's road and noise
+        settings, for at least ``steps`` and this design's preview; the results are the same as
+        without them.
 
     Returns
     -------
     Trajectories
     """
     sc = lqg.scenario
-    steps = sc.steps if steps is None else steps
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ParameterError(f"steps must be an integer >= 1, got {steps!r}")
-    road_seeds = [sc.road.seed] if road_seeds is None else list(road_seeds)
-    noise_seeds = [sc.noise.seed] * len(road_seeds) if noise_seeds is None else list(noise_seeds)
-    if len(noise_seeds) != len(road_seeds):
-        raise ParameterError(f"noise_seeds must have one seed per road seed ({len(road_seeds)}), "
-                             f"got {len(noise_seeds)}")
+    steps, road_seeds, noise_seeds = _batch(sc, steps, road_seeds, noise_seeds)
     ts = lqg.sample_time
     lt = steps_of("plant.delay", sc.true_delay if plant_delay is None else plant_delay, ts)
     Np = lqg.preview_steps
-    heights, rates = road_samples(sc, road_seeds, steps + Np)
-    sensors, eta = sensor_noise(sc, noise_seeds, steps)
-    return _run(lqg, lt, heights, rates, sensors, eta, steps, passive)
+    if draws is None:
+        draws = draw(sc, steps, road_seeds, noise_seeds, Np)
+    elif draws.key != _draws_key(sc, road_seeds, noise_seeds) or draws.steps < steps or draws.count < steps + Np:
+        raise ParameterError(f"draws were drawn for other settings or seeds, or too few samples ({draws.steps} "
+                             f"steps, {draws.count} road samples) for {steps} steps and a preview of {Np}")
+    return _run(lqg, lt, draws, steps, passive)
 
 
-def _run(lqg, lt, heights, rates, sensors, eta, steps, passive):
+def _run(lqg, lt, draws, steps, passive):
+    """The step loop. It works step-major (one row of ``runs`` values per step, contiguous) and in
+    arrays it reuses: the same operations as the row-by-row definitions, so the same numbers."""
     disc, car = lqg.disc, lqg.scenario.vehicle
     F, G, H = disc.F, disc.G, disc.H
     Kc, Np, system = lqg.Kc, lqg.preview_steps, lqg.system
+    rates, sensors_by_step, rates_by_step = draws.rates, draws.sensors_by_step, draws.rates_by_step
     runs = rates.shape[0]
+    limits = measurement_limits(lqg)
+    everything = np.ones(len(system.channels), dtype=bool)
+
+    preview = rates[:, Np:Np + steps] + draws.preview_noise[:, :steps]
+    preview_by_step = np.ascontiguousarray(preview.T)
+    rows = {name: np.empty((steps, runs)) for name in _STEPPED}
 
     x = np.zeros((runs, 4))
-    commands = np.zeros((runs, lt))      # u(k-lt) ... u(k-1) of the plant's actuator
-    xh = np.zeros((runs, lqg.system.dimension))
-    out = {name: np.empty((runs, steps)) for name in SIGNALS}
-    preview = rates[:, Np:Np + steps] + eta
+    commands = np.zeros((lt, runs))      # u(k-lt) ... u(k-1) of the plant's actuator, a ring: u(j) in row j % lt
+    xh, spare = np.zeros((runs, system.dimension)), np.empty((runs, system.dimension))
+    truth = np.empty((runs, 2))
+    y = np.empty((runs, len(system.channels)))
+    readings = y[:, :2]
+    no_command = np.zeros(runs)
     for k in range(steps):
-        u = np.zeros(runs) if passive else -(xh @ Kc)
-        force = commands[:, 0] if lt else u
-        truth = car.outputs(x, force)
-        readings = truth + sensors[:, k]
-        out["control_command"][:, k] = u
-        out["control_force"][:, k] = force
-        out["body_acceleration"][:, k] = truth[:, 1]
-        out["suspension_travel"][:, k] = x[:, 0]
-        out["tire_deflection"][:, k] = x[:, 1]
-        out["measured_suspension_travel"][:, k] = readings[:, 0]
-        out["measured_body_acceleration"][:, k] = readings[:, 1]
+        u = no_command if passive else -(xh @ Kc)
+        force = commands[k % lt] if lt else u
+        car.outputs(x, force, out=truth)
+        np.add(truth, sensors_by_step[k], out=readings)
+        rows["control_command"][k] = u
+        rows["control_force"][k] = force
+        rows["body_acceleration"][k] = truth[:, 1]
+        rows["suspension_travel"][k] = x[:, 0]
+        rows["tire_deflection"][k] = x[:, 1]
+        rows["measured_suspension_travel"][k] = readings[:, 0]
+        rows["measured_body_acceleration"][k] = readings[:, 1]
 
         if not passive:
-            xh = predict_step(xh, u, system.measurements(readings, preview[:, k]), lqg)
-        x = x @ F.T + np.outer(force, G) + np.outer(rates[:, k], H)
+            system.measurements(readings, preview_by_step[k], out=y)
+            arrived = everything if plausible(y, limits).all() else None
+            new = predict_step(xh, u, y, lqg, arrived, out=spare)
+            xh, spare = new, (xh if new is spare else spare)
+        x = x @ F.T + np.outer(force, G) + np.outer(rates_by_step[k], H)
         if lt:
-            commands[:, :-1] = commands[:, 1:]
-            commands[:, -1] = u
-    out["road_height"][:] = heights[:, :steps]
-    out["road_rate"][:] = rates[:, :steps]
-    out["preview_measurement"][:] = preview
-    return Trajectories(time=lqg.sample_time * np.arange(steps), signals=out)
+            commands[k % lt] = u
+    out = {"road_height": np.array(draws.heights[:, :steps]), "road_rate": np.array(rates[:, :steps]),
+           "preview_measurement": preview}
+    for name in _STEPPED:  # one at a time, so that the rows and their transpose coexist for one signal only
+        out[name] = np.ascontiguousarray(rows.pop(name).T)
+    return Trajectories(time=lqg.sample_time * np.arange(steps), signals={name: out[name] for name in SIGNALS})

@@ -52,7 +52,7 @@ class QuarterCar(Settings):
         """``zs'' = ca x + force / ms`` (m/s^2) for states ``x`` (..., 4) and forces in effect (...) (N)."""
         return x @ self.body_acceleration_row + force / self.sprung_mass
 
-    def outputs(self, x, force):
+    def outputs(self, x, force, out=None):
         """Noise-free sensor outputs ``y = C x + D force`` (eq. 11), shape (..., 2), columns :data:`SENSORS`.
 
         Parameters
@@ -61,8 +61,14 @@ class QuarterCar(Settings):
             Plant states (m, m, m/s, m/s).
         force : float or (...) array
             Force in effect, ``u(t - lambda)`` (N).
+        out : (..., 2) array, optional
+            Where to write them (a simulation's step loop reuses one array); returned.
         """
-        return np.stack([x[..., 0], self.body_acceleration(x, force)], axis=-1)
+        if out is None:
+            return np.stack([x[..., 0], self.body_acceleration(x, force)], axis=-1)
+        out[..., 0] = x[..., 0]
+        out[..., 1] = self.body_acceleration(x, force)
+        return out
 
     def matrices(self):
         """Continuous-time ``A (4, 4), B (4,), E (4,), C (2, 4), D (2,)`` of eqs. 3 and 11."""

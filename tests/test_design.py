@@ -172,3 +172,21 @@ def test_structured_steps_equal_the_dense_matrices(paper, l, Np):
     dense = xa @ s.Ca.T + np.outer(u, s.Dy)
     np.testing.assert_allclose(s.outputs(xa, u), dense, rtol=0, atol=1e-14 * np.abs(dense).max())
     np.testing.assert_array_equal(s.force(xa, u), xa @ s.force_row + s.force_direct * u)
+
+
+@pytest.mark.parametrize("l, Np, lookahead", [(0, 0, True), (5, 30, True), (5, 0, False)])
+def test_in_place_steps_equal_the_new_arrays_bit_for_bit(paper, l, Np, lookahead):
+    """The simulator's in-place forms (``out=``, ``add_to=``) give exactly the values of the forms that
+    return new arrays: the same operations, and ``g + t`` is ``t + g`` in IEEE arithmetic."""
+    sc = with_steps(paper, l, Np).replace({"controller.lookahead": lookahead})
+    s = design(sc).system
+    rng = np.random.default_rng(2)
+    xa, u = rng.standard_normal((9, s.dimension)), 1e3 * rng.standard_normal(9)
+    gain = rng.standard_normal((9, s.dimension))
+    summed = s.transition(xa, u, add_to=gain.copy())
+    assert summed.tobytes() == (s.transition(xa, u) + gain).tobytes()
+    ya = np.full((9, len(s.channels)), np.nan)
+    assert s.outputs(xa, u, out=ya) is ya and ya.tobytes() == s.outputs(xa, u).tobytes()
+    readings = rng.standard_normal((9, len(s.channels)))
+    expected = s.measurements(readings[:, :2], readings[:, -1])
+    assert s.measurements(readings[:, :2], readings[:, -1], out=ya).tobytes() == expected.tobytes()

@@ -6,7 +6,8 @@ import pytest
 from suspension_preview.analysis import analyze, passive
 from suspension_preview.lqg import design
 from suspension_preview.noise import SENSOR_STREAM, generator
-from suspension_preview.simulate import simulate
+from suspension_preview.errors import ParameterError
+from suspension_preview.simulate import draw, simulate
 
 from conftest import with_steps, without_lookahead
 
@@ -83,3 +84,20 @@ def test_first_step_follows_the_timing_contract(paper):
     assert tr["measured_suspension_travel"][0, 0] == pytest.approx(s[0] * np.sqrt(4.76e-4 / 0.01), rel=1e-15)
     # The command at k = 1 uses the measurement of k = 0: nonzero.
     assert tr["control_command"][0, 1] != 0.0
+
+
+def test_shared_draws_give_the_same_runs_bit_for_bit(paper):
+    """Samples drawn once for a longer preview serve every design: each run is the one it would be alone
+    (a shorter draw is a prefix of a longer one); other seeds are refused."""
+    seeds = dict(road_seeds=[3, 4, 5], noise_seeds=[6, 7, 8])
+    draws = draw(paper, steps=200, preview_steps=paper.controller.preview_steps + 20, **seeds)
+    for sc, passive in ((paper, False), (without_lookahead(paper, 5), False), (paper, True)):
+        d = design(sc)
+        shared = simulate(d, steps=200, passive=passive, draws=draws, **seeds)
+        alone = simulate(d, steps=200, passive=passive, **seeds)
+        for name, values in alone.signals.items():
+            assert shared[name].tobytes() == values.tobytes(), name
+    with pytest.raises(ParameterError, match=r"^draws were drawn for other settings or seeds"):
+        simulate(design(paper), steps=200, road_seeds=[3, 4, 9], noise_seeds=[6, 7, 8], draws=draws)
+    with pytest.raises(ParameterError, match=r"too few samples \(200 steps, 250 road samples\) for 300 steps"):
+        simulate(design(paper), steps=300, draws=draws, **seeds)
