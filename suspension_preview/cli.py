@@ -108,6 +108,9 @@ def _parser():
                         "reproduce.CALIBRATED_FORCE_WEIGHT; the paper prints 1e-4)")
     p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
                    help="where the FMUs are built and kept (default: build/fmu)")
+    p.add_argument("--jobs", type=int, metavar="N",
+                   help="worker processes that compute the cells (default: the CPUs available, at most 2; "
+                        "1: all in this process); the results are the same for any number")
     p.set_defaults(handler=_reproduce)
 
     p = sub.add_parser("sweep", help="run a design-space sweep on a Dask cluster (local by default)",
@@ -308,12 +311,14 @@ def _design(args):
 
 
 def _reproduce(args):
-    from .reproduce import CALIBRATED_FORCE_WEIGHT, reproduce
+    from .reproduce import CALIBRATED_FORCE_WEIGHT, default_jobs, reproduce
 
     if args.seeds < 2:
         raise ParameterError(f"--seeds must be >= 2, got {args.seeds}")
     rho4 = CALIBRATED_FORCE_WEIGHT if args.rho4 is None else args.rho4
-    tables = reproduce(args.out, seeds=args.seeds, fmu_dir=_fmu_dir(args), progress=True, control_force_weight=rho4)
+    jobs = default_jobs() if args.jobs is None else args.jobs
+    tables = reproduce(args.out, seeds=args.seeds, fmu_dir=_fmu_dir(args), progress=True, control_force_weight=rho4,
+                       jobs=jobs)
     if not tables["complete"]:
         print(f"suspension-preview reproduce: incomplete: {tables['reason']}; the rows computed so far are in "
               f"{args.out}/tables.json and report.md, marked incomplete", file=sys.stderr)

@@ -87,6 +87,10 @@ class Interrupted(SuspensionPreviewError):
         self.signum = signum
 
 
+class WorkerError(SuspensionPreviewError):
+    """A worker process of a command ended before it returned its result (killed, out of memory)."""
+
+
 class OutputError(SuspensionPreviewError):
     """An output folder that cannot take a result set: a file, or a folder holding other files."""
 

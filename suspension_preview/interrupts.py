@@ -56,6 +56,17 @@ def deferred():
             signal.signal(signum, signal.SIG_DFL if handler is None else handler)
 
 
+def leave_to_parent():
+    """In a worker process of a command (forked or spawned): SIGINT and SIGTERM are ignored, outside
+    the deferred blocks of its own co-simulations, and the deferral a fork copied is dropped. The
+    command's process receives them too (Ctrl-C reaches the whole process group), stops handing out
+    work and keeps what is done."""
+    global _active
+    _active = None
+    for signum in SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
 def pending():
     """The signal recorded by the deferral in effect, or None."""
     return None if _active is None else _active.signum

@@ -85,7 +85,9 @@ def check_run(scenario):
           f"{scenario.controller.sample_time!r} s)", run_bytes(scenario), "the run")
 
 
-def check_batch(parameter, seeds, steps, dimension):
-    """Refuse a batched simulation of ``seeds`` runs of ``steps`` samples that would not fit in memory."""
-    check(parameter, seeds, BATCH_BYTES_PER_SAMPLE * seeds * steps + design_bytes(dimension),
-          f"{seeds} runs of {steps} samples at once")
+def check_batch(parameter, seeds, steps, dimension, processes=1):
+    """Refuse a batched simulation of ``seeds`` runs of ``steps`` samples (one in each of ``processes``
+    at once) that would not fit in memory."""
+    where = f" in each of {processes} processes" if processes > 1 else ""
+    check(parameter, seeds, processes * (BATCH_BYTES_PER_SAMPLE * seeds * steps + design_bytes(dimension)),
+          f"{seeds} runs of {steps} samples at once{where}")

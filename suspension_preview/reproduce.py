@@ -16,24 +16,28 @@ Two readings of the paper (:class:`Reading`) are computed side by side:
 """
 
 import json
+import os
+from contextlib import nullcontext
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_info
 
 from . import interrupts, plots, report, resultset
 from .analysis import passive
-from .errors import CosimInterrupted, Interrupted, check_positive
+from .errors import CosimInterrupted, Interrupted, ParameterError, WorkerError, check_positive
 from .lqg import design
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
-from .fmi.system import cosimulate
+from .fmi.parameters import start_values
+from .fmi.system import Loop, cosimulate, ensure_family
 from .memory import check_batch
 from .progress import bar as progress_bar
 from .scenario import Scenario, paper_bump
 from .signals import PASSIVE, PERFORMANCE
-from .simulate import simulate
+from .simulate import draw, simulate
 from .summary import design_summary
 
 TABLES = ("table1", "table2", "table3", "table4")
@@ -112,35 +116,179 @@ def _peaks_band(peaks):
             {s: [float(np.percentile(p, BAND[0])), float(np.percentile(p, BAND[1]))] for s, p in peaks.items()})
 
 
-class _Evaluator:
-    """Evaluates (controller settings, plant delay) once, however many rows share it."""
+class _Shared:
+    """What every cell of a reproduction shares: the seeds, their samples (drawn once per process, for
+    the longest preview), the FMUs, and the BLAS threads of the command's process (``blas``, as
+    :func:`threadpoolctl.threadpool_info` lists them)."""
 
-    def __init__(self, seeds, fmu_dir):
+    def __init__(self, seeds, preview_steps, fmu_paths, blas):
         self.road_seeds = [ROAD_SEED0 + i for i in range(seeds)]
         self.noise_seeds = [NOISE_SEED0 + i for i in range(seeds)]
-        self.fmu_dir = fmu_dir
-        self.cache = {}
+        self.preview_steps = preview_steps
+        self.fmu_paths = fmu_paths
+        self.blas = blas
+        self._draws = None
+        self._threads = None  # in a worker process: its threadpoolctl controller
 
-    def controlled(self, sc):
-        key = (sc.controller, sc.true_delay)
-        if key not in self.cache:
-            ds = design_summary(sc)
-            run = cosimulate(sc, self.fmu_dir)
-            batch = simulate(design(sc), road_seeds=self.road_seeds, noise_seeds=self.noise_seeds)
-            median, band = _peaks_band({s: batch.peak(s) for s in PERFORMANCE})
-            self.cache[key] = {
-                "peak": {s: float(np.max(np.abs(run[s]))) for s in PERFORMANCE},
-                "peak_median": median, "peak_band": band, "rms": ds["rms"], "stable": ds["stable"],
-                "performance_index": ds["performance_index"],
-            }
-        return self.cache[key]
+    def in_worker(self):
+        """In a worker process: BLAS on one thread (two workers share two cores), but see :meth:`exact`."""
+        from threadpoolctl import ThreadpoolController
 
-    def passive(self, sc):
-        run = cosimulate(sc, self.fmu_dir, passive=True)
-        batch = simulate(design(sc), road_seeds=self.road_seeds, noise_seeds=self.noise_seeds, passive=True)
-        median, band = _peaks_band({s: batch.peak(s) for s in PASSIVE})
-        return {"peak": {s: float(np.max(np.abs(run[s]))) for s in PASSIVE},
-                "peak_median": median, "peak_band": band, "rms": passive(sc)}
+        self._threads = ThreadpoolController()
+        self._threads.limit(limits=1, user_api="blas")
+
+    def exact(self):
+        """A block run with the BLAS threads of the command's process. The designs' Riccati solutions
+        and the closed-loop covariances sum in BLAS, whose rounding depends on how many threads share
+        a product: run there, they give the numbers of ``--jobs 1`` to the last digit. (The batched
+        simulator's products do not depend on it.)"""
+        return nullcontext() if self._threads is None else self._threads.limit(limits=self.blas)
+
+    def draws(self, sc):
+        if self._draws is None:
+            self._draws = draw(sc, road_seeds=self.road_seeds, noise_seeds=self.noise_seeds,
+                               preview_steps=self.preview_steps)
+        return self._draws
+
+    def cosimulate(self, sc, passive=False):
+        with self.exact():  # the controller FMU designs its controller itself
+            return cosimulate(sc, loop=Loop(self.fmu_paths, start_values(sc)), passive=passive)
+
+    def simulate(self, sc, passive=False):
+        with self.exact():
+            lqg = design(sc)
+        return simulate(lqg, road_seeds=self.road_seeds, noise_seeds=self.noise_seeds, passive=passive,
+                        draws=self.draws(sc))
+
+    def design_summary(self, sc):
+        with self.exact():
+            return design_summary(sc)
+
+
+def _controlled(shared, sc):
+    """One cell: the controller of ``sc`` on its plant (its co-simulated run, peak bands, analysis)."""
+    ds = shared.design_summary(sc)
+    run = shared.cosimulate(sc)
+    batch = shared.simulate(sc)
+    median, band = _peaks_band({s: batch.peak(s) for s in PERFORMANCE})
+    return {
+        "peak": {s: float(np.max(np.abs(run[s]))) for s in PERFORMANCE},
+        "peak_median": median, "peak_band": band, "rms": ds["rms"], "stable": ds["stable"],
+        "performance_index": ds["performance_index"],
+    }
+
+
+def _passive(shared, sc):
+    """The passive car's cell."""
+    run = shared.cosimulate(sc, passive=True)
+    batch = shared.simulate(sc, passive=True)
+    median, band = _peaks_band({s: batch.peak(s) for s in PASSIVE})
+    return {"peak": {s: float(np.max(np.abs(run[s]))) for s in PASSIVE},
+            "peak_median": median, "peak_band": band, "rms": passive(sc)}
+
+
+def _bump(shared, sc, passive):
+    """One co-simulated bump test of Figure 2."""
+    return shared.cosimulate(sc, passive=passive)
+
+
+def _cell_key(sc):
+    """Cells are evaluated once per (controller settings, plant delay), however many rows share them."""
+    return sc.controller, sc.true_delay
+
+
+class _InProcess:
+    """Evaluates each cell in this process when it is first asked for (``--jobs 1``)."""
+
+    def __init__(self, shared):
+        self.shared = shared
+        self.tasks, self.done = {}, {}
+
+    def plan(self, tasks):
+        """``tasks``: key -> (function, scenario, *arguments), in the order the rows will ask for them."""
+        self.tasks.update(tasks)
+
+    def ready(self, key):
+        return key in self.done
+
+    def result(self, key):
+        if key not in self.done:
+            fn, *args = self.tasks[key]
+            self.done[key] = fn(self.shared, *args)
+        return self.done[key]
+
+    def close(self):
+        pass
+
+
+class _Workers:
+    """Evaluates the cells in ``jobs`` worker processes, all submitted at once in the order the rows ask
+    for them; the rows take the results in that fixed order, so the output does not depend on which
+    worker finished first. Each worker is a pure function of its inputs: the same numbers as in process
+    (its BLAS uses one thread, so that two workers share two cores)."""
+
+    def __init__(self, shared, jobs):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        self.pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context(method),
+                                        initializer=_start_worker, initargs=(shared,))
+        self.futures = {}
+
+    def plan(self, tasks):
+        for key, task in tasks.items():
+            self.futures[key] = self.pool.submit(_in_worker, *task)
+
+    def ready(self, key):
+        return self.futures[key].done()
+
+    def result(self, key):
+        from concurrent.futures import wait
+
+        from concurrent.futures.process import BrokenProcessPool
+
+        future = self.futures[key]
+        while not wait([future], timeout=0.1).done:
+            _stop_if_interrupted()
+        try:
+            return future.result()
+        except BrokenProcessPool as exc:
+            raise WorkerError(f"a worker process ended before it returned its cell ({exc})") from None
+
+    def close(self):
+        """Cancel what has not started and wait for the cells under way (a few seconds at most)."""
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+_worker_shared = None  # a worker's _Shared
+
+
+def _start_worker(shared):
+    """A worker's start: SIGINT and SIGTERM are left to the command's process (it stops the work and
+    keeps what is done), BLAS runs on one thread."""
+    global _worker_shared
+    interrupts.leave_to_parent()
+    shared.in_worker()
+    _worker_shared = shared
+
+
+def _in_worker(fn, *args):
+    return fn(_worker_shared, *args)
+
+
+def check_jobs(jobs):
+    """``jobs`` if it is a whole number >= 1, else a :class:`ParameterError` naming ``--jobs``."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ParameterError(f"--jobs must be an integer >= 1, got {jobs!r}")
+    return jobs
+
+
+def default_jobs():
+    """Worker processes by default: the CPUs this process may run on, at most 2 (each cell's BLAS then
+    uses one thread)."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(2, cpus))
 
 
 def _inside(paper, ours):
@@ -149,7 +297,7 @@ def _inside(paper, ours):
 
 
 def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DIR, progress=False,
-              control_force_weight=CALIBRATED_FORCE_WEIGHT):
+              control_force_weight=CALIBRATED_FORCE_WEIGHT, jobs=1):
     """Compute the tables and Figure 2 in both readings; :func:`.report.write` writes ``tables.json``,
     ``report.md`` and the plots.
 
@@ -164,6 +312,9 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
         Where the FMUs are built.
     control_force_weight : float
         rho4 (1/N^2) of the calibrated reading (default :data:`CALIBRATED_FORCE_WEIGHT`).
+    jobs : int
+        Worker processes that compute the cells (1: all in this process). The results are the same
+        for any number.
 
     Returns
     -------
@@ -171,28 +322,37 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
     ``readings``, per reading its tables, ``figure2``, ``in_band`` counts and ``claims``.
     """
     out_dir = Path(out_dir)
+    jobs = check_jobs(jobs)
     chosen_readings = readings(control_force_weight)
     paper = paper_values()
     chosen = {t: (range(len(paper[t])) if rows is None else rows.get(t, [])) for t in TABLES}
     work = [(r, t, i) for r in chosen_readings for t in TABLES for i in chosen[t]]
-    largest = max([r.scenario(paper[t][i]) for r, t, i in work] + [Scenario()],
-                  key=lambda sc: sc.controller.delay_steps + sc.controller.preview_steps)
-    check_batch("--seeds", seeds, largest.steps, 5 + largest.controller.delay_steps + largest.controller.preview_steps)
-    ev = _Evaluator(seeds, fmu_dir)
+    scenarios = [r.scenario(paper[t][i]) for r, t, i in work] + [Scenario()]
+    largest = max(scenarios, key=lambda sc: sc.controller.delay_steps + sc.controller.preview_steps)
+    check_batch("--seeds", seeds, largest.steps, 5 + largest.controller.delay_steps + largest.controller.preview_steps,
+                processes=jobs)
+    shared = _Shared(seeds, max(sc.controller.preview_steps for sc in scenarios), ensure_family("python", fmu_dir),
+                     threadpool_info())
     tables = {"complete": True, "reason": "", "seeds": seeds, "band_percentiles": list(BAND), "passive": None,
               "figure2": None,
               "readings": {r.name: {"label": r.label, "control_force_weight": r.control_force_weight,
                                     "lookahead_at_zero_preview": r.lookahead_at_zero_preview,
                                     **{t: [] for t in TABLES}, "figure2": None} for r in chosen_readings}}
+    stopped_by = None  # the signal that stopped a worker's co-simulation
     with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
         bar = progress_bar(len(work) + 2, "reproduce") if progress else None
+        cells = _InProcess(shared) if jobs == 1 else _Workers(shared, jobs)
         try:
-            _compute(tables, work, paper, ev, stage.path, fmu_dir, chosen_readings, bar)
-        except CosimError as exc:
+            cells.plan(_tasks(work, paper, chosen_readings))
+            _compute(tables, work, paper, cells, stage.path, chosen_readings, bar)
+        except (CosimError, WorkerError) as exc:
             # Keep every row computed so far; say the tables are incomplete and why.
+            interrupted = getattr(exc, "interrupted", False)
             tables["complete"] = False
-            tables["reason"] = f"interrupted by {interrupts.by(exc.signum)}" if exc.interrupted else str(exc)
+            tables["reason"] = f"interrupted by {interrupts.by(exc.signum)}" if interrupted else str(exc)
+            stopped_by = exc.signum if interrupted else None
         finally:
+            cells.close()
             if bar is not None:
                 bar.close()
         for reading in tables["readings"].values():
@@ -200,41 +360,65 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
             reading["claims"] = report.claims({**reading, "passive": tables["passive"]})
         report.write(stage.path, tables, paper)
         stage.seal(MANIFEST)
-    if deferral.signum is not None:
-        raise Interrupted(f"interrupted by {interrupts.by(deferral.signum)}; the rows computed so far are in "
-                          f"{out_dir}", deferral.signum)
+    signum = deferral.signum if deferral.signum is not None else stopped_by
+    if signum is not None:
+        raise Interrupted(f"interrupted by {interrupts.by(signum)}; the rows computed so far are in {out_dir}", signum)
     return json.loads((out_dir / "tables.json").read_text())
 
 
-def _compute(tables, work, paper, ev, out_dir, fmu_dir, chosen_readings, bar):
-    """Fill ``tables`` row by row (so that an interruption keeps what is done).
+_PASSIVE, _BUMP = "passive", "bump"  # keys of the cells that are not a controller on a plant
 
-    A deferred SIGINT or SIGTERM stops it between rows (and inside a co-simulation at its next step).
+
+def _tasks(work, paper, chosen_readings):
+    """Every cell the rows need, in the order they ask for them: key -> (function, arguments)."""
+    tasks = {_PASSIVE: (_passive, Scenario())}
+    for reading, table, index in work:
+        row = paper[table][index]
+        needed = [reading.scenario(row)]
+        if "performance_index_percent" in row:
+            needed.append(reading.scenario(row, preview=0.0))
+        for sc in needed:
+            tasks.setdefault(_cell_key(sc), (_controlled, sc))
+    tasks[_BUMP, None] = (_bump, paper_bump(), True)
+    for r in chosen_readings:
+        tasks[_BUMP, r.name] = (_bump, r.bump(), False)
+    return tasks
+
+
+def _compute(tables, work, paper, cells, out_dir, chosen_readings, bar):
+    """Fill ``tables`` row by row from ``cells`` (so that an interruption keeps what is done).
+
+    A deferred SIGINT or SIGTERM stops it at the first row whose cells are not done yet (and inside
+    a co-simulation at its next step).
     """
-    base = Scenario()
-    tables["passive"] = {**ev.passive(base), "paper": {"peak": paper["passive"]}}
+    tables["passive"] = {**_take(cells, _PASSIVE), "paper": {"peak": paper["passive"]}}
     tables["passive"]["inside_band"] = _inside(paper["passive"], tables["passive"])
     for reading, table, index in work:
-        _stop_if_interrupted()
         row = paper[table][index]
         sc = reading.scenario(row)
-        ours = ev.controlled(sc)
+        ours = _take(cells, _cell_key(sc))
         entry = {"preview": row["preview"], "delay": row["delay"], "design": row["design"],
                  "lookahead": sc.controller.lookahead,
                  "peak": ours["peak"], "peak_median": ours["peak_median"], "peak_band": ours["peak_band"],
                  "rms": ours["rms"], "stable": ours["stable"],
                  "paper": {"peak": row["peak"]}, "inside_band": _inside(row["peak"], ours)}
         if "performance_index_percent" in row:
-            reference = ev.controlled(reading.scenario(row, preview=0.0))["performance_index"]
+            reference = _take(cells, _cell_key(reading.scenario(row, preview=0.0)))["performance_index"]
             entry["performance_index_percent"] = 100.0 * ours["performance_index"] / reference
             entry["paper"]["performance_index_percent"] = row["performance_index_percent"]
         tables["readings"][reading.name][table].append(entry)
         if bar is not None:
             bar.update(1)
-    _stop_if_interrupted()
-    _figure2(tables, paper["figure2"], chosen_readings, out_dir, fmu_dir)
+    _figure2(tables, paper["figure2"], chosen_readings, out_dir, cells)
     if bar is not None:
         bar.update(2)
+
+
+def _take(cells, key):
+    """The result of a cell; after a deferred SIGINT or SIGTERM, only if it is done already."""
+    if not cells.ready(key):
+        _stop_if_interrupted()
+    return cells.result(key)
 
 
 def _stop_if_interrupted():
@@ -248,10 +432,10 @@ def _stop_if_interrupted():
 FIGURE2_SIGNALS = ("body_acceleration", "tire_deflection")
 
 
-def _figure2(tables, paper, chosen_readings, out_dir, fmu_dir):
+def _figure2(tables, paper, chosen_readings, out_dir, cells):
     """The bump test co-simulated, passive and in each reading: its peaks and ``figure2.png``."""
-    passive_run = cosimulate(paper_bump(), fmu_dir, passive=True)
-    runs = {r.name: cosimulate(r.bump(), fmu_dir) for r in chosen_readings}
+    passive_run = _take(cells, (_BUMP, None))
+    runs = {r.name: _take(cells, (_BUMP, r.name)) for r in chosen_readings}
     passive_peak = {k: float(np.max(np.abs(passive_run[k]))) for k in FIGURE2_SIGNALS}
     sc = paper_bump()
     tables["figure2"] = {"design_delay": sc.controller.delay, "plant_delay": sc.true_delay,

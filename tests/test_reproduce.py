@@ -120,6 +120,81 @@ def test_the_same_report_twice(reduced, tmp_path, fmu_dir):
     assert (again / "tables.json").read_text() == (out / "tables.json").read_text()
 
 
+def test_two_worker_processes_write_the_same_files(reduced, tmp_path, fmu_dir):
+    """The cells computed by two worker processes, gathered in a fixed order: every file byte for byte as
+    in one process (the manifest differs by its run id only)."""
+    out, _ = reduced
+    again = tmp_path / "workers"
+    reproduce(again, seeds=12, rows=ROWS, fmu_dir=fmu_dir, jobs=2)
+    for name in ("tables.json", "report.md", "figure2.png", "performance_index.png", "rms_against_delay.png"):
+        assert (again / name).read_bytes() == (out / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True])
+def test_jobs_must_be_a_whole_number_of_processes(tmp_path, jobs):
+    with pytest.raises(ParameterError, match=r"^--jobs must be an integer >= 1, got "):
+        reproduce(tmp_path / "out", seeds=4, rows={}, jobs=jobs)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_failure_in_a_worker_keeps_the_rows_before_it(monkeypatch, tmp_path, fmu_dir):
+    """A cell that fails in a worker process stops the tables at its row, as in one process: the rows
+    before it are kept (later cells that workers finished are not shown out of order)."""
+    import suspension_preview.reproduce as rep
+    from suspension_preview.fmi.master import CosimError
+
+    real = rep.cosimulate
+
+    def failing(scenario, *args, **kwargs):  # the workers are forked: they run this too
+        if scenario.controller.preview == 0.05 and scenario.controller.lookahead:
+            raise CosimError("road: do_step at t=1.0 s: profile ends")
+        return real(scenario, *args, **kwargs)
+
+    monkeypatch.setattr(rep, "cosimulate", failing)
+    tables = reproduce(tmp_path / "partial", seeds=4, rows={"table1": [0, 1, 2, 3]}, fmu_dir=fmu_dir, jobs=2)
+    assert tables["complete"] is False and "profile ends" in tables["reason"]
+    assert [r["preview"] for r in tables["readings"]["as_printed"]["table1"]] == [0.0, 0.02]
+    assert tables["readings"]["calibrated"]["table1"] == []
+    assert tables["figure2"] is None
+
+
+def test_an_interrupt_with_workers_keeps_the_rows_done_in_order(monkeypatch, tmp_path, fmu_dir):
+    """SIGINT to the command's process while two workers compute: it stops at the first row whose cells
+    are not done, seals what it has (one consistent set) and reports the interruption (exit 130)."""
+    import os
+    import signal
+
+    import suspension_preview.reproduce as rep
+    from suspension_preview.errors import Interrupted
+    from suspension_preview.resultset import check
+
+    real, calls = rep._Workers.result, []
+
+    def result(self, key):
+        calls.append(key)
+        if len(calls) == 3:  # the passive car, the first row, then the signal
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(self, key)
+
+    monkeypatch.setattr(rep._Workers, "result", result)
+    rows = {"table1": [0, 1, 2, 3, 4, 5], "table3": [0, 1, 2, 3]}
+    out = tmp_path / "partial"
+    with pytest.raises(Interrupted) as caught:
+        reproduce(out, seeds=4, rows=rows, fmu_dir=fmu_dir, jobs=2)
+    assert caught.value.signum == signal.SIGINT
+    assert check(out) == []
+    tables = json.loads((out / "tables.json").read_text())
+    paper = paper_values()
+    done = [(name, table, row["preview"], row["delay"]) for name, reading in tables["readings"].items()
+            for table in TABLES for row in reading[table]]
+    planned = [(name, table, paper[table][i]["preview"], paper[table][i]["delay"])
+               for name in ("as_printed", "calibrated") for table in TABLES for i in rows.get(table, [])]
+    assert done == planned[:len(done)] and len(done) >= 1  # a prefix, in the rows' order
+    if len(done) < len(planned):
+        assert tables["complete"] is False and tables["reason"] == "interrupted by the user"
+        assert tables["figure2"] is None
+
+
 def test_a_failure_part_way_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
     import suspension_preview.reproduce as rep
     from suspension_preview.fmi.master import CosimError
