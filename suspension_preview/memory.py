@@ -18,9 +18,11 @@ DESIGN_BYTES_PER_N2 = 256
 #: the road's blocks), so this is a fixed budget. ``benchmarks/memory.py`` measures the whole process
 #: (libraries and FMUs included) flat at about 167 MB from 3600 s to 14,400 s of simulated time.
 RUN_BYTES = 64e6
-#: Bytes per seed and step of a batched simulation: 10 logged signals, the sensor, look-ahead and
-#: road samples, and one temporary for each peak.
-BATCH_BYTES_PER_SAMPLE = 136
+#: Bytes per seed and step of a batched simulation: the samples drawn once per process (road rates and
+#: heights for the longest preview, sensor and look-ahead noise, step-major copies: about 50), the loop's
+#: rows and their transposes, the 10 logged signals, and one temporary for each peak (tracemalloc
+#: measures 149 at a preview of 100 samples).
+BATCH_BYTES_PER_SAMPLE = 152
 
 
 def design_bytes(dimension):

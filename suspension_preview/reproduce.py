@@ -16,7 +16,10 @@ Two readings of the paper (:class:`Reading`) are computed side by side:
 """
 
 import json
+import multiprocessing
 import os
+from concurrent.futures import ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import nullcontext
 from dataclasses import dataclass
 from importlib import resources
@@ -222,15 +225,12 @@ class _InProcess:
 
 
 class _Workers:
-    """Evaluates the cells in ``jobs`` worker processes, all submitted at once in the order the rows ask
-    for them; the rows take the results in that fixed order, so the output does not depend on which
-    worker finished first. Each worker is a pure function of its inputs: the same numbers as in process
-    (its BLAS uses one thread, so that two workers share two cores)."""
+    """Evaluates the cells in ``jobs`` worker processes (forked where the system can), all submitted at
+    once in the order the rows ask for them; the rows take the results in that fixed order, so the
+    output does not depend on which worker finished first. A cell is a pure function of its inputs,
+    and :meth:`_Shared.exact` keeps its numbers those of one process."""
 
     def __init__(self, shared, jobs):
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         self.pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context(method),
                                         initializer=_start_worker, initargs=(shared,))
@@ -244,10 +244,6 @@ class _Workers:
         return self.futures[key].done()
 
     def result(self, key):
-        from concurrent.futures import wait
-
-        from concurrent.futures.process import BrokenProcessPool
-
         future = self.futures[key]
         while not wait([future], timeout=0.1).done:
             _stop_if_interrupted()
