@@ -9,17 +9,22 @@ Run ``python benchmarks/sweep.py``. Prints
 * a mismatch sweep, ``analytic``, of 50 plant delays over 5 design delays (250 cells): the designs
   it solved, counted by the workers' design caches.
 
-The clusters are started before the clock starts (their start-up is printed apart); each sweep
-writes into a fresh folder. On a machine shared with other work the ratios move with its load.
+The clusters are the sweep command's own local cluster (:func:`~suspension_preview.sweep.local_cluster`),
+started before the clock starts (their start-up is printed apart); each sweep writes into a fresh folder.
+On a machine shared with other work the ratios move with its load: the 1-minute load average before
+each sweep is printed beside it.
 """
 
-import logging
+import os
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from suspension_preview.sweep import run_sweep
-from suspension_preview.sweep_file import sweep_from_dict
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's package, also in the workers
+
+from suspension_preview.sweep import local_cluster, run_sweep  # noqa: E402
+from suspension_preview.sweep_file import sweep_from_dict  # noqa: E402
 
 MONTECARLO = {"mode": "montecarlo", "seeds": 20, "base": {"simulation": {"duration": 2.0}},
               "axes": {"plant.delay": {"start": 0.0, "stop": 0.39, "step": 0.01},
@@ -30,11 +35,10 @@ MISMATCH = {"mode": "analytic",
 
 
 def cluster(workers):
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     start = time.perf_counter()
-    local = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                         silence_logs=logging.ERROR)
+    local = local_cluster(workers)  # the local cluster of the sweep command
     client = Client(local)
     client.run(lambda: __import__("suspension_preview.sweep_cells"))  # imports are start-up, not work
     return local, client, time.perf_counter() - start
@@ -54,10 +58,11 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         walls = {}
-        print(f"{'workers':>7} {'start-up (s)':>12} {'cells':>6} {'wall (s)':>9} {'compute wall (s)':>17} "
+        print(f"{'workers':>7} {'load':>5} {'start-up (s)':>12} {'cells':>6} {'wall (s)':>9} {'compute wall (s)':>17} "
               f"{'cell sum (s)':>13} {'mean cell (ms)':>15} {'overhead':>9}")
         for workers in (1, 2):
             local, client, startup = cluster(workers)
+            load = os.getloadavg()[0]
             try:
                 wall, s = timed_sweep(MONTECARLO, client, tmp / f"mc{workers}")
             finally:
@@ -66,7 +71,7 @@ def main():
             t = s["timing"]
             overhead = t["compute_wall_seconds"] * workers / t["cell_seconds_this_run"] - 1.0
             walls[workers] = t["compute_wall_seconds"]
-            print(f"{workers:>7} {startup:>12.2f} {s['cells']:>6} {wall:>9.2f} {t['compute_wall_seconds']:>17.2f} "
+            print(f"{workers:>7} {load:>5.2f} {startup:>12.2f} {s['cells']:>6} {wall:>9.2f} {t['compute_wall_seconds']:>17.2f} "
                   f"{t['cell_seconds_this_run']:>13.2f} {1000 * t['cell_seconds_this_run'] / s['cells']:>15.1f} "
                   f"{100 * overhead:>8.1f}%")
         print(f"montecarlo, 200 cells: 2 workers against 1: speed-up {walls[1] / walls[2]:.2f}x "

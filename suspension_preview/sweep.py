@@ -266,9 +266,7 @@ def _cluster(scheduler, workers, client):
     if client is not None:
         yield client, max(1, len(client.scheduler_info()["workers"]))
         return
-    import logging
-
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler:
         try:
@@ -287,10 +285,33 @@ def _cluster(scheduler, workers, client):
         return
     count = workers or os.cpu_count() or 1
     with _ignoring_interrupts():  # Ctrl-C is this process's to handle, not the workers' (they inherit this)
-        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+        cluster = local_cluster(count)
     with cluster, Client(cluster) as client:
         yield client, count
+
+
+#: Dask settings of the local cluster. With one worker per core, every CPU second the cluster spends on
+#: itself is taken from a worker. Measured on two busy workers (benchmarks/sweep.py shows the effect on a
+#: sweep): Dask's defaults cost 0.17 core beside the tasks, these 0.03. Off: the workers' statistical
+#: profiler (a stack sample of the task thread every 10 ms) and the dashboard (no one looks at it); less
+#: often: the event-loop watchdog of every process (20 ms), the nannies' and workers' memory checks
+#: (0.1 s), the system monitor (0.5 s).
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.admin.tick.interval": "1s",
+                        "distributed.worker.memory.monitor-interval": "1s",
+                        "distributed.admin.system-monitor.interval": "2s"}
+
+
+def local_cluster(workers):
+    """A new local Dask cluster of ``workers`` single-threaded worker processes, as ``sweep`` starts it."""
+    import dask
+    import logging
+
+    from distributed import LocalCluster
+
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the nannies hand this configuration to the workers
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                            silence_logs=logging.ERROR)
 
 
 @contextlib.contextmanager
