@@ -73,7 +73,22 @@ def road_samples(scenario, seeds, count):
     return np.tile(heights, (len(seeds), 1)), np.tile(rates, (len(seeds), 1))
 
 
-def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False):
+def simulation_inputs(scenario, road_seeds, noise_seeds, steps, preview_steps):
+    """What :func:`simulate` draws for its runs: ``(heights, rates, sensors, eta)``, read-only.
+
+    Road heights ``(runs, steps+Np+1)`` and rates ``(runs, steps+Np)`` (:func:`road_samples`), sensor
+    noise ``(runs, steps, 2)`` and look-ahead noise ``(runs, steps)`` (:func:`sensor_noise`). They
+    depend on the road, the noise, the sample time, the seeds, ``steps`` and ``preview_steps`` Np only:
+    designs that share these share them (the cells of a sweep that vary the delays or the weights).
+    """
+    heights, rates = road_samples(scenario, road_seeds, steps + preview_steps)
+    sensors, eta = sensor_noise(scenario, noise_seeds, steps)
+    for a in (heights, rates, sensors, eta):
+        a.flags.writeable = False
+    return heights, rates, sensors, eta
+
+
+def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False, inputs=None):
     """Simulate runs of the design ``lqg``'s controller on its scenario's plant and road.
 
     Parameters
@@ -87,6 +102,9 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
         True actuator delay (s); default the scenario's ``plant.delay`` (or the design's delay).
     passive : bool
         Apply no force (u = 0): the passive car on the same road and noise.
+    inputs : tuple, optional
+        :func:`simulation_inputs` of these seeds, ``steps`` and the design's Np, already drawn
+        (default: drawn here).
 
     Returns
     -------
@@ -104,8 +122,13 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
     ts = lqg.sample_time
     lt = steps_of("plant.delay", sc.true_delay if plant_delay is None else plant_delay, ts)
     Np = lqg.preview_steps
-    heights, rates = road_samples(sc, road_seeds, steps + Np)
-    sensors, eta = sensor_noise(sc, noise_seeds, steps)
+    if inputs is None:
+        inputs = simulation_inputs(sc, road_seeds, noise_seeds, steps, Np)
+    heights, rates, sensors, eta = inputs
+    runs = len(road_seeds)
+    if rates.shape != (runs, steps + Np) or sensors.shape != (runs, steps, 2):
+        raise ParameterError(f"inputs must be simulation_inputs of {runs} runs, {steps} steps and {Np} preview "
+                             f"steps (rates of shape {(runs, steps + Np)}), got rates of shape {rates.shape}")
     return _run(lqg, lt, heights, rates, sensors, eta, steps, passive)
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from .lqg import _cached_design, design  # the cache's misses count the designs solved
 from .signals import PASSIVE, PERFORMANCE, SIGNALS
-from .simulate import simulate
+from .simulate import simulate, simulation_inputs
 from .summary import design_summary
 from .sweep_file import cell_scenario
 
@@ -118,7 +118,7 @@ def compute_task(base, mode, seeds, cells, fmu_dir=None):
     """
     start = time.perf_counter()
     solved = _cached_design.cache_info().misses
-    cache, passive_runs = {}, {}
+    cache, drawn, passive_runs = {}, {}, {}
     rows = []
     for cell in cells:
         t0 = time.perf_counter()
@@ -126,7 +126,7 @@ def compute_task(base, mode, seeds, cells, fmu_dir=None):
         if mode == "analytic":
             figures = _analytic(scenario)
         elif mode == "montecarlo":
-            figures = _montecarlo(scenario, seeds, passive_runs)
+            figures = _montecarlo(scenario, seeds, drawn, passive_runs)
         else:
             figures = _cosim(scenario, fmu_dir)
         rows.append((cell.index, figures, time.perf_counter() - t0))
@@ -158,18 +158,34 @@ def _bands(runs, names, prefix):
     return out
 
 
-def _montecarlo(scenario, seeds, passive_runs):
+#: Passive figures of a montecarlo cell by their inputs, kept by each worker process across tasks
+#: (random roads only: a profile file may change between two sweeps on the same cluster).
+_PASSIVE = {}
+PASSIVE_CACHE = 64  # entries (a few kB each)
+
+
+def _montecarlo(scenario, seeds, drawn, passive_runs):
+    """The figures of a montecarlo cell. ``drawn`` and ``passive_runs`` (dicts kept through a task)
+    hold the runs' inputs and the passive figures already computed (see :data:`_PASSIVE`)."""
     d = design(scenario)
     road_seeds, noise_seeds = montecarlo_seeds(scenario, seeds)
+    # The runs' inputs and the passive car do not depend on the controller: one draw per road, noise,
+    # sample time, preview length and duration, one passive run per car and these.
+    inputs_key = (scenario.road, scenario.noise, scenario.controller.sample_time,
+                  scenario.controller.preview_steps, scenario.simulation, seeds)
+    if inputs_key not in drawn:
+        drawn[inputs_key] = simulation_inputs(scenario, road_seeds, noise_seeds, scenario.steps, d.preview_steps)
+    inputs = drawn[inputs_key]
     with np.errstate(over="ignore", invalid="ignore"):  # an unstable loop grows to inf: its figures say so
-        out = _bands(simulate(d, road_seeds=road_seeds, noise_seeds=noise_seeds), PERFORMANCE, "")
-    # The passive car does not depend on the controller: one run per road, noise and duration.
-    key = (scenario.vehicle, scenario.road, scenario.noise, scenario.controller.sample_time,
-           scenario.controller.preview_steps, scenario.simulation)
-    if key not in passive_runs:
-        runs = simulate(d, road_seeds=road_seeds, noise_seeds=noise_seeds, passive=True)
-        passive_runs[key] = _bands(runs, PASSIVE, "passive_")
-    out.update(passive_runs[key])
+        out = _bands(simulate(d, road_seeds=road_seeds, noise_seeds=noise_seeds, inputs=inputs), PERFORMANCE, "")
+    key = (scenario.vehicle, *inputs_key)
+    passive = _PASSIVE if scenario.road.profile == "random" else passive_runs
+    if key not in passive:
+        runs = simulate(d, road_seeds=road_seeds, noise_seeds=noise_seeds, passive=True, inputs=inputs)
+        if passive is _PASSIVE and len(_PASSIVE) >= PASSIVE_CACHE:
+            del _PASSIVE[next(iter(_PASSIVE))]  # the oldest
+        passive[key] = _bands(runs, PASSIVE, "passive_")
+    out.update(passive[key])
     return out
 
 

@@ -83,3 +83,22 @@ def test_first_step_follows_the_timing_contract(paper):
     assert tr["measured_suspension_travel"][0, 0] == pytest.approx(s[0] * np.sqrt(4.76e-4 / 0.01), rel=1e-15)
     # The command at k = 1 uses the measurement of k = 0: nonzero.
     assert tr["control_command"][0, 1] != 0.0
+
+
+def test_inputs_drawn_once_serve_designs_that_share_them(paper):
+    """Two designs of one road, noise and preview (other delays) on inputs drawn once: the same runs,
+    bit for bit, as each drawing its own; inputs of another preview length are refused."""
+    from suspension_preview.errors import ParameterError
+    from suspension_preview.simulate import simulation_inputs
+
+    a, b = design(with_steps(paper, 2, 10)), design(with_steps(paper, 6, 10))
+    seeds = [4, 5, 6]
+    inputs = simulation_inputs(a.scenario, seeds, seeds, 150, 10)
+    for d in (a, b):
+        for is_passive in (False, True):
+            own = simulate(d, 150, seeds, seeds, passive=is_passive)
+            shared = simulate(d, 150, seeds, seeds, passive=is_passive, inputs=inputs)
+            for name in own.signals:
+                assert np.array_equal(own[name], shared[name]), (name, is_passive)
+    with pytest.raises(ParameterError, match=r"inputs must be simulation_inputs of 3 runs, 150 steps and 30"):
+        simulate(design(with_steps(paper, 2, 30)), 150, seeds, seeds, inputs=inputs)
