@@ -83,7 +83,7 @@ class Stage:
         return sealed
 
 
-def _lock(out_dir):
+def _lock(out_dir, writer="run"):
     """Hold an exclusive lock on ``<out>.lock``; raise :class:`OutputBusyError` if another writer holds it."""
     path = out_dir.parent / f"{out_dir.name}.lock"
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
@@ -93,7 +93,7 @@ def _lock(out_dir):
         owner = os.pread(fd, 32, 0).decode(errors="replace").strip()
         os.close(fd)
         raise OutputBusyError(
-            f"the output folder {shown_name(out_dir, 120)} is in use by another run"
+            f"the output folder {shown_name(out_dir, 120)} is in use by another {writer}"
             + (f" (process {owner})" if owner.isdigit() else "")
             + f"; it holds the lock {shown_name(path.name, 60)} beside the folder") from None
     except BaseException:
@@ -198,26 +198,39 @@ def staged(out_dir, names):
     """
     out_dir = Path(os.path.abspath(out_dir))
     check_target(out_dir, names)
+    with locked(out_dir):
+        stage = None
+        try:
+            _clean_leftovers(out_dir)
+            check_target(out_dir, names)  # another writer may have changed it before we held the lock
+            stage = Stage(out_dir, new_run_id())
+            yield stage
+            if stage.manifest is None:
+                raise OutputError(f"{stage.path}: the result set was not sealed")
+            _swap(stage)
+        except BaseException:
+            if stage is not None:
+                shutil.rmtree(stage.path, ignore_errors=True)
+            raise
+
+
+@contextmanager
+def locked(out_dir, writer="run"):
+    """Hold the lock ``<out>.lock`` beside the output folder ``out_dir`` for the body (its parent is created).
+
+    Raises :class:`OutputBusyError` at once if another process holds it (the message names the
+    other ``writer``: "run", "sweep"), :class:`OutputError` if the lock cannot be made there.
+    """
+    out_dir = Path(os.path.abspath(out_dir))
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
-        fd = _lock(out_dir)
+        fd = _lock(out_dir, writer)
     except OSError as exc:  # a parent that is a file, a folder that cannot be written
         why = "a part of its path is a file" if isinstance(exc, (FileExistsError, NotADirectoryError)) else \
             exc.strerror or str(exc)
         raise OutputError(f"cannot write the output folder (--out) {shown_name(out_dir, 120)}: {why}") from None
-    stage = None
     try:
-        _clean_leftovers(out_dir)
-        check_target(out_dir, names)  # another writer may have changed it before we held the lock
-        stage = Stage(out_dir, new_run_id())
-        yield stage
-        if stage.manifest is None:
-            raise OutputError(f"{stage.path}: the result set was not sealed")
-        _swap(stage)
-    except BaseException:
-        if stage is not None:
-            shutil.rmtree(stage.path, ignore_errors=True)
-        raise
+        yield out_dir
     finally:
         _unlock(fd)
 

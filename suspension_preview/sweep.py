@@ -5,7 +5,9 @@ worker process per core by default) or on an existing scheduler. Cells are group
 their design inputs, so cells that share a design (a plant-delay axis) share one solve, and tasks
 are sized so that scheduling costs little. Each finished task is written at once, atomically, as
 one file in ``cells/``; an interrupted sweep (Ctrl-C, a worker or the scheduler gone) keeps them,
-and the same command computes only the cells still missing. The output folder holds:
+and the same command computes only the cells still missing. A second sweep into the same folder is
+refused at once: a sweep holds the lock ``<out>.lock`` beside it (as ``run`` and ``reproduce`` do,
+:func:`~.resultset.locked`). The output folder holds:
 
 * ``results.parquet`` and ``results.csv``: one row per finished cell, ``cell``, ``part`` (when the
   sweep has parts), the swept keys, then the mode's figures (:mod:`.sweep_cells`, SI units);
@@ -143,8 +145,16 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
     ------
     SweepError
         If ``out_dir`` holds another sweep and ``restart`` is false, or the scheduler cannot be reached.
+    OutputBusyError
+        If another sweep is writing into ``out_dir`` (it holds the lock ``<out>.lock`` beside it).
     """
-    out_dir = Path(out_dir)
+    from .resultset import locked
+
+    with locked(out_dir, "sweep"):  # one sweep at a time in a folder, from the first look to the last file
+        return _run_locked(sweep, Path(out_dir), scheduler, workers, client, restart, progress, fmu_dir, plots)
+
+
+def _run_locked(sweep, out_dir, scheduler, workers, client, restart, progress, fmu_dir, plots):
     digest = sweep.digest()
     store = CellStore(out_dir / CELLS, digest)
     previous = _read_json(out_dir / "sweep.json")

@@ -142,6 +142,43 @@ def test_resume_computes_only_missing_cells_and_a_changed_sweep_is_refused(tmp_p
     assert restarted.complete and restarted.summary["computed_this_run"] == 8
 
 
+def test_a_second_sweep_into_a_folder_in_use_is_refused_in_one_line_and_touches_nothing(tmp_path, client, capsys,
+                                                                                        monkeypatch):
+    """While a sweep writes into a folder (after its first task is stored), the same command with --restart
+    into that folder: exit 2, one line, no cluster started, no file changed; the first sweep completes."""
+    import re
+
+    from suspension_preview import cli
+    from suspension_preview import sweep as engine
+
+    path, out = _small_montecarlo(tmp_path, seeds=4), tmp_path / "out"
+
+    def no_cluster(workers):
+        raise AssertionError("the second sweep started a cluster")
+    monkeypatch.setattr(engine, "local_cluster", no_cluster)
+
+    def files():
+        return {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    second, write = [], engine.CellStore.write
+
+    def write_then_second_sweep(store, rows):
+        write(store, rows)
+        if not second:
+            before = files()
+            code = cli.main(["sweep", str(path), "--out", str(out), "--restart"])
+            second.append((code, capsys.readouterr().err, before, files()))
+    monkeypatch.setattr(engine.CellStore, "write", write_then_second_sweep)
+    report = run_sweep(load_sweep(path), out, client=client, plots=False)
+    code, err, before, after = second[0]
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert re.fullmatch(rf"suspension-preview sweep: error: the output folder {re.escape(str(out))} is in use by "
+                        rf"another sweep \(process {os.getpid()}\); it holds the lock out\.lock beside the folder\n",
+                        err), err
+    assert len(before) >= 2 and after == before  # sweep.json and the first task's cells, unchanged
+    assert report.complete and report.summary["computed_this_run"] == 4
+    assert not (tmp_path / "out.lock").read_text()  # released: no owner written in it
+
+
 def test_cosim_cells_on_the_workers_equal_run_bit_for_bit(tmp_path, client, fmu_dir):
     from suspension_preview.run import run_scenario
 
