@@ -58,7 +58,9 @@ def plan(cells, mode, workers, design_key):
     ``design_key(cell)`` names the design a cell needs. Small groups are packed together into tasks
     of about ``len(cells) / (TASKS_PER_WORKER * workers)`` cells; a group is split only when it is
     larger than :data:`MAX_TASK` of ``mode`` (so that an interruption loses little), or when there
-    are fewer groups than workers (so that every worker has some of it).
+    are fewer groups than workers (so that every worker has some of it). The last ``workers`` tasks,
+    when they are pieces of a split group, are split once more in halves: the workers then finish
+    within half a task of each other.
     """
     workers = max(workers, 1)
     size = max(1, min(MAX_TASK[mode], math.ceil(len(cells) / (TASKS_PER_WORKER * workers))))
@@ -66,10 +68,13 @@ def plan(cells, mode, workers, design_key):
     for cell in cells:
         groups.setdefault(design_key(cell), []).append(cell)
     split = MAX_TASK[mode] if len(groups) >= workers else max(1, min(MAX_TASK[mode], math.ceil(len(cells) / workers)))
-    tasks, current = [], []
+    tasks, current, pieces = [], [], set()  # pieces: ids of the tasks that hold part of a group
     for group in groups.values():
         if len(group) >= size:
-            tasks += [group[i:i + split] for i in range(0, len(group), split)]
+            chunks = [group[i:i + split] for i in range(0, len(group), split)]
+            if len(chunks) > 1:
+                pieces.update(id(chunk) for chunk in chunks)
+            tasks += chunks
             continue
         if len(current) + len(group) > size:
             tasks.append(current)
@@ -77,7 +82,13 @@ def plan(cells, mode, workers, design_key):
         current = current + group
     if current:
         tasks.append(current)
-    return tasks
+    if len(tasks) <= workers:
+        return tasks
+    out = tasks[:-workers]
+    for task in tasks[-workers:]:
+        half = (len(task) + 1) // 2
+        out += [task[:half], task[half:]] if id(task) in pieces and len(task) > 1 else [task]
+    return out
 
 
 class CellStore:
