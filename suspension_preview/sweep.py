@@ -5,7 +5,9 @@ worker process per core by default) or on an existing scheduler. Cells are group
 their design inputs, so cells that share a design (a plant-delay axis) share one solve, and tasks
 are sized so that scheduling costs little. Each finished task is written at once, atomically, as
 one file in ``cells/``; an interrupted sweep (Ctrl-C, a worker or the scheduler gone) keeps them,
-and the same command computes only the cells still missing. The output folder holds:
+and the same command computes only the cells still missing. A second sweep into the same folder is
+refused at once: a sweep holds the lock ``<out>.lock`` beside it (as ``run`` and ``reproduce`` do,
+:func:`~.resultset.locked`). The output folder holds:
 
 * ``results.parquet`` and ``results.csv``: one row per finished cell, ``cell``, ``part`` (when the
   sweep has parts), the swept keys, then the mode's figures (:mod:`.sweep_cells`, SI units);
@@ -56,7 +58,9 @@ def plan(cells, mode, workers, design_key):
     ``design_key(cell)`` names the design a cell needs. Small groups are packed together into tasks
     of about ``len(cells) / (TASKS_PER_WORKER * workers)`` cells; a group is split only when it is
     larger than :data:`MAX_TASK` of ``mode`` (so that an interruption loses little), or when there
-    are fewer groups than workers (so that every worker has some of it).
+    are fewer groups than workers (so that every worker has some of it). The last ``workers`` tasks,
+    when they are pieces of a split group, are split once more in halves: the workers then finish
+    within half a task of each other.
     """
     workers = max(workers, 1)
     size = max(1, min(MAX_TASK[mode], math.ceil(len(cells) / (TASKS_PER_WORKER * workers))))
@@ -64,10 +68,13 @@ def plan(cells, mode, workers, design_key):
     for cell in cells:
         groups.setdefault(design_key(cell), []).append(cell)
     split = MAX_TASK[mode] if len(groups) >= workers else max(1, min(MAX_TASK[mode], math.ceil(len(cells) / workers)))
-    tasks, current = [], []
+    tasks, current, pieces = [], [], set()  # pieces: ids of the tasks that hold part of a group
     for group in groups.values():
         if len(group) >= size:
-            tasks += [group[i:i + split] for i in range(0, len(group), split)]
+            chunks = [group[i:i + split] for i in range(0, len(group), split)]
+            if len(chunks) > 1:
+                pieces.update(id(chunk) for chunk in chunks)
+            tasks += chunks
             continue
         if len(current) + len(group) > size:
             tasks.append(current)
@@ -75,7 +82,13 @@ def plan(cells, mode, workers, design_key):
         current = current + group
     if current:
         tasks.append(current)
-    return tasks
+    if len(tasks) <= workers:
+        return tasks
+    out = tasks[:-workers]
+    for task in tasks[-workers:]:
+        half = (len(task) + 1) // 2
+        out += [task[:half], task[half:]] if id(task) in pieces and len(task) > 1 else [task]
+    return out
 
 
 class CellStore:
@@ -143,8 +156,16 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
     ------
     SweepError
         If ``out_dir`` holds another sweep and ``restart`` is false, or the scheduler cannot be reached.
+    OutputBusyError
+        If another sweep is writing into ``out_dir`` (it holds the lock ``<out>.lock`` beside it).
     """
-    out_dir = Path(out_dir)
+    from .resultset import locked
+
+    with locked(out_dir, "sweep"):  # one sweep at a time in a folder, from the first look to the last file
+        return _run_locked(sweep, Path(out_dir), scheduler, workers, client, restart, progress, fmu_dir, plots)
+
+
+def _run_locked(sweep, out_dir, scheduler, workers, client, restart, progress, fmu_dir, plots):
     digest = sweep.digest()
     store = CellStore(out_dir / CELLS, digest)
     previous = _read_json(out_dir / "sweep.json")
@@ -266,9 +287,7 @@ def _cluster(scheduler, workers, client):
     if client is not None:
         yield client, max(1, len(client.scheduler_info()["workers"]))
         return
-    import logging
-
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler:
         try:
@@ -287,10 +306,33 @@ def _cluster(scheduler, workers, client):
         return
     count = workers or os.cpu_count() or 1
     with _ignoring_interrupts():  # Ctrl-C is this process's to handle, not the workers' (they inherit this)
-        cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+        cluster = local_cluster(count)
     with cluster, Client(cluster) as client:
         yield client, count
+
+
+#: Dask settings of the local cluster. With one worker per core, every CPU second the cluster spends on
+#: itself is taken from a worker. Measured on two busy workers (benchmarks/sweep.py shows the effect on a
+#: sweep): Dask's defaults cost 0.17 core beside the tasks, these 0.03. Off: the workers' statistical
+#: profiler (a stack sample of the task thread every 10 ms) and the dashboard (no one looks at it); less
+#: often: the event-loop watchdog of every process (20 ms), the nannies' and workers' memory checks
+#: (0.1 s), the system monitor (0.5 s).
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.admin.tick.interval": "1s",
+                        "distributed.worker.memory.monitor-interval": "1s",
+                        "distributed.admin.system-monitor.interval": "2s"}
+
+
+def local_cluster(workers):
+    """A new local Dask cluster of ``workers`` single-threaded worker processes, as ``sweep`` starts it."""
+    import dask
+    import logging
+
+    from distributed import LocalCluster
+
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the nannies hand this configuration to the workers
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                            silence_logs=logging.ERROR)
 
 
 @contextlib.contextmanager
