@@ -265,8 +265,11 @@ def _real_time_lines(figures):
              f"p99.9 {step['p99.9'] * 1e3:.3g} ms, max {step['max'] * 1e3:.3g} ms "
              f"({100 * share['max']:.3g} % of the sample time)"]
     if figures["overruns"]:
+        stolen = figures["stolen_time"]
         lines.append(f"warning: real time: the run fell behind: {figures['overruns']} of {figures['steps']} steps "
-                     f"finished after their slot, the worst by {figures['worst_lateness'] * 1e3:.3g} ms")
+                     f"finished after their slot, the worst by {figures['worst_lateness'] * 1e3:.3g} ms"
+                     + ("" if not stolen else f" (the hypervisor gave {stolen * 1e3:.0f} ms of this machine's CPU "
+                                               f"time to other guests during the run)"))
     return lines
 
 

@@ -36,7 +36,7 @@ def paced(monkeypatch, durations_ns, period_s=0.01, names=("road", "plant")):
     """Run a pacer through steps whose parts take ``durations_ns[k]`` (exchange, then each FMU)."""
     clock = FakeClock()
     monkeypatch.setattr(pacing.time, "sleep", clock.sleep)
-    pacer = Pacer(period_s, 1.0, names, clock=clock)
+    pacer = Pacer(period_s, 1.0, names, clock=clock, stolen=lambda: 7 * clock.now // 100)  # 7 % of the time
     for k, parts in enumerate(durations_ns):
         pacer.start(k)
         for d in parts:
@@ -54,6 +54,7 @@ def test_an_on_time_run_takes_steps_times_the_period_and_has_no_overrun(monkeypa
     assert figures["achieved_factor"] == pytest.approx(1.0, abs=1e-9)
     assert figures["latency"]["macro_step"]["max"] == pytest.approx(600e-6, abs=1e-12)
     assert figures["latency"]["plant"]["fraction_of_sample_time"]["max"] == pytest.approx(300e-6 / 0.01, abs=1e-12)
+    assert figures["stolen_time"] == pytest.approx(0.07 * 0.5, abs=1e-9)  # the counter's change over the run
 
 
 def test_a_late_step_is_one_overrun_and_the_run_catches_up(monkeypatch):
@@ -97,7 +98,8 @@ def test_bad_real_time_factors_are_refused_in_one_line(capsys):
 
 
 def test_ten_seconds_of_the_paper_bump_in_real_time(tmp_path, fmu_dir):
-    """Wall time of the paced run 10 s within 2 %, no overrun, plausible latencies, the same rows as unpaced."""
+    """Wall time of the paced run 10 s within 2 %, no overrun but those the hypervisor's stolen time accounts for,
+    plausible latencies, the same rows as unpaced."""
     scenario = paper_bump().replace({"simulation.duration": 10.0})
     start = time.perf_counter()
     report = run_scenario(scenario, tmp_path / "paced", fmu_dir, real_time=1.0)
@@ -107,14 +109,20 @@ def test_ten_seconds_of_the_paper_bump_in_real_time(tmp_path, fmu_dir):
     assert rt["wall_time"] == pytest.approx(10.0, rel=0.02)
     assert elapsed >= 10.0 * 0.98  # the independent clock of this test saw the pacing too
     assert rt["achieved_factor"] == pytest.approx(1.0, rel=0.02)
-    assert rt["overruns"] == 0, f"{rt['overruns']} overruns, worst {rt['worst_lateness']} s late"
-    assert rt["steps"] == scenario.steps
+    # No overrun, unless the hypervisor gave this virtual machine's CPUs to other guests during the run (its steal
+    # counter, /proc/stat): a step cannot end in time on a CPU it is not given. Each overrun then needs a stall of
+    # at least its slot less the step's typical compute time, so the stolen time bounds how many there can be.
+    stolen = rt["stolen_time"] or 0.0
     macro = rt["latency"]["macro_step"]
+    assert rt["overruns"] * (scenario.controller.sample_time - macro["p50"]) <= stolen, (
+        f"{rt['overruns']} overruns, the worst {rt['worst_lateness']} s late, with {stolen} s stolen")
+    assert rt["steps"] == scenario.steps
     for name in ("road", "controller", "plant", "exchange", "macro_step"):
         fig = rt["latency"][name]
         assert 0 < fig["p50"] <= fig["p99"] <= fig["p99.9"] <= fig["max"] <= macro["max"], (name, fig)
         assert fig["fraction_of_sample_time"]["p50"] == pytest.approx(fig["p50"] / 0.01, rel=1e-12)
-    assert macro["max"] < scenario.controller.sample_time  # no overrun means every step fit its slot
+    if not rt["overruns"]:
+        assert macro["max"] < scenario.controller.sample_time  # no overrun means every step fit its slot
     unpaced = run_scenario(scenario, tmp_path / "unpaced", fmu_dir)
     assert "real_time" not in unpaced.summary
     for csv in ("result.csv", "passive.csv"):  # pacing changes when the steps run, not what they compute

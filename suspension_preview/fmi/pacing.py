@@ -8,12 +8,17 @@ after the end of its slot. A run that falls behind is not slowed further: the ne
 once, and the run catches up if later steps leave room. The last step's slot is waited out, so an
 on-time run takes ``steps P`` of wall-clock time.
 
+A virtual machine's step can be late for want of a CPU: the hypervisor may run other guests on
+it. The run reports that time too (``stolen_time``, from the ``steal`` column of /proc/stat), so
+that an overrun can be told from a step that was too slow.
+
 Latencies (s) are kept in a histogram of logarithmic bins 0.25 % wide, so that memory stays flat
 over runs of any length; a percentile is the upper edge of its bin (never below the true value,
 at most 0.25 % above it), the maximum is exact.
 """
 
 import math
+import os
 import time
 
 import numpy as np
@@ -27,6 +32,17 @@ PERCENTILES = (("p50", 50.0), ("p99", 99.0), ("p99.9", 99.9))
 
 #: How long a wait sleeps at a time, so that a deferred SIGINT or SIGTERM is acted on promptly (s).
 WAIT_SLICE = 0.05
+
+
+def stolen_ns():
+    """CPU time the hypervisor gave to other guests, summed over this machine's CPUs since boot (ns):
+    the ``steal`` column of /proc/stat; None where the system does not report it."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) * 1_000_000_000 // os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 class Latencies:
@@ -73,12 +89,13 @@ class Pacer:
 
     CHUNK = 4096
 
-    def __init__(self, step_size, factor, names, deferral=None, clock=time.perf_counter_ns):
+    def __init__(self, step_size, factor, names, deferral=None, clock=time.perf_counter_ns, stolen=stolen_ns):
         if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
             raise ParameterError(f"real-time factor must be a finite number > 0, got {factor!r}")
         self.step_size, self.factor, self.names = step_size, float(factor), list(names)
         self.period_ns = step_size / self.factor * 1e9
-        self.deferral, self.clock = deferral, clock
+        self.deferral, self.clock, self.stolen = deferral, clock, stolen
+        self.stolen_at_origin = self.stolen_time = None
         self.latencies = {name: Latencies() for name in ["exchange", *self.names, "macro_step"]}
         self.rows = []  # per step: the marks, in ns
         self.marks = None
@@ -102,6 +119,7 @@ class Pacer:
         """Wait for the slot of step ``k`` (the first call sets the origin) and start timing it."""
         if self.origin is None:
             self.origin = self.clock()
+            self.stolen_at_origin = self.stolen()
         else:
             self._wait_until(self._deadline(k))
         self.marks = [self.clock()]
@@ -131,6 +149,9 @@ class Pacer:
             if self.origin is not None:
                 self._wait_until(self._deadline(self.steps))
             self.wall_time = 0.0 if self.origin is None else (self.clock() - self.origin) * 1e-9
+            now = self.stolen()
+            if self.stolen_at_origin is not None and now is not None:
+                self.stolen_time = (now - self.stolen_at_origin) * 1e-9
         return self.wall_time
 
     def _flush(self):
@@ -155,7 +176,11 @@ class Pacer:
             "achieved_factor": simulated / wall_time if wall_time > 0 else None,
             "overruns": self.overruns,
             "worst_lateness": self.worst_lateness_ns * 1e-9,
+            "stolen_time": self.stolen_time,
             "latency": {name: lat.figures(self.step_size) for name, lat in self.latencies.items()},
+            "stolen_time_note": "CPU time the hypervisor gave to other guests during the run, summed over the "
+                                "machine's CPUs (the steal column of /proc/stat; null where not reported): "
+                                "a virtual machine's steps can be late for want of a CPU",
             "latency_note": "seconds; per FMU its doStep, 'exchange' the outputs read and inputs set at the "
                             "communication point with the row recorded, 'macro_step' the whole step; percentiles "
                             f"are bin upper edges ({(RATIO - 1) * 100:g} % bins), the maximum is exact",
