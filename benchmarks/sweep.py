@@ -12,7 +12,9 @@ Run ``python benchmarks/sweep.py``. Prints
 The clusters are the sweep command's own local cluster (:func:`~suspension_preview.sweep.local_cluster`),
 started before the clock starts (their start-up is printed apart); each sweep writes into a fresh folder.
 On a machine shared with other work the ratios move with its load: the 1-minute load average before
-each sweep is printed beside it.
+each sweep is printed beside it, and so is the share of the machine's CPU time the hypervisor gave
+to other guests during the sweep (``stolen``, /proc/stat; on a virtual machine two workers may not
+get two whole CPUs).
 """
 
 import os
@@ -23,6 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's package, also in the workers
 
+from suspension_preview.fmi.pacing import stolen_ns  # noqa: E402
 from suspension_preview.sweep import local_cluster, run_sweep  # noqa: E402
 from suspension_preview.sweep_file import sweep_from_dict  # noqa: E402
 
@@ -58,20 +61,23 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         walls = {}
-        print(f"{'workers':>7} {'load':>5} {'start-up (s)':>12} {'cells':>6} {'wall (s)':>9} {'compute wall (s)':>17} "
+        print(f"{'workers':>7} {'load':>5} {'stolen':>7} {'start-up (s)':>12} {'cells':>6} {'wall (s)':>9} "
+              f"{'compute wall (s)':>17} "
               f"{'cell sum (s)':>13} {'mean cell (ms)':>15} {'overhead':>9}")
         for workers in (1, 2):
             local, client, startup = cluster(workers)
-            load = os.getloadavg()[0]
+            load, stolen = os.getloadavg()[0], stolen_ns()
             try:
                 wall, s = timed_sweep(MONTECARLO, client, tmp / f"mc{workers}")
+                stolen = None if stolen is None else (stolen_ns() - stolen) * 1e-9 / wall
             finally:
                 client.close()
                 local.close()
             t = s["timing"]
             overhead = t["compute_wall_seconds"] * workers / t["cell_seconds_this_run"] - 1.0
             walls[workers] = t["compute_wall_seconds"]
-            print(f"{workers:>7} {load:>5.2f} {startup:>12.2f} {s['cells']:>6} {wall:>9.2f} {t['compute_wall_seconds']:>17.2f} "
+            print(f"{workers:>7} {load:>5.2f} {'-' if stolen is None else f'{100 * stolen / 2:.1f}%':>7} "
+                  f"{startup:>12.2f} {s['cells']:>6} {wall:>9.2f} {t['compute_wall_seconds']:>17.2f} "
                   f"{t['cell_seconds_this_run']:>13.2f} {1000 * t['cell_seconds_this_run'] / s['cells']:>15.1f} "
                   f"{100 * overhead:>8.1f}%")
         print(f"montecarlo, 200 cells: 2 workers against 1: speed-up {walls[1] / walls[2]:.2f}x "
