@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import check_positive
 
 #: Bin width of the latency histograms: bin ``i`` holds latencies in [RATIO**i, RATIO**(i+1)) ns.
 RATIO = 1.0025
@@ -90,9 +90,8 @@ class Pacer:
     CHUNK = 4096
 
     def __init__(self, step_size, factor, names, deferral=None, clock=time.perf_counter_ns, stolen=stolen_ns):
-        if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor > 0):
-            raise ParameterError(f"real-time factor must be a finite number > 0, got {factor!r}")
-        self.step_size, self.factor, self.names = step_size, float(factor), list(names)
+        self.step_size, self.names = step_size, list(names)
+        self.factor = check_positive("real_time", factor)
         self.period_ns = step_size / self.factor * 1e9
         self.deferral, self.clock, self.stolen = deferral, clock, stolen
         self.stolen_at_origin = self.stolen_time = None
