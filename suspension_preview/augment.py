@@ -207,12 +207,15 @@ class AugmentedSystem:
         iu, iw, n = _layout(self.delay_steps, self.preview_steps)
         new = np.empty_like(xa) if add_to is None else add_to
         put = np.copyto if add_to is None else _add_into
-        put(new[:, :iu], xa[:, :iu] @ disc.F.T + np.outer(self.force(xa, u), disc.G) + np.outer(xa[:, iw], disc.H))
+        # Written on the transposes, (n, runs): the runs side by side in each term, whichever way
+        # the batch is stored.
+        x, to = xa.T, new.T
+        put(to[:iu], disc.F @ x[:iu] + disc.G[:, None] * self.force(xa, u) + disc.H[:, None] * x[iw])
         if self.delay_steps:
-            put(new[:, iu:iw - 1], xa[:, iu + 1:iw])
-            put(new[:, iw - 1], u)
-        put(new[:, iw:n - 1], xa[:, iw + 1:n])
-        put(new[:, n - 1], 0.0)
+            put(to[iu:iw - 1], x[iu + 1:iw])
+            put(to[iw - 1], u)
+        put(to[iw:n - 1], x[iw + 1:n])
+        put(to[n - 1], 0.0)
         return new
 
 

@@ -91,7 +91,7 @@ class Draws:
     heights : (runs, count + 1)     road heights z0 (m)
     rates : (runs, count)           road rates w1 (m/s)
     rates_by_step : (count, runs)   the same rates, step-major (the step loop's layout)
-    sensors_by_step : (steps, runs, 2)   sensor noise, variances Rv / Ts (m, m/s^2)
+    sensors_by_step : (steps, 2, runs)   sensor noise, variances Rv / Ts (m, m/s^2), step- and sensor-major
     preview_noise : (runs, steps)   look-ahead sensor noise eta, variance R_eta / Ts (m/s)
 
     The arrays are read-only.
@@ -131,7 +131,7 @@ def draw(scenario, steps=None, road_seeds=None, noise_seeds=None, preview_steps=
     heights, rates = road_samples(scenario, road_seeds, steps + preview_steps)
     sensors, eta = sensor_noise(scenario, noise_seeds, steps)
     arrays = {"heights": heights, "rates": rates, "rates_by_step": np.ascontiguousarray(rates.T),
-              "sensors_by_step": np.ascontiguousarray(sensors.transpose(1, 0, 2)), "preview_noise": eta}
+              "sensors_by_step": np.ascontiguousarray(sensors.transpose(1, 2, 0)), "preview_noise": eta}
     for array in arrays.values():
         array.setflags(write=False)  # fresh arrays: read-only as they are, not copied
     return Draws(key=_draws_key(scenario, road_seeds, noise_seeds), **arrays)
@@ -192,7 +192,12 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
 
 def _run(lqg, lt, draws, steps, passive):
     """The step loop. It works step-major (one row of ``runs`` values per step, contiguous) and in
-    arrays it reuses: the same operations as the row-by-row definitions, so the same numbers."""
+    arrays it reuses: the same operations as the row-by-row definitions, so the same numbers.
+
+    The states, estimates and measurements are stored state-major, ``(n, runs)`` (a state's values
+    of every run side by side), and handed on as their ``(runs, n)`` transposes: each operation of a
+    step then runs along contiguous rows of ``runs`` values (the shift of the delay and preview
+    blocks, the bulk of a step, among them)."""
     disc, car = lqg.disc, lqg.scenario.vehicle
     F, G, H = disc.F, disc.G, disc.H
     Kc, Np, system = lqg.Kc, lqg.preview_steps, lqg.system
@@ -205,23 +210,23 @@ def _run(lqg, lt, draws, steps, passive):
     preview_by_step = np.ascontiguousarray(preview.T)
     rows = {name: np.empty((steps, runs)) for name in _STEPPED}
 
-    x = np.zeros((runs, 4))
+    x = np.zeros((4, runs))
     commands = np.zeros((lt, runs))      # u(k-lt) ... u(k-1) of the plant's actuator, a ring: u(j) in row j % lt
-    xh, spare = np.zeros((runs, system.dimension)), np.empty((runs, system.dimension))
-    truth = np.empty((runs, 2))
-    y = np.empty((runs, len(system.channels)))
+    xh, spare = np.zeros((system.dimension, runs)).T, np.empty((system.dimension, runs)).T
+    truth = np.empty((2, runs)).T
+    y = np.empty((len(system.channels), runs)).T
     readings = y[:, :2]
     no_command = np.zeros(runs)
     for k in range(steps):
         u = no_command if passive else -(xh @ Kc)
         force = commands[k % lt] if lt else u
-        car.outputs(x, force, out=truth)
-        np.add(truth, sensors_by_step[k], out=readings)
+        car.outputs(x.T, force, out=truth)
+        np.add(truth, sensors_by_step[k].T, out=readings)
         rows["control_command"][k] = u
         rows["control_force"][k] = force
         rows["body_acceleration"][k] = truth[:, 1]
-        rows["suspension_travel"][k] = x[:, 0]
-        rows["tire_deflection"][k] = x[:, 1]
+        rows["suspension_travel"][k] = x[0]
+        rows["tire_deflection"][k] = x[1]
         rows["measured_suspension_travel"][k] = readings[:, 0]
         rows["measured_body_acceleration"][k] = readings[:, 1]
 
@@ -230,7 +235,7 @@ def _run(lqg, lt, draws, steps, passive):
             arrived = everything if plausible(y, limits).all() else None
             new = predict_step(xh, u, y, lqg, arrived, out=spare)
             xh, spare = new, (xh if new is spare else spare)
-        x = x @ F.T + np.outer(force, G) + np.outer(rates_by_step[k], H)
+        x = F @ x + G[:, None] * force + H[:, None] * rates_by_step[k]
         if lt:
             commands[k % lt] = u
     out = {"road_height": np.array(draws.heights[:, :steps]), "road_rate": np.array(rates[:, :steps]),
