@@ -23,9 +23,12 @@ With the project's FMUs, which follow the timing contract (README, "The FMUs"), 
 equals the core's discrete simulator to rounding.
 """
 
+import atexit
 import gc
 import math
+import os
 import shutil
+import threading
 from contextlib import contextmanager
 from ctypes import c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass, field
@@ -123,19 +126,25 @@ class FmuInstance:
         exit_guard.install()
         self.name = name
         self.path = str(path)
-        self.md = fmpy.read_model_description(self.path)
+        self._unpacked = _unpack(self.path)
+        self.md, self.unzip_dir = self._unpacked.model_description, self._unpacked.directory
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self.unzip_dir = fmpy.extract(self.path)
         self.messages = []
         self._callbacks = fmi2CallbackFunctions()  # referenced for as long as the instance lives
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self._freed = True  # until instantiated
+        try:
+            self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                                   modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        except BaseException:
+            self._unpacked.release()
+            raise
         try:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception as exc:  # fmpy raises a bare Exception here
+            self._unpacked.release()
             raise CosimError(f"{name}: fmi2Instantiate failed: {exc}{self.log_text()}", instance=name,
                              phase="fmi2Instantiate", log=self.log_lines()) from None
         self._freed = False
@@ -177,7 +186,66 @@ class FmuInstance:
             try:
                 self.slave.freeInstance()
             finally:
-                shutil.rmtree(self.unzip_dir, ignore_errors=True)
+                self._unpacked.release()
+
+
+class _Unpacked:
+    """An FMU file unpacked into a folder of this process, with its model description, shared by
+    the instances made from it. The folder is removed when the file has changed and no instance
+    uses it any more, or at the process's exit."""
+
+    def __init__(self, path, identity):
+        import fmpy
+
+        self.identity, self.users, self.pid = identity, 0, os.getpid()
+        self.model_description = fmpy.read_model_description(path)
+        self.directory = fmpy.extract(path)
+        self.stale = False
+
+    def release(self):
+        with _UNPACKING:
+            self.users -= 1
+            if self.stale and self.users == 0:
+                self.remove()
+
+    def remove(self):
+        shutil.rmtree(self.directory, ignore_errors=True)
+
+
+#: FMU path -> its :class:`_Unpacked` files, in this process. Unpacking a pythonfmu FMU (66 files)
+#: and reading its model description take about 30 ms, a co-simulation of a few seconds makes
+#: three instances, and a pythonfmu binary, once loaded, stays loaded: one folder per FMU file keeps
+#: both the time and the process's mapped copies of the binary from growing with every run.
+_UNPACKED = {}
+_UNPACKING = threading.Lock()
+
+
+def _file_identity(path):
+    st = os.stat(path)
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _unpack(path):
+    """The :class:`_Unpacked` files of the FMU at ``path`` (unpacked now if this process has not
+    yet unpacked this file as it is now), with one more user; :meth:`_Unpacked.release` when done."""
+    key, identity = os.path.realpath(path), _file_identity(path)
+    with _UNPACKING:
+        entry = _UNPACKED.get(key)
+        if entry is None or entry.identity != identity or entry.pid != os.getpid():
+            if entry is not None and entry.pid == os.getpid():  # the file changed: a new folder
+                entry.stale = True
+                if entry.users == 0:
+                    entry.remove()
+            entry = _UNPACKED[key] = _Unpacked(path, identity)  # (a forked child unpacks its own)
+        entry.users += 1
+        return entry
+
+
+@atexit.register
+def _remove_unpacked():
+    for entry in _UNPACKED.values():
+        if entry.pid == os.getpid():
+            entry.remove()
 
 
 class _Call:
