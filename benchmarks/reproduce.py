@@ -10,8 +10,10 @@ command line in a process of its own, with the same arguments, one after the oth
 * today's ``reproduce --jobs N``.
 
 Each checkout's FMUs are built before its run is timed. Prints the wall time of each, their ratios, the
-machine's load average before each run, and whether every file the runs wrote is byte for byte the same
-(the manifest compared without its run id).
+machine's load average before each run, whether today's two runs wrote every file byte for byte the same
+(the manifest compared without its run id), and how the baseline's files compare with today's: byte for
+byte, and for ``tables.json`` (whose numbers may differ in the last digits where the simulator sums in
+another order) number by number, with the largest relative difference.
 """
 
 import argparse
@@ -60,6 +62,40 @@ def _files(out):
     return files
 
 
+def _numbers(a, b, path="", found=None):
+    """``(floats compared, floats that differ, (largest relative difference, where))`` of two JSON values
+    of the same shape; raises ValueError where they differ in anything but a float's value."""
+    found = [0, 0, (0.0, "")] if found is None else found
+    if isinstance(a, dict) and isinstance(b, dict) and a.keys() == b.keys():
+        for key in a:
+            _numbers(a[key], b[key], f"{path}.{key}", found)
+    elif isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b)):
+            _numbers(x, y, f"{path}[{i}]", found)
+    elif isinstance(a, float) and isinstance(b, float):
+        found[0] += 1
+        if a != b:
+            found[1] += 1
+            relative = abs(a - b) / max(abs(a), abs(b))
+            if relative > found[2][0]:
+                found[2] = (relative, path)
+    elif a != b:
+        raise ValueError(f"{path}: {a!r} against {b!r}")
+    return found
+
+
+def _compare(baseline, today, name):
+    differ = sorted(k for k in set(baseline) | set(today) if baseline.get(k) != today.get(k))
+    print(f"  {name}: files that differ byte for byte: {', '.join(differ) or 'none'}")
+    if "tables.json" in differ:
+        try:
+            count, changed, (worst, where) = _numbers(json.loads(baseline["tables.json"]),
+                                                      json.loads(today["tables.json"]))
+            print(f"  tables.json: {changed} of {count} numbers differ, by at most {worst:.2e} (relative, at {where})")
+        except ValueError as exc:
+            print(f"  tables.json differs in more than its numbers' last digits: {exc}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=1000)
@@ -86,13 +122,11 @@ def main():
             print(f"{first} / {name}: {times[first] / times[name]:.2f}")
         if len(names) == 3:
             print(f"{names[1]} / {names[2]}: {times[names[1]] / times[names[2]]:.2f}")
-        same = all(outputs[name] == outputs[first] for name in names[1:])
-        print(f"every file byte for byte the same in all runs: {same}")
-        if not same:
-            for name in names[1:]:
-                differ = sorted(k for k in set(outputs[name]) | set(outputs[first])
-                                if outputs[name].get(k) != outputs[first].get(k))
-                print(f"  {name} differs from {first} in: {', '.join(differ) or 'nothing'}")
+        jobs1, jobsN = names[-2], names[-1]
+        print(f"{jobs1} and {jobsN}: every file byte for byte the same: {outputs[jobs1] == outputs[jobsN]}")
+        if len(names) == 3:
+            print(f"{first} against today:")
+            _compare(outputs[first], outputs[jobsN], jobsN)
 
 
 if __name__ == "__main__":
