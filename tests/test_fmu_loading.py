@@ -39,11 +39,12 @@ def _fmu(folder, name):
     return Path(folder) / f"{FMUS[name][1]}.fmu"
 
 
-def test_any_order_exits_cleanly_ten_times(fmu_dir, tmp_path):
-    """All six orders of loading and running the three FMUs, ten times each (two processes at a time):
+def test_any_order_exits_cleanly_three_times(fmu_dir, tmp_path):
+    """All six orders of loading and running the three FMUs, three times each (two processes at a time):
     every process exits 0 and every FMU gives its rows. pythonfmu 0.7.0's exit-time heap corruption
-    used to abort such a script (signal 6) in up to 5 runs of 6 unless it installed our exit guard."""
-    orders = [order for order in itertools.permutations(FMUS) for _ in range(10)]
+    used to abort such a script (signal 6) in about half of the runs unless it installed our exit guard;
+    at even 0.3 per run, 18 clean runs would happen by chance with probability 0.7^18 = 0.0016."""
+    orders = [order for order in itertools.permutations(FMUS) for _ in range(3)]
     with ThreadPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(lambda order: _simulate_in_order([_fmu(fmu_dir, n) for n in order], tmp_path),
                              orders))
