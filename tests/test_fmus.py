@@ -1,10 +1,13 @@
 """The built FMUs: model descriptions, fmpy runs against the core, faults, state, instances."""
 
 import json
+import os
+import shutil
 import subprocess
 import sys
 import textwrap
 import zipfile
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import numpy as np
@@ -354,3 +357,67 @@ def test_plant_and_road_instances_are_independent(paper, fmu_dir, kind, other):
         finally:
             alone.free()
     assert together[5][0] != together[5][1]
+
+
+# --- unpacking: one folder per FMU file and process --------------------------------------------------
+
+
+def test_instances_of_one_file_share_its_folder_until_the_file_changes(fmu_dir, tmp_path):
+    """Instances of one FMU file share one unpacked folder. Once the file has changed, a new instance gets
+    a folder of its own, and the old folder goes when the last instance using it is freed."""
+    path = tmp_path / "road.fmu"
+    shutil.copy(fmu_paths(fmu_dir)["road"], path)
+    a, b = FmuInstance(path, "a"), FmuInstance(path, "b")
+    try:
+        first = Path(a.unzip_dir)
+        assert Path(b.unzip_dir) == first and (first / "modelDescription.xml").is_file()
+        a.free()
+        assert first.is_dir()  # b still uses it
+        shutil.copy(fmu_paths(fmu_dir)["road"], path)  # the file written anew: another mtime
+        st = os.stat(path)
+        os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+        c = FmuInstance(path, "c")
+        try:
+            second = Path(c.unzip_dir)
+            assert second != first and second.is_dir() and first.is_dir()
+            b.free()
+            assert not first.exists() and second.is_dir()
+        finally:
+            c.free()
+        assert second.is_dir()  # kept for the next instance of the file, until the process exits
+    finally:
+        a.free()
+        b.free()
+
+
+#: An instance in this process, then one in a forked child: each process unpacks into a folder of its own
+#: and removes only its own at exit.
+FORK_SCRIPT = """
+import os, sys
+from suspension_preview.fmi.master import FmuInstance
+inst = FmuInstance(sys.argv[1], "parent")
+inst.free()
+read, write = os.pipe()
+pid = os.fork()
+if pid == 0:
+    child = FmuInstance(sys.argv[1], "child")
+    child.free()
+    os.write(write, str(child.unzip_dir).encode())
+    sys.exit(0)  # a normal exit: the atexit handlers run
+os.close(write)
+child_dir = os.read(read, 4096).decode()
+status = os.waitpid(pid, 0)[1]
+print(inst.unzip_dir, child_dir, os.path.isdir(inst.unzip_dir), os.path.isdir(child_dir), status)
+"""
+
+
+def test_each_process_removes_the_folders_it_unpacked_at_exit(native_dir):
+    from suspension_preview.fmi.native import native_paths
+
+    done = subprocess.run([sys.executable, "-c", FORK_SCRIPT, str(native_paths(native_dir)["road"])],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    parent_dir, child_dir, parent_kept, child_kept, child_status = done.stdout.split()
+    assert child_status == "0" and parent_dir != child_dir
+    assert (parent_kept, child_kept) == ("True", "False")  # the child removed its own folder only
+    assert not Path(parent_dir).exists()  # and the parent its own at its exit
