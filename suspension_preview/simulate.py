@@ -192,7 +192,8 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
 
 def _run(lqg, lt, draws, steps, passive):
     """The step loop. It works step-major (one row of ``runs`` values per step, contiguous) and in
-    arrays it reuses: the same operations as the row-by-row definitions, so the same numbers.
+    arrays it reuses: the same operations as the row-by-row definitions, so the same numbers to
+    rounding (a product may sum its terms in another order).
 
     The states, estimates and measurements are stored state-major, ``(n, runs)`` (a state's values
     of every run side by side), and handed on as their ``(runs, n)`` transposes: each operation of a
