@@ -26,6 +26,7 @@ import os
 import sys
 import tempfile
 import time
+from statistics import median
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's package, also in the workers
@@ -92,12 +93,6 @@ def plain(processes):
         return time.perf_counter() - start
 
 
-def _median(values):
-    values = sorted(values)
-    middle = len(values) // 2
-    return values[middle] if len(values) % 2 else 0.5 * (values[middle - 1] + values[middle])
-
-
 def main():
     import argparse
 
@@ -129,16 +124,16 @@ def main():
                       f"{1000 * t['cell_seconds_this_run'] / s['cells']:>15.1f} {100 * overhead:>8.1f}%", flush=True)
         pairs = ", ".join(f"{one / two:.2f}x" for one, two in zip(walls[1], walls[2]))
         print(f"montecarlo, 200 cells: 2 workers against 1 (compute wall time; target >= 1.7x): "
-              f"ratio of the medians {_median(walls[1]) / _median(walls[2]):.2f}x; each pair {pairs}")
+              f"ratio of the medians {median(walls[1]) / median(walls[2]):.2f}x; each pair {pairs}")
 
         plain_walls = {1: [], 2: []}
         for repeat in range(args.repeats):
             for processes in (1, 2):
                 plain_walls[processes].append(plain(processes))
         pairs = ", ".join(f"{one / two:.2f}x" for one, two in zip(plain_walls[1], plain_walls[2]))
-        print(f"plain: the same cells in 1 process {_median(plain_walls[1]):.2f} s, in 2 at once "
-              f"{_median(plain_walls[2]):.2f} s (medians): ratio of the medians "
-              f"{_median(plain_walls[1]) / _median(plain_walls[2]):.2f}x; each pair {pairs}")
+        print(f"plain: the same cells in 1 process {median(plain_walls[1]):.2f} s, in 2 at once "
+              f"{median(plain_walls[2]):.2f} s (medians): ratio of the medians "
+              f"{median(plain_walls[1]) / median(plain_walls[2]):.2f}x; each pair {pairs}")
 
         local, client, _ = cluster(2)
         try:
