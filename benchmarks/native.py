@@ -8,8 +8,10 @@ then prints, all measured in this one run:
   matrix-vector product (W of (n + 1) x (n + 3), n = 135), and their ratio;
 * the real-time factor of the paper's 10 s loop (road, controller, plant) under the project's fmpy
   master with the native FMUs and with the pythonfmu FMUs, and their ratio: the run (initialization
-  and every step) of FMUs already loaded, best of 3; the one-time cost of loading (unzip, load the
-  library, instantiate) and freeing them is printed beside it, and the ratio with it included;
+  and every step) of FMUs already loaded, best of 3; beside it the cost of loading and freeing them:
+  the first time in the process (unzip, load the library, instantiate), then the best of the later
+  times (the master keeps a file's unzipped folder for the process), and the ratio with the first
+  loading included;
 * the native initialization (the whole design in C, fmi2ExitInitializationMode) at (30, 100)
   against scipy's pair of DAREs on the same matrices (best of 5), and their ratio;
 * the worst single step over 100,000 steps in the C host, as a fraction of sample_time.
@@ -71,9 +73,9 @@ def dare_pair_time(repeat=5):
 
 
 def loop_time(paths, scenario, repeat=3):
-    """Best of ``repeat``: (the run: initialization and every step, loading the FMUs: unzip, load, instantiate,
-    and free them), in seconds."""
-    best_run = best_load = np.inf
+    """In seconds: the best of ``repeat`` runs (initialization and every step), the first loading and
+    freeing of the FMUs (unzip, load, instantiate, free), and the best of the later ones."""
+    best_run, loads = np.inf, []
     for _ in range(repeat):
         start = time.perf_counter()
         master = Master(paths, scenario.controller.sample_time, start_values(scenario))
@@ -83,8 +85,8 @@ def loop_time(paths, scenario, repeat=3):
             ran = time.perf_counter()
         freed = time.perf_counter()
         best_run = min(best_run, ran - loaded)
-        best_load = min(best_load, (loaded - start) + (freed - ran))
-    return best_run, best_load
+        loads.append((loaded - start) + (freed - ran))
+    return best_run, loads[0], min(loads[1:])
 
 
 def main():
@@ -104,11 +106,11 @@ def main():
     print(f"  ratio: {figures['step'] / figures['bare']:.2f}  (target <= 1.5)")
     print(f"paper's 10 s loop under the fmpy master (road, controller, plant), the run (initialization and "
           f"{scenario.steps} steps):")
-    (run_native, load_native), (run_python, load_python) = t_native, t_python
+    (run_native, load_native, again_native), (run_python, load_python, again_python) = t_native, t_python
     print(f"  native:    {run_native:.3f} s   real-time factor {scenario.duration / run_native:.0f}x "
-          f"(loading and freeing the FMUs besides: {load_native:.3f} s)")
+          f"(loading and freeing the FMUs besides: {load_native:.3f} s the first time, {again_native:.3f} s later)")
     print(f"  pythonfmu: {run_python:.3f} s   real-time factor {scenario.duration / run_python:.0f}x "
-          f"(loading and freeing the FMUs besides: {load_python:.3f} s)")
+          f"(loading and freeing the FMUs besides: {load_python:.3f} s the first time, {again_python:.3f} s later)")
     print(f"  ratio of real-time factors: {run_python / run_native:.1f}  (target >= 3); with the loading: "
           f"{(run_python + load_python) / (run_native + load_native):.1f}")
     print(f"initialization at (30, 100): the design in C {figures['init'] * 1e3:.1f} ms, "
