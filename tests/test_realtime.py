@@ -97,6 +97,7 @@ def test_bad_real_time_factors_are_refused_in_one_line(capsys):
                        f"(simulated seconds per wall-clock second), got {text!r}")
 
 
+@pytest.mark.realtime
 def test_ten_seconds_of_the_paper_bump_in_real_time(tmp_path, fmu_dir):
     """Wall time of the paced run 10 s within 2 %, no overrun but those the hypervisor's stolen time accounts for,
     plausible latencies, the same rows as unpaced."""

@@ -154,6 +154,7 @@ def _lanes(work, lanes=2):
         raise errors[0]
 
 
+@pytest.mark.stress
 def test_two_runs_into_one_folder_twenty_times(tmp_path, fmu_dir, fork_server):
     """Each time one run writes its complete, consistent set and the other is refused with one line, exit 2."""
     scenarios = {name: _scenario(tmp_path, name, 0.5) for name in ("first", "second")}
@@ -198,6 +199,7 @@ def _wait_for(condition, timeout=120.0):
     return None
 
 
+@pytest.mark.stress
 def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_server):
     """SIGINT at 50 random moments of a run and SIGKILL at 20, into a folder holding an earlier complete set.
 
