@@ -43,8 +43,9 @@ def main(argv=None):
         print(f"suspension-preview {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:  # a disk that is full, a folder that cannot be written
-        print(f"suspension-preview {args.command}: error: {exc.strerror or exc}: {shown_name(exc.filename or '')}",
-              file=sys.stderr)
+        name = exc.filename
+        where = "" if name is None else f": {os.fsdecode(name) if isinstance(name, bytes) else name}"
+        print(f"suspension-preview {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"suspension-preview {args.command}: interrupted", file=sys.stderr)

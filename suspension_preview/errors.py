@@ -6,6 +6,7 @@ Built-in types are kept where they fit: a bad value is a :class:`ParameterError`
 """
 
 import numbers
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -116,6 +117,17 @@ class SspError(SuspensionPreviewError):
     unit mismatch, an algebraic loop; the message names the file and the element."""
 
 
+class ArchiveError(SuspensionPreviewError):
+    """A zip archive (an FMU, an SSP file) refused before anything is unpacked from it: a member name that
+    would leave its folder, a link, a size or ratio over its limit, XML with a DTD; the message names the
+    archive and the member (:mod:`.fmi.archive`)."""
+
+
+class FmuLoadError(CosimError):
+    """An FMU whose binary for this platform is missing or cannot be loaded (not a shared object, another
+    architecture); the message names the FMU and the binary."""
+
+
 def shown(value, limit=60):
     """``repr(value)``, shortened to about ``limit`` characters for messages (a value may be megabytes long)."""
     text = repr(value)
@@ -128,6 +140,18 @@ def shown_name(text, limit=60):
     """A name (a key, a path) as it stands, shortened to about ``limit`` characters for messages."""
     text = str(text)
     return text if len(text) <= limit else f"{text[:limit - 20]}...{text[-12:]} ({len(text)} characters)"
+
+
+@contextmanager
+def naming(path):
+    """Re-raise an ``OSError`` of the body that names no file (a write to a disk that filled up: ``No space
+    left on device``) as one naming ``path``."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is not None:
+            raise
+        raise type(exc)(exc.errno, exc.strerror or str(exc), str(path)) from None
 
 
 def check_positive(name, value):

@@ -6,6 +6,7 @@ reproduction's figures are titled with the design delay, the plant delay and the
 (:func:`loop_title`), and draw both readings of the paper (as printed: solid, calibrated: dashed).
 """
 
+from .errors import naming
 from .signals import SIGNALS
 
 #: Display scale of the time histories: travel and tire deflection in cm, as in the paper.
@@ -47,7 +48,8 @@ def _figure(**kwargs):
 
 def _save(fig, path):
     fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    with naming(path):
+        fig.savefig(path, dpi=DPI)
 
 
 def result_histories(path, controlled, passive, title):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import naming
 from .signals import COLUMNS
 
 
@@ -25,7 +26,8 @@ class CsvWriter:
         self.rows = 0
         self._tmp = self.path.with_suffix(".tmp")
         self._file = open(self._tmp, "w", newline="")
-        self._file.write(",".join(("time",) + self.columns) + "\n")
+        with naming(self._tmp):
+            self._file.write(",".join(("time",) + self.columns) + "\n")
 
     def write(self, time, values):
         """Append rows: ``time`` (s, 1-D) and ``values`` (name -> 1-D array; missing columns are zeros)."""
@@ -35,13 +37,15 @@ class CsvWriter:
             columns.append(np.asarray(values[name], dtype=float) if name in values else np.zeros(n))
         if n:
             # repr of a Python float: the shortest text that reads back exactly.
-            self._file.writelines(",".join(map(repr, row)) + "\n" for row in np.column_stack(columns).tolist())
+            with naming(self._tmp):
+                self._file.writelines(",".join(map(repr, row)) + "\n" for row in np.column_stack(columns).tolist())
         self.rows += n
 
     def close(self):
         """Finish the file and move it into place (safe to call twice)."""
         if not self._file.closed:
-            self._file.close()
+            with naming(self._tmp):
+                self._file.close()
             os.replace(self._tmp, self.path)
 
     def __enter__(self):
@@ -60,7 +64,7 @@ def write_csv(path, time, values, columns=COLUMNS):
 def write_json(path, data):
     """Write ``data`` as JSON, non-finite numbers as null."""
     tmp = Path(path).with_suffix(".tmp")
-    with open(tmp, "w") as f:
+    with naming(tmp), open(tmp, "w") as f:
         json.dump(json_ready(data), f, indent=2)
         f.write("\n")
     os.replace(tmp, path)

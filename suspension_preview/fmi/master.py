@@ -28,6 +28,7 @@ import gc
 import math
 import os
 import shutil
+import sys
 import threading
 from contextlib import contextmanager
 from ctypes import c_double, c_int, c_size_t, c_uint, c_void_p
@@ -35,11 +36,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import (AlgebraicLoopError, CosimError, CosimInterrupted, ParameterError, SuspensionPreviewError,
-                      WiringError)
+from ..errors import (AlgebraicLoopError, CosimError, CosimInterrupted, FmuLoadError, ParameterError,
+                      SuspensionPreviewError, WiringError, shown_name)
 from .. import interrupts
 from ..progress import bar as progress_bar
-from . import exit_guard
+from . import archive, exit_guard
 from .pacing import Pacer
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -126,7 +127,7 @@ class FmuInstance:
         exit_guard.install()
         self.name = name
         self.path = str(path)
-        self._unpacked = _unpack(self.path)
+        self._unpacked = unpack(self.path)
         self.md, self.unzip_dir = self._unpacked.model_description, self._unpacked.directory
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages = []
@@ -135,12 +136,19 @@ class FmuInstance:
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
         self._freed = True  # until instantiated
+        cwd = os.getcwd()
         try:
             self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
                                    modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        except Exception as exc:  # fmpy raises a bare Exception when the binary does not load
+            self._unpacked.release()
+            raise FmuLoadError(f"{name}: {shown_name(self.path, 120)}: its binary cannot be loaded: "
+                               f"{' '.join(str(exc).split())}", instance=name, phase="load") from None
         except BaseException:
             self._unpacked.release()
             raise
+        finally:
+            os.chdir(cwd)  # fmpy changes into the binary's folder, and stays there if the loading fails
         try:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception as exc:  # fmpy raises a bare Exception here
@@ -192,14 +200,25 @@ class FmuInstance:
 class _Unpacked:
     """An FMU file unpacked into a folder of this process, with its model description, shared by
     the instances made from it. The folder is removed when the file has changed and no instance
-    uses it any more, or at the process's exit."""
+    uses it any more, or at the process's exit.
 
-    def __init__(self, path, identity):
-        import fmpy
+    The archive is read by :mod:`.archive` (an :class:`~..errors.ArchiveError` before anything is
+    written for a member that would leave the folder, a link, sizes over the limits, a
+    ``modelDescription.xml`` with a DTD); a model description that fmpy cannot read, or no
+    loadable binary for this platform, is an :class:`~..errors.FmuLoadError`. ``label`` names the
+    FMU in messages (default: its path). The folder is removed if any of this fails.
+    """
 
+    def __init__(self, path, identity, label=None):
         self.identity, self.users, self.pid = identity, 0, os.getpid()
-        self.model_description = fmpy.read_model_description(path)
-        self.directory = fmpy.extract(path)
+        label = label or shown_name(path, 120)
+        self.directory = str(archive.extract(path, label, prefix="suspension_preview_fmu_"))
+        try:
+            self.model_description = _model_description(self.directory, label)
+            check_binary(self.directory, self.model_description, label)
+        except BaseException:
+            self.remove()
+            raise
         self.stale = False
 
     def release(self):
@@ -220,14 +239,69 @@ _UNPACKED = {}
 _UNPACKING = threading.Lock()
 
 
+def _model_description(directory, label):
+    """fmpy's model description of the FMU unpacked in ``directory``, its XML checked first."""
+    import fmpy
+
+    xml = os.path.join(directory, "modelDescription.xml")
+    if not os.path.isfile(xml):
+        raise FmuLoadError(f"{label}: no modelDescription.xml in the archive (not an FMU)")
+    with open(xml, "rb") as f:
+        archive.check_xml(f.read(), f"{label}: modelDescription.xml")
+    try:
+        md = fmpy.read_model_description(directory)
+    except Exception as exc:  # fmpy and lxml raise plain exceptions of several kinds
+        why = shown_name(" ".join(str(exc).split()), 160)
+        raise FmuLoadError(f"{label}: modelDescription.xml cannot be read: {why}") from None
+    if md.coSimulation is None:
+        raise FmuLoadError(f"{label}: not a co-simulation FMU (its model description has no CoSimulation)")
+    return md
+
+
+#: ELF header fields (offset, size) that a binary must share with this Python to load: the class (32 or 64
+#: bit), the byte order and the machine.
+_ELF_FIELDS = {"class": (4, 1), "byte order": (5, 1), "machine": (18, 2)}
+_ET_DYN = 3
+
+
+def check_binary(directory, md, label):
+    """Refuse (:class:`~..errors.FmuLoadError`, naming the FMU and the binary) an FMU unpacked in
+    ``directory`` whose co-simulation binary for this platform is missing or, on Linux, is not an ELF
+    shared object of this machine's class, byte order and architecture (read from its header, not loaded)."""
+    import fmpy
+
+    member = f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+    binary = os.path.join(directory, *member.split("/"))
+    if not os.path.isfile(binary):
+        raise FmuLoadError(f"{label}: no binary for this platform ({member})")
+    if not sys.platform.startswith("linux"):
+        return
+    with open(binary, "rb") as f:
+        header = f.read(20)
+    with open(sys.executable, "rb") as f:
+        host = f.read(20)
+    if header[:4] != b"\x7fELF" or len(header) < 20:
+        raise FmuLoadError(f"{label}: {member} is not a shared library (not an ELF file)")
+    order = "little" if header[5] == 1 else "big"
+    if int.from_bytes(header[16:18], order) != _ET_DYN:
+        raise FmuLoadError(f"{label}: {member} is an ELF file but not a shared object (ELF type "
+                           f"{int.from_bytes(header[16:18], order)}, a shared object is {_ET_DYN})")
+    for what, (offset, size) in _ELF_FIELDS.items():
+        theirs, ours = header[offset:offset + size].hex(), host[offset:offset + size].hex()
+        if host[:4] == b"\x7fELF" and theirs != ours:
+            raise FmuLoadError(f"{label}: {member} is built for another machine (its ELF {what} is {theirs}, "
+                               f"this machine's {ours})")
+
+
 def _file_identity(path):
     st = os.stat(path)
     return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
 
 
-def _unpack(path):
+def unpack(path, label=None):
     """The :class:`_Unpacked` files of the FMU at ``path`` (unpacked now if this process has not
-    yet unpacked this file as it is now), with one more user; :meth:`_Unpacked.release` when done."""
+    yet unpacked this file as it is now), with one more user; :meth:`_Unpacked.release` when done.
+    ``label`` names the FMU in the messages of a refused FMU (default: its path)."""
     key, identity = os.path.realpath(path), _file_identity(path)
     with _UNPACKING:
         entry = _UNPACKED.get(key)
@@ -236,9 +310,22 @@ def _unpack(path):
                 entry.stale = True
                 if entry.users == 0:
                     entry.remove()
-            entry = _UNPACKED[key] = _Unpacked(path, identity)  # (a forked child unpacks its own)
+            entry = _UNPACKED[key] = _Unpacked(path, identity, label)  # (a forked child unpacks its own)
         entry.users += 1
         return entry
+
+
+def discard(path):
+    """Remove the folder unpacked from the FMU at ``path`` as soon as no instance uses it (for an FMU
+    file that is itself about to be removed)."""
+    key = os.path.realpath(path)
+    with _UNPACKING:
+        entry = _UNPACKED.get(key)
+        if entry is not None and entry.pid == os.getpid():
+            entry.stale = True
+            if entry.users == 0:
+                entry.remove()
+                del _UNPACKED[key]
 
 
 @atexit.register

@@ -18,11 +18,13 @@ command line takes ``--stepSize`` too). Component sources are ``resources/<fmu>.
 ``proxyfmu=True``, ``proxyfmu://localhost?file=resources/<fmu>.fmu``: ecos then runs each FMU in
 a ``proxyfmu`` process of its own (only ecos reads such sources).
 
-:func:`read_system` reads one back for :mod:`suspension_preview.system_run`: validated against
-the SSP 1.0 schemas shipped in fmpy, the FMUs extracted, every connector, connection and parameter
-checked against the FMUs' model descriptions (:class:`~suspension_preview.errors.SspError`, one
-line, naming the file and the element). :func:`loop_of` tells whether a system is the project's
-own loop and, if so, which scenario its parameter values describe.
+:func:`read_system` reads one back for :mod:`suspension_preview.system_run`: the archive and its
+FMUs read by :mod:`.archive` (limits on sizes, no member that leaves its folder, no link, no XML
+with a DTD), validated against the SSP 1.0 schemas shipped in fmpy, the FMUs extracted, every
+connector, connection and parameter checked against the FMUs' model descriptions
+(:class:`~suspension_preview.errors.SspError`, one line, naming the file and the element).
+:func:`loop_of` tells whether a system is the project's own loop and, if so, which scenario its
+parameter values describe.
 """
 
 import math
@@ -34,11 +36,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..errors import ParameterError, SspError, shown_name, steps_of
+from ..errors import ArchiveError, ParameterError, SspError, shown_name, steps_of
 from ..scenario import PARAMETERS, flatten, unflatten
 from ..schema import Same
+from . import archive
+from .archive import Archive, XmlError, check_xml, member_name_problem
 from .build import FMUS
-from .master import connections_by_name
+from .master import connections_by_name, discard, unpack
 from .parameters import FMU_NAMES, scenario_of, start_values
 from .system import Loop
 
@@ -262,6 +266,8 @@ class System:
 
     def close(self):
         if self._tmp:
+            for fmu in set(self.fmus.values()):
+                discard(fmu)
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = ""
 
@@ -280,7 +286,15 @@ def read_system(path):
     unreadable FMU, a connector or parameter that is not a variable of its FMU, a type, kind or
     unit that differs from the FMU's or between the two ends of a connection, an input fed twice,
     a connection the master cannot carry (not Real, or with a transformation), and a missing
-    stop time or step size.
+    stop time or step size; a ``source`` (of a component, a parameter binding) that is not a member
+    of the archive (absolute, a URI, with a ``..`` that leaves it, or missing).
+
+    Raises :class:`~suspension_preview.errors.ArchiveError` for an archive (the SSP or an FMU in
+    it) that :mod:`.archive` refuses, XML with a DTD included, and the FMUs of the system together
+    over :data:`~.archive.MAX_TOTAL_BYTES` unpacked; :class:`~suspension_preview.errors.FmuLoadError`
+    for an FMU without a model description or a loadable binary for this platform. Each FMU is
+    copied to ``<temporary folder>/<index>/<file name>`` (component names are never paths); the
+    folder is removed on any failure.
     """
     path = Path(path)
     where = shown_name(path.name)
@@ -288,20 +302,52 @@ def read_system(path):
         raise SspError(f"{shown_name(path)}: no such file")
     if not zipfile.is_zipfile(path):
         raise SspError(f"{where}: not an SSP file (a zip archive holding {SSD})")
-    with zipfile.ZipFile(path) as z:
-        names = set(z.namelist())
-        if SSD not in names:
+    with Archive(path, where) as ssp:
+        if SSD not in ssp.files:
             raise SspError(f"{where}: no {SSD} in the archive")
+        try:
+            root = ET.fromstring(check_xml(ssp.read(SSD), f"{where}: {SSD}"))
+        except XmlError as exc:
+            raise SspError(f"{where}: not a valid SSP 1.0 system structure: {exc.detail}") from None
+        documents = _documents(where, root, ssp)
         _validate(path, where)
-        root = ET.fromstring(z.read(SSD))
         tmp = tempfile.mkdtemp(prefix="suspension_preview_ssp_")
         try:
-            system = _system(path, where, root, z, names, Path(tmp))
+            system = _system(path, where, root, ssp, documents, Path(tmp))
         except BaseException:
+            for fmu in Path(tmp).glob("*/*"):
+                discard(fmu)
             shutil.rmtree(tmp, ignore_errors=True)
             raise
     system._tmp = tmp
     return system
+
+
+def _member(where, what, source, files):
+    """The member of the archive that ``source`` (a ``source`` attribute, ``proxyfmu://`` or not) names;
+    :class:`SspError` unless it names one inside the archive."""
+    member = source[len(PROXY_SCHEME):] if source.startswith(PROXY_SCHEME) else source
+    member = posixpath.normpath(member)
+    problem = "is a URI" if "://" in member else member_name_problem(member)
+    if problem or member not in files:
+        raise SspError(f"{where}: {what} {shown_name(source)} is not in the archive"
+                       + (f" (it {problem})" if problem else ""))
+    return member
+
+
+def _documents(where, root, ssp):
+    """Member -> parsed XML of every document the SSD refers to but a component's FMU (parameter sets,
+    mappings, signal dictionaries), each checked by :func:`~.archive.check_xml` before fmpy reads it."""
+    documents = {}
+    for element in root.iter():
+        source = element.get("source")
+        if source is None or element.tag == _q("ssd:Component"):
+            continue
+        what = f"the {element.tag.split('}')[-1]} source"
+        member = _member(where, what, source, ssp.files)
+        if member not in documents:
+            documents[member] = ET.fromstring(check_xml(ssp.read(member), f"{where}: {member}"))
+    return documents
 
 
 def _validate(path, where):
@@ -320,18 +366,18 @@ def _validate(path, where):
         raise SspError(f"{where}: not a valid SSP 1.0 system structure: {detail}") from None
 
 
-def _system(path, where, root, z, names, tmp):
+def _system(path, where, root, ssp, documents, tmp):
     system = root.find("ssd:System", NS)
     for tag in ("ssd:System", "ssd:SignalDictionaryReference"):
         nested = system.find(f"ssd:Elements/{tag}", NS)
         if nested is not None:
             raise SspError(f"{where}: element {nested.get('name')!r} is a {tag[4:]}; run --system runs flat "
                            f"systems of FMU components only")
-    components = {}
+    components, fmus = {}, {}
     for element in system.findall("ssd:Elements/ssd:Component", NS):
         if element.get("name") in components:
             raise SspError(f"{where}: two components are named {element.get('name')!r}")
-        component = _component(where, element, z, names, tmp)
+        component = _component(where, element, ssp, documents, fmus, tmp)
         components[component.name] = component
     connections = [_connection(where, c, components) for c in system.findall("ssd:Connections/ssd:Connection", NS)]
     fed = {}
@@ -356,21 +402,27 @@ def _scenario_values(where, root):
     return values
 
 
-def _component(where, element, z, names, tmp):
+def _component(where, element, ssp, documents, fmus, tmp):
+    """The :class:`Component` of ``element``; its FMU member copied once into ``tmp`` for all the
+    components that name it (``fmus``: member -> (path, declared unpacked bytes))."""
     name = element.get("name")
     kind = element.get("type", "application/x-fmu-sharedlibrary")
     if kind != "application/x-fmu-sharedlibrary":
         raise SspError(f"{where}: component {name}: type {kind!r} is not an FMU (application/x-fmu-sharedlibrary)")
-    source = element.get("source")
-    member = source[len(PROXY_SCHEME):] if source.startswith(PROXY_SCHEME) else source
-    member = posixpath.normpath(member)
-    if "://" in member or member.startswith("/") or member not in names:
-        raise SspError(f"{where}: component {name}: its FMU {shown_name(source)} is not in the archive")
-    fmu = tmp / name / posixpath.basename(member)
-    fmu.parent.mkdir(parents=True)
-    with z.open(member) as src, open(fmu, "wb") as dst:
-        shutil.copyfileobj(src, dst)
-    model = _model_description(where, name, fmu)
+    source = element.get("source") or ""
+    member = _member(where, f"component {name}: its FMU", source, ssp.files)
+    label = f"{where}: component {shown_name(name)}: {shown_name(member)}"
+    if member not in fmus:
+        fmu = tmp / str(len(fmus)) / posixpath.basename(member)  # never a path made of the component's name
+        fmu.parent.mkdir()
+        ssp.copy(member, fmu)
+        with Archive(fmu, label) as contents:
+            fmus[member] = fmu, contents.declared_bytes
+        if sum(size for _, size in fmus.values()) > archive.MAX_TOTAL_BYTES:
+            raise ArchiveError(f"{label}: the system's FMUs unpack to more than "
+                               f"{archive.MAX_TOTAL_BYTES / 2 ** 20:.4g} MiB together (MAX_TOTAL_BYTES)")
+    fmu = fmus[member][0]
+    model = _model_description(label, fmu)
     variables = {v.name: v for v in model.modelVariables}
     connectors = {}
     for c in element.findall("ssd:Connectors/ssd:Connector", NS):
@@ -398,7 +450,7 @@ def _component(where, element, z, names, tmp):
             raise SspError(f"{where}: component {name}: parameter mappings are not supported")
         source = binding.get("source")
         if source:
-            parameter_set = ET.fromstring(z.read(posixpath.normpath(source)))
+            parameter_set = documents[_member(where, "the ParameterBinding source", source, ssp.files)]
             label = f"{where}: {source}"
         else:
             parameter_set = binding.find("ssd:ParameterValues/ssv:ParameterSet", NS)
@@ -411,15 +463,11 @@ def _component(where, element, z, names, tmp):
                      parameters=parameters, parameter_sets=sets)
 
 
-def _model_description(where, name, fmu):
-    import fmpy
-
-    try:
-        return fmpy.read_model_description(str(fmu))
-    except Exception as exc:  # fmpy raises plain exceptions (a bad zip, a bad XML)
-        text = " ".join(str(exc).split())
-        raise SspError(f"{where}: component {name}: {fmu.name} is not a readable FMU: {shown_name(text, 120)}") \
-            from None
+def _model_description(label, fmu):
+    """The model description of ``fmu``, unpacked (and its binary checked) for the master to use."""
+    unpacked = unpack(fmu, label)
+    unpacked.release()
+    return unpacked.model_description
 
 
 def _parameters(label, parameter_set, variables, fmu):
