@@ -7,6 +7,7 @@ before and after), temporaries removed and the output folder not created. The ma
 crafted FMUs directly too.
 """
 
+import _ctypes
 import io
 import os
 import re
@@ -178,6 +179,9 @@ def cases(secret):
         ("a binary for another machine", dict(plant=in_fmu(replace={PLANT_SO: elf_for_another_machine})),
          rf"resources/SuspensionPreviewPlant\.fmu: {PLANT_SO} is built for another machine \(its ELF machine is "
          rf"b700"),
+        ("a shared object without the FMI functions", dict(plant=in_fmu(replace={
+            PLANT_SO: Path(_ctypes.__file__).read_bytes()})),
+         rf"resources/SuspensionPreviewPlant\.fmu: its binary cannot be loaded: {PLANT_SO}: undefined symbol: fmi2"),
         ("XXE in the SSD", dict(ssd=doctype(XXE.format(secret=secret), "&secret;", "<ssd:SystemStructureDescription")),
          r"bad\.ssp: SystemStructure\.ssd: has a document type declaration"),
         ("XXE in modelDescription.xml", dict(plant=in_fmu(replace={"modelDescription.xml": lambda b: doctype(

@@ -121,8 +121,8 @@ class FmuInstance:
 
     def __init__(self, path, name, logging_on=True):
         import fmpy
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
 
         exit_guard.install()
         self.name = name
@@ -136,19 +136,11 @@ class FmuInstance:
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
         self._freed = True  # until instantiated
-        cwd = os.getcwd()
         try:
-            self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                                   modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        except Exception as exc:  # fmpy raises a bare Exception when the binary does not load
-            self._unpacked.release()
-            raise FmuLoadError(f"{name}: {shown_name(self.path, 120)}: its binary cannot be loaded: "
-                               f"{' '.join(str(exc).split())}", instance=name, phase="load") from None
+            self.slave = _load(self._unpacked, name)
         except BaseException:
             self._unpacked.release()
             raise
-        finally:
-            os.chdir(cwd)  # fmpy changes into the binary's folder, and stays there if the loading fails
         try:
             self.slave.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
         except Exception as exc:  # fmpy raises a bare Exception here
@@ -205,17 +197,19 @@ class _Unpacked:
     The archive is read by :mod:`.archive` (an :class:`~..errors.ArchiveError` before anything is
     written for a member that would leave the folder, a link, sizes over the limits, a
     ``modelDescription.xml`` with a DTD); a model description that fmpy cannot read, or no
-    loadable binary for this platform, is an :class:`~..errors.FmuLoadError`. ``label`` names the
-    FMU in messages (default: its path). The folder is removed if any of this fails.
+    loadable binary for this platform (its header checked, then the library loaded and its FMI
+    functions looked up, as an instance will), is an :class:`~..errors.FmuLoadError`. ``label``
+    names the FMU in messages (default: its path). The folder is removed if any of this fails.
     """
 
     def __init__(self, path, identity, label=None):
         self.identity, self.users, self.pid = identity, 0, os.getpid()
-        label = label or shown_name(path, 120)
+        self.label = label = label or shown_name(path, 120)
         self.directory = str(archive.extract(path, label, prefix="suspension_preview_fmu_"))
         try:
             self.model_description = _model_description(self.directory, label)
             check_binary(self.directory, self.model_description, label)
+            _load(self, None)
         except BaseException:
             self.remove()
             raise
@@ -237,6 +231,23 @@ class _Unpacked:
 #: both the time and the process's mapped copies of the binary from growing with every run.
 _UNPACKED = {}
 _UNPACKING = threading.Lock()
+
+
+def _load(unpacked, name):
+    """fmpy's ``FMU2Slave`` of the :class:`_Unpacked` FMU for the instance ``name`` (the binary loaded,
+    its functions looked up, not instantiated); :class:`~..errors.FmuLoadError` naming the FMU if that fails."""
+    from fmpy.fmi2 import FMU2Slave
+
+    md, cwd = unpacked.model_description, os.getcwd()
+    try:
+        return FMU2Slave(guid=md.guid, unzipDirectory=unpacked.directory,
+                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    except Exception as exc:  # fmpy raises a bare Exception when the binary does not load
+        why = " ".join(str(exc).replace(unpacked.directory + os.sep, "").split())  # paths inside the FMU
+        raise FmuLoadError(f"{f'{name}: ' if name else ''}{unpacked.label}: its binary cannot be loaded: {why}",
+                           instance=name, phase="load") from None
+    finally:
+        os.chdir(cwd)  # fmpy changes into the binary's folder, and stays there if the loading fails
 
 
 def _model_description(directory, label):
