@@ -178,7 +178,7 @@ def cases(secret):
          rf"resources/SuspensionPreviewPlant\.fmu: {PLANT_SO} is not a shared library \(not an ELF file\)"),
         ("a binary for another machine", dict(plant=in_fmu(replace={PLANT_SO: elf_for_another_machine})),
          rf"resources/SuspensionPreviewPlant\.fmu: {PLANT_SO} is built for another machine \(its ELF machine is "
-         rf"b700"),
+         rf"183, this machine's 62\)"),
         ("a shared object without the FMI functions", dict(plant=in_fmu(replace={
             PLANT_SO: Path(_ctypes.__file__).read_bytes()})),
          rf"resources/SuspensionPreviewPlant\.fmu: its binary cannot be loaded: {PLANT_SO}: undefined symbol: fmi2"),
@@ -191,8 +191,8 @@ def cases(secret):
          r"bad\.ssp: resources/plant\.ssv: has a document type declaration"),
         ("parameter binding source out of the archive", dict(ssd=sub(
             'source="resources/plant.ssv"', f'source="../../{Path(secret).name}"')),
-         rf"bad\.ssp: the ParameterBinding source \.\./\.\./{Path(secret).name} is not in the archive \(it has a "
-         r"'\.' or '\.\.' part"),
+         rf"bad\.ssp: the ParameterBinding source \.\./\.\./{Path(secret).name} is not a member of the archive: it "
+         r"has a '\.' or '\.\.' part"),
     ]
 
 

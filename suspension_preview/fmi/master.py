@@ -269,8 +269,8 @@ def _model_description(directory, label):
     return md
 
 
-#: ELF header fields (offset, size) that a binary must share with this Python to load: the class (32 or 64
-#: bit), the byte order and the machine.
+#: ELF header fields (offset, size) that a binary must share with this Python to load: the class (1: 32-bit,
+#: 2: 64-bit), the byte order (1: little-endian, 2: big-endian) and the machine (62: x86-64, 183: AArch64).
 _ELF_FIELDS = {"class": (4, 1), "byte order": (5, 1), "machine": (18, 2)}
 _ET_DYN = 3
 
@@ -298,7 +298,7 @@ def check_binary(directory, md, label):
         raise FmuLoadError(f"{label}: {member} is an ELF file but not a shared object (ELF type "
                            f"{int.from_bytes(header[16:18], order)}, a shared object is {_ET_DYN})")
     for what, (offset, size) in _ELF_FIELDS.items():
-        theirs, ours = header[offset:offset + size].hex(), host[offset:offset + size].hex()
+        theirs, ours = (int.from_bytes(h[offset:offset + size], order) for h in (header, host))
         if host[:4] == b"\x7fELF" and theirs != ours:
             raise FmuLoadError(f"{label}: {member} is built for another machine (its ELF {what} is {theirs}, "
                                f"this machine's {ours})")

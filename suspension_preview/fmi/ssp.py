@@ -329,9 +329,10 @@ def _member(where, what, source, files):
     member = source[len(PROXY_SCHEME):] if source.startswith(PROXY_SCHEME) else source
     member = posixpath.normpath(member)
     problem = "is a URI" if "://" in member else member_name_problem(member)
-    if problem or member not in files:
-        raise SspError(f"{where}: {what} {shown_name(source)} is not in the archive"
-                       + (f" (it {problem})" if problem else ""))
+    if problem:
+        raise SspError(f"{where}: {what} {shown_name(source)} is not a member of the archive: it {problem}")
+    if member not in files:
+        raise SspError(f"{where}: {what} {shown_name(source)} is not in the archive")
     return member
 
 
