@@ -1,12 +1,13 @@
 """Reading zip archives from outside (FMUs, SSP files) without trusting them.
 
 An archive is checked as a whole, from its central directory, before any member is read; then
-every member read is checked again while it streams, since the sizes an archive declares may lie.
+every member read is checked again while it streams, since the sizes an archive declares may lie
+(Python's zipfile also stops a member at its declared size, and then its CRC-32 fails).
 What is refused (:class:`~suspension_preview.errors.ArchiveError`, one line naming the archive and
 the member):
 
 * a member name that is empty, absolute (``/x``), with a drive letter or a colon (``C:x``), a
-  backslash, a NUL or other control character, a ``.`` or ``..`` part or an empty part (``a//b``),
+  backslash, a control character, a ``.`` or ``..`` part or an empty part (``a//b``),
   a part longer than :data:`MAX_NAME_PART_BYTES`, the same name twice, or a file that another
   member uses as a folder;
 * a member that is a symbolic link (its Unix mode bits), any other special file (made on Unix), or
