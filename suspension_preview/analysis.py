@@ -38,7 +38,8 @@ class ClosedLoop:
     spectral_radius : float       upper bound of the spectral radius of Aq (tight to ~1e-5 above ~0.7)
     rms : dict                    RMS at the sampling instants of ``SIGNALS`` (m/s^2, m, m, N);
                                   inf when unstable
-    performance_index : float     the true cost of eq. 42 per unit time, from the covariance
+    performance_index : float     the true cost of eq. 42 per unit time, from the covariance (unit "1", as J
+                                  of eq. 51: see :func:`~.lqg.performance_index`)
     design_delay_steps, plant_delay_steps : int
     covariance : (2n, 2n) array or None    steady-state covariance of ``[xt; xh]``
     """

@@ -211,7 +211,7 @@ def wk_filter(sample_time):
         Second-order sections for ``scipy.signal.sosfilt``: the zero-order hold of the four
         analogue sections in series (a state space of order 8), its poles and zeros paired.
     """
-    return _wk_filter(check_positive("sample_time", sample_time)).copy()
+    return _wk_filter(check_positive("sample_time", sample_time, "s")).copy()
 
 
 @lru_cache(maxsize=8)
@@ -269,7 +269,7 @@ class WkFilter:
 
 
 def _checked_signal(acceleration, sample_time):
-    dt = check_positive("sample_time", sample_time)
+    dt = check_positive("sample_time", sample_time, "s")
     a = np.asarray(acceleration, dtype=float)
     if a.ndim not in (1, 2):
         raise ParameterError(

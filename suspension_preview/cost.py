@@ -12,14 +12,17 @@ import numpy as np
 
 from .schema import Number, Settings, parameter
 
-_WEIGHT = Number(0.0, False, 1e12)  # the bound keeps the Riccati equations in floating-point range
+#: The weights normalize each term (rho = 1 / reference^2): up to 1e12 (a reference of a micrometre, a
+#: micro-g) keeps the Riccati equations in floating-point range. A force weight from 1e-12 (a reference
+#: force of 1e6 N) keeps the regulator regular: a free force makes it singular.
+_WEIGHT = Number(0.0, False, 1e12)
 
 
 @dataclass(frozen=True)
 class CostWeights(Settings):
     """Weights rho1..rho4 of eq. 23; the defaults are the paper's.
 
-    ``control_force`` must be > 0: a free force makes the regulator singular.
+    ``control_force`` must be >= 1e-12 1/N2: a free force makes the regulator singular.
     """
 
     TABLE = "controller.weights"
@@ -31,7 +34,7 @@ class CostWeights(Settings):
     tire_deflection: float = parameter(2.0, "1/m2", "Cost weight rho3 on the squared tire deflection",
                                        _WEIGHT, fmus=("controller",))
     control_force: float = parameter(1.0e-4, "1/N2", "Cost weight rho4 on the squared control force",
-                                     Number(0.0, True, 1e12), fmus=("controller",))
+                                     Number(1e-12, False, 1e12), fmus=("controller",))
 
 
 def cost_matrices(car, weights):

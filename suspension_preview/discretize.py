@@ -145,7 +145,7 @@ def discretize(car, weights, sample_time, doublings=10):
     -------
     Discretization
     """
-    sample_time = check_positive("sample_time", sample_time)
+    sample_time = check_positive("sample_time", sample_time, "s")
     if not isinstance(doublings, (int, np.integer)) or not 0 <= doublings <= 60:
         raise ParameterError(f"doublings must be an integer in 0..60, got {doublings!r}")
     A, B, E, _, _ = car.matrices()

@@ -1,8 +1,8 @@
 """The project's exceptions, all under :class:`SuspensionPreviewError`, and the shared input checks.
 
 Built-in types are kept where they fit: a bad value is a :class:`ParameterError`, which is a
-``ValueError``. Every message names the parameter, the value and the rule, e.g.
-``vehicle.sprung_mass must be > 0, got -250.0``.
+``ValueError``. Every message names the parameter, the value and the rule, a number with its
+unit, e.g. ``vehicle.sprung_mass must be >= 10 kg, got -250 kg``.
 """
 
 import numbers
@@ -16,6 +16,11 @@ class SuspensionPreviewError(Exception):
 
 class ParameterError(SuspensionPreviewError, ValueError):
     """A parameter value breaks its rule."""
+
+
+class DesignError(ParameterError):
+    """Parameters that each keep their rule but together leave a Riccati equation of the design without
+    a stabilizing solution in floating point (extreme corners of the accepted box)."""
 
 
 class ScenarioError(ParameterError):
@@ -130,25 +135,47 @@ def shown_name(text, limit=60):
     return text if len(text) <= limit else f"{text[:limit - 20]}...{text[-12:]} ({len(text)} characters)"
 
 
-def check_positive(name, value):
-    """Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError`."""
+def number_text(value):
+    """A real number as messages show it: Python's shortest ``repr`` without a trailing ".0"
+    (``50.0`` -> ``50``, ``0.1`` -> ``0.1``, ``1e-300`` -> ``1e-300``), so that it reads as the
+    user wrote it and still names the exact value."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def unit_suffix(unit):
+    """What follows a number in messages: " " and the unit as in the FMU variables (" s", " N.s/m"),
+    nothing for a dimensionless value (unit None, "" or "1")."""
+    return f" {unit}" if unit not in (None, "", "1") else ""
+
+
+def with_unit(value, unit):
+    """``number_text(value)`` and its unit (``50 s``, ``10000 N.s/m``; ``0.5`` without one)."""
+    return number_text(value) + unit_suffix(unit)
+
+
+def check_positive(name, value, unit=None):
+    """Return ``value`` as a float if it is finite and > 0, else raise :class:`ParameterError` (with ``unit``)."""
     value = real_number(name, value)
     if not value > 0.0:
-        raise ParameterError(f"{name} must be > 0, got {shown(value)}")
+        raise ParameterError(f"{name} must be > {with_unit(0.0, unit)}, got {with_unit(value, unit)}")
     return value
 
 
-def check_nonnegative(name, value):
-    """Return ``value`` as a float if it is finite and >= 0, else raise :class:`ParameterError`."""
+def check_nonnegative(name, value, unit=None):
+    """Return ``value`` as a float if it is finite and >= 0, else raise :class:`ParameterError` (with ``unit``)."""
     value = real_number(name, value)
     if not value >= 0.0:
-        raise ParameterError(f"{name} must be >= 0, got {shown(value)}")
+        raise ParameterError(f"{name} must be >= {with_unit(0.0, unit)}, got {with_unit(value, unit)}")
     return value
 
 
 def real_number(name, value):
-    """Return ``value`` as a float if it is a finite real number, else raise :class:`ParameterError`."""
-    if isinstance(value, (bool, np.bool_)) or np.ndim(value) != 0:
+    """Return ``value`` as a float if it is a finite real number, else raise :class:`ParameterError`.
+
+    A bool, a string (even ``"0.1"``: a scenario file refuses it too) or an array is not a real number.
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes)) or np.ndim(value) != 0:
         raise ParameterError(f"{name} must be a real number, got {shown(value)}")
     try:
         value = float(value)
@@ -159,10 +186,20 @@ def real_number(name, value):
     return value
 
 
+#: The largest seed. A seed is an FMU parameter, and an FMI 2.0 Integer is a 32-bit signed int: the
+#: seeds both FMU families store exactly (and the Python core, which takes any size, too) are
+#: 0 .. 2^31 - 1. A larger one would wrap around on its way into an FMU (2^32 + 1 would be 1).
+MAX_SEED = 2**31 - 1
+SEED_RULE = f"a whole number from 0 to {MAX_SEED}"
+
+
 def check_seed(name, seed):
-    """Return ``seed`` if it is a non-negative integer (not a bool), else raise :class:`ParameterError`."""
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise ParameterError(f"{name} must be a non-negative integer, got {shown(seed)}")
+    """Return ``seed`` as an int if it is a whole number from 0 to :data:`MAX_SEED` (an int, a numpy
+    integer or a float without fraction; not a bool), else raise :class:`ParameterError`."""
+    if isinstance(seed, float) and seed.is_integer():
+        seed = int(seed)
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or not 0 <= seed <= MAX_SEED:
+        raise ParameterError(f"{name} must be {SEED_RULE}, got {shown(seed)}")
     return int(seed)
 
 
@@ -172,7 +209,7 @@ def steps_of(name, duration, sample_time):
     Raises :class:`ParameterError` unless ``duration >= 0`` lies on the sample grid to 1e-9
     relative (relative to the duration, or to one sample for durations under one sample).
     """
-    duration = check_nonnegative(name, duration)
+    duration = check_nonnegative(name, duration, "s")
     ratio = duration / sample_time
     steps = round(ratio)
     if abs(ratio - steps) > 1e-9 * max(1.0, ratio):

@@ -19,6 +19,7 @@ import scipy.linalg
 
 from .augment import AugmentedSystem, augment
 from .discretize import Discretization, discretize
+from .errors import DesignError
 from .readonly import freeze_arrays, read_only
 from .road import road_rate_intensity
 from .scenario import ControllerSettings, NoiseSettings, RoadSettings, Scenario
@@ -36,7 +37,7 @@ class Design:
     Kc : (n,)                     state-feedback gain (N per state unit)
     Ke : (n, m)                   predictor gain (m = 3 measured channels, 2 without the look-ahead sensor)
     Pc, Pe : (n, n)               control and filter DARE solutions
-    performance_index : float     J of eq. 51 (cost units per second)
+    performance_index : float     J of eq. 51 (dimensionless, unit "1": see :func:`performance_index`)
     road_intensity : float        Rw (m^2/s)
 
     The arrays are read-only (here and in ``disc`` and ``system``).
@@ -135,14 +136,38 @@ def lqg_gains(system):
 
     Control (eqs. 44-45, with the cross term ``Na`` when l = 0) and filter in one-step
     predictor form (eqs. 47-48).
+
+    Raises :class:`DesignError` (one line) when either has no finite stabilizing solution, which
+    only combinations of extreme parameters give.
     """
     Fa, Ga, Ca = system.Fa, system.Ga[:, None], system.Ca
     cross = system.Na[:, None] if system.delay_steps == 0 else None
-    Pc = scipy.linalg.solve_discrete_are(Fa, Ga, system.Qa, np.array([[system.Ra]]), s=cross)
+    Pc = _dare("control", lambda: scipy.linalg.solve_discrete_are(Fa, Ga, system.Qa, np.array([[system.Ra]]),
+                                                                   s=cross))
     PcGa = Pc @ Ga
-    Kc = (PcGa.T @ Fa + system.Na[None, :]).ravel() / (system.Ra + (Ga.T @ PcGa).item())
-    Pe = scipy.linalg.solve_discrete_are(Fa.T, Ca.T, system.process_noise, system.Va)
-    return Kc, predictor_gain(system, Pe), Pc, Pe
+    Kc = _finite("control", (PcGa.T @ Fa + system.Na[None, :]).ravel() / (system.Ra + (Ga.T @ PcGa).item()))
+    Pe = _dare("filter", lambda: scipy.linalg.solve_discrete_are(Fa.T, Ca.T, system.process_noise, system.Va))
+    return Kc, _finite("filter", predictor_gain(system, Pe)), Pc, Pe
+
+
+_WHAT_TO_DO = "move the extreme ones (masses, stiffnesses, sample time, weights, noise intensities) towards the paper's"
+
+
+def _dare(which, solve):
+    """``solve()``, a DARE solution, or a :class:`DesignError` naming the equation and scipy's reason."""
+    try:
+        return _finite(which, solve())
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        reason = " ".join(str(exc).split())
+        raise DesignError(f"no design for these parameters: the {which} Riccati equation has no stabilizing "
+                          f"solution in floating point (scipy: {reason}); {_WHAT_TO_DO}") from None
+
+
+def _finite(which, array):
+    if not np.all(np.isfinite(array)):
+        raise DesignError(f"no design for these parameters: the {which} Riccati equation gives non-finite gains; "
+                          f"{_WHAT_TO_DO}")
+    return array
 
 
 def predictor_gain(system, Pe, channels=None):
@@ -169,7 +194,14 @@ def predictor_gain(system, Pe, channels=None):
 
 
 def performance_index(system, Kc, Pc, Pe):
-    """J of eq. 51: ``(1/Ts) {tr(Pc Wa) + tr(Pe Kc'(Ga'Pc Ga + Ra) Kc)}`` (cost units per second)."""
+    """J of eq. 51: ``(1/Ts) {tr(Pc Wa) + tr(Pe Kc'(Ga'Pc Ga + Ra) Kc)}``, dimensionless (unit "1").
+
+    J is the mean rate of the continuous cost of eq. 23, ``lim 1/Tf E int (...) dt``. Each weight
+    carries the inverse unit of its squared signal (rho1 s4/m2 on zs'' in m/s2, rho2 and rho3 1/m2
+    on lengths in m, rho4 1/N2 on a force in N), so the integrand is dimensionless; the integral over
+    time has the unit s and the 1/Tf in front takes it away again. Eq. 51 is the same: the cost of one
+    sample (a time integral, s) divided by Ts. Hence "1", not "1/s".
+    """
     weight = float(system.Ga @ Pc @ system.Ga) + system.Ra
     i = system.lookahead_index  # tr(Pc Wa): Wa has this one element
     return (Pc[i, i] * system.Wa + weight * float(Kc @ Pe @ Kc)) / system.sample_time

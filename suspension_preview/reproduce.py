@@ -30,7 +30,7 @@ from threadpoolctl import threadpool_info
 
 from . import interrupts, plots, report, resultset
 from .analysis import passive
-from .errors import CosimInterrupted, Interrupted, ParameterError, WorkerError, check_positive
+from .errors import CosimInterrupted, Interrupted, ParameterError, WorkerError
 from .lqg import design
 from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
@@ -38,7 +38,7 @@ from .fmi.parameters import start_values
 from .fmi.system import Loop, cosimulate, ensure_family
 from .memory import check_batch
 from .progress import bar as progress_bar
-from .scenario import Scenario, paper_bump
+from .scenario import PARAMETERS, Scenario, paper_bump
 from .signals import PASSIVE, PERFORMANCE
 from .simulate import draw, simulate
 from .summary import design_summary
@@ -109,7 +109,8 @@ class Reading:
 def readings(control_force_weight=CALIBRATED_FORCE_WEIGHT):
     """The two readings, as printed and calibrated (with ``control_force_weight`` as its rho4)."""
     printed = paper_values()["simulation_conditions"]["rho"][3]
-    weight = check_positive("--rho4", control_force_weight)
+    rho4 = PARAMETERS["controller.weights.control_force"]  # --rho4 keeps its rule and unit
+    weight = rho4.rule.check("--rho4", control_force_weight, rho4.unit)
     return (Reading("as_printed", "as printed", printed, True),
             Reading("calibrated", "calibrated", weight, False))
 

@@ -16,7 +16,7 @@ from typing import Optional
 from .cost import CostWeights
 from .errors import ParameterError, ScenarioError, shown, shown_name, steps_of
 from .memory import design_bytes
-from .road import ISO_8608_ROUGHNESS, MAX_ROAD_HEIGHT, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
+from .road import ISO_8608_ROUGHNESS, BumpRoad, MeasuredRoad, RandomRoad, roughness_of_class
 from .schema import (Choice, Flag, Number, Same, Seed, Settings, Text, parameter, parameter_of, register,
                      table, walk)
 from .vehicle import QuarterCar
@@ -28,7 +28,10 @@ MAX_AUGMENTED_DIMENSION = 1000   # 5 + l + Np: the design's cost grows as its cu
 MAX_STEPS = 100_000_000          # simulation.duration / controller.sample_time
 MAX_DURATION = 1.0e6             # s, simulated time
 
-_INTENSITY = Number(0.0, True, 1e6)  # white-noise intensities
+#: White-noise intensities of the sensors: from sensors far better than any real one (1e-12: 30 um RMS
+#: per sample of a travel sensor at 1 kHz, 3e-5 m/s2 of an accelerometer) to ones far worse (1e6), the
+#: paper's in between.
+_INTENSITY = Number(1e-12, False, 1e6)
 
 _ROAD_FMUS = ("road",)
 _DESIGN = ("controller", "road")  # what the design assumes of the road, and the road itself
@@ -45,18 +48,18 @@ class RoadSettings(Settings):
 
     profile: str = parameter("random", None, "Road profile: random (ISO 8608), bump (eq. 53) or file (CSV of "
                              "distance, height)", Choice(PROFILES), fmus=_ROAD_FMUS)
-    speed: float = parameter(20.0, "m/s", "Vehicle speed (the design assumes it too)", Number(0.0, True, 200.0),
-                             fmus=_DESIGN)
+    speed: float = parameter(20.0, "m/s", "Vehicle speed (the design assumes it too)", Number(0.1, False, 100.0),
+                             fmus=_DESIGN)  # from walking pace to 360 km/h
     iso_class: str = parameter("C", None, "ISO 8608 class A-H of the random road (used when roughness is unset)",
                                Choice(tuple(ISO_8608_ROUGHNESS), fold_case=True, shown="A-H"), fmus=_DESIGN)
     roughness: Optional[float] = parameter(None, "m3", "Road roughness Gd(n0) at n0 = 0.1 cycle/m; unset (in an "
-                                           "FMU: 0) means the iso_class value", Number(0.0, True, 1.0), fmus=_DESIGN,
-                                           fmu_none=0.0)
+                                           "FMU: 0) means the iso_class value", Number(1e-7, False, 1.0), fmus=_DESIGN,
+                                           fmu_none=0.0)  # ISO 8608 spans 1.6e-5 (A) to 0.26 (H)
     seed: int = parameter(1, None, "Seed of the random road", Seed(), fmus=_ROAD_FMUS)
-    bump_height: float = parameter(0.1, "m", "Bump height Am (profile = bump)", Number(0.0, False, MAX_ROAD_HEIGHT),
-                                   fmus=_ROAD_FMUS)
-    bump_length: float = parameter(5.0, "m", "Bump length L (profile = bump)", Number(0.0, True, 1e4),
-                                   fmus=_ROAD_FMUS)
+    bump_height: float = parameter(0.1, "m", "Bump height Am (profile = bump)", Number(0.0, False, 1.0),
+                                   fmus=_ROAD_FMUS)  # a speed bump is 0.1 m, a kerb 0.15 m
+    bump_length: float = parameter(5.0, "m", "Bump length L (profile = bump)", Number(0.1, False, 1e3),
+                                   fmus=_ROAD_FMUS)  # a pothole edge to a long swell
     bump_start: float = parameter(1.0, "s", "Time of flat road before the bump (profile = bump)",
                                   Number(0.0, False, MAX_DURATION), fmus=_ROAD_FMUS)
     path: str = parameter("", None, "CSV file of distance (m), height (m) for profile = file (relative to the "
@@ -116,8 +119,10 @@ class ControllerSettings(Settings):
 
     TABLE = "controller"
 
+    # From 0.1 ms (a 10 kHz controller, beyond any suspension's) to 1 s (slower than a body mode): at both,
+    # the fastest and the slowest car of the vehicle bounds design and run finite.
     sample_time: float = parameter(0.01, "s", "Sample time Ts; the communication step must equal it",
-                                   Number(1e-5, False, 1.0), fmus=("controller", "plant", "road"))
+                                   Number(1e-4, False, 1.0), fmus=("controller", "plant", "road"))
     delay: float = parameter(0.05, "s", "Actuator delay the design assumes (a whole number of samples)",
                              Number(0.0, False, 10.0), fmus=("controller",), on_grid=True)
     preview: float = parameter(0.3, "s", "Preview time Tp of the look-ahead sensor (a whole number of samples); "
@@ -387,13 +392,22 @@ def _read_table(data, cls, prefix, source, values):
                 raise ScenarioError(f"{source}: {path} must be a table, got {shown(value)}")
             _read_table(value, sub, path + ".", source, values)
             continue
-        kind = spec["rule"].type
-        ok = isinstance(value, kind) and not (isinstance(value, bool) and kind is not bool)
-        if kind is float:
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not ok:
-            raise ScenarioError(f"{source}: {path} must be {_KINDS[kind]}, got {shown(value)}")
+        try:
+            check_kind(path, spec["rule"].type, value)
+        except ParameterError as exc:
+            raise ScenarioError(f"{source}: {exc}") from None
         values[path] = value
+
+
+def check_kind(key, kind, value):
+    """Raise :class:`ParameterError` unless ``value``, read from a file (TOML), has the type ``kind`` of
+    parameter ``key``: a real takes an integer or a float (not a numeric string such as "0.1", not a
+    bool), an integer only an integer, a string a string, a flag true or false."""
+    ok = isinstance(value, kind) and not (isinstance(value, bool) and kind is not bool)
+    if kind is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not ok:
+        raise ParameterError(f"{key} must be {_KINDS[kind]}, got {shown(value)}")
 
 
 def paper_bump():

@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar, Optional
 
-from .errors import ParameterError, check_seed, real_number, shown
+from .errors import MAX_SEED, SEED_RULE, ParameterError, check_seed, real_number, shown, with_unit
 
 _SPEC = "suspension_preview.parameter"
 _TABLE = "suspension_preview.table"
@@ -27,20 +27,31 @@ _TABLE = "suspension_preview.table"
 # --- rules ---------------------------------------------------------------------------------------
 
 class Rule:
-    """What a value must be. ``check(key, value)`` returns the value in its canonical type or
-    raises :class:`ParameterError` naming the key, the value and the rule; ``text`` completes
-    "must be ..." and ``type`` is the Python type of the checked value."""
+    """What a value must be. ``check(key, value, unit)`` returns the value in its canonical type or
+    raises :class:`ParameterError` naming the key, the value and the rule (numbers with ``unit``, the
+    parameter's FMI unit); ``describe(unit)`` completes "must be ..." (``text``: without a unit) and
+    ``type`` is the Python type of the checked value."""
 
     type = object
-    text = ""
 
-    def check(self, key, value):
+    @property
+    def text(self):
+        return self.describe(None)
+
+    def describe(self, unit):
+        raise NotImplementedError
+
+    def check(self, key, value, unit=None):
         raise NotImplementedError
 
 
 @dataclass(frozen=True)
 class Number(Rule):
-    """A finite real number within ``[minimum, maximum]`` (``minimum`` itself excluded if ``strict``)."""
+    """A finite real number within ``[minimum, maximum]`` (``minimum`` itself excluded if ``strict``).
+
+    Its messages name the bound that is broken, both numbers with the unit:
+    ``controller.delay must be <= 10 s, got 50 s``.
+    """
 
     minimum: float = -math.inf
     strict: bool = False
@@ -48,32 +59,45 @@ class Number(Rule):
 
     type = float
 
-    @property
-    def text(self):
+    def minimum_text(self, unit):
+        """``">= 10 kg"``: the lower bound as a message completes "must be"."""
+        return f"{'>' if self.strict else '>='} {with_unit(self.minimum, unit)}"
+
+    def maximum_text(self, unit):
+        """``"<= 10000 kg"``: the upper bound as a message completes "must be"."""
+        return f"<= {with_unit(self.maximum, unit)}"
+
+    def describe(self, unit):
         parts = []
         if self.minimum > -math.inf:
-            parts.append(f"{'>' if self.strict else '>='} {self.minimum:g}")
+            parts.append(self.minimum_text(unit))
         if self.maximum < math.inf:
-            parts.append(f"<= {self.maximum:g}")
+            parts.append(self.maximum_text(unit))
         return " and ".join(parts) or "a finite real number"
 
-    def check(self, key, value):
+    def check(self, key, value, unit=None):
         value = real_number(key, value)
         if not (value > self.minimum if self.strict else value >= self.minimum):
-            raise ParameterError(f"{key} must be {'>' if self.strict else '>='} {self.minimum:g}, got {shown(value)}")
+            raise ParameterError(f"{key} must be {self.minimum_text(unit)}, got {with_unit(value, unit)}")
         if not value <= self.maximum:
-            raise ParameterError(f"{key} must be <= {self.maximum:g}, got {shown(value)}")
+            raise ParameterError(f"{key} must be {self.maximum_text(unit)}, got {with_unit(value, unit)}")
         return value
 
 
 @dataclass(frozen=True)
 class Seed(Rule):
-    """A seed of the random streams: a non-negative integer."""
+    """A seed of the random streams: a whole number from 0 to :data:`~.errors.MAX_SEED` (2^31 - 1, the
+    largest FMI 2.0 Integer: every seed accepted is stored exactly by both FMU families)."""
+
+    minimum: int = 0
+    maximum: int = MAX_SEED
 
     type = int
-    text = "a non-negative integer"
 
-    def check(self, key, value):
+    def describe(self, unit):
+        return SEED_RULE
+
+    def check(self, key, value, unit=None):
         return check_seed(key, value)
 
 
@@ -87,11 +111,10 @@ class Choice(Rule):
 
     type = str
 
-    @property
-    def text(self):
+    def describe(self, unit):
         return f"one of {self.shown or ', '.join(self.options)}"
 
-    def check(self, key, value):
+    def check(self, key, value, unit=None):
         if isinstance(value, str):
             for option in self.options:
                 if value == option or (self.fold_case and value.upper() == option.upper()):
@@ -106,9 +129,11 @@ class Text(Rule):
     path: bool = False
 
     type = str
-    text = "a string"
 
-    def check(self, key, value):
+    def describe(self, unit):
+        return "a string"
+
+    def check(self, key, value, unit=None):
         if not isinstance(value, str):
             raise ParameterError(f"{key} must be a string, got {shown(value)}")
         return value
@@ -119,9 +144,11 @@ class Flag(Rule):
     """True or false."""
 
     type = bool
-    text = "true or false"
 
-    def check(self, key, value):
+    def describe(self, unit):
+        return "true or false"
+
+    def check(self, key, value, unit=None):
         if not isinstance(value, bool):
             raise ParameterError(f"{key} must be true or false, got {shown(value)}")
         return value
@@ -202,7 +229,7 @@ class Settings:
     """Base of the settings dataclasses: validates every parameter field on construction.
 
     Subclasses set ``TABLE``, the dotted path of the table in a Scenario, so that messages
-    name the full key (``vehicle.sprung_mass must be > 0, got -250.0``).
+    name the full key and the unit (``vehicle.sprung_mass must be >= 10 kg, got -250 kg``).
     """
 
     TABLE: ClassVar[str] = ""
@@ -213,7 +240,7 @@ class Settings:
             value = getattr(self, f.name)
             if spec is None or (value is None and spec["optional"]):
                 continue
-            object.__setattr__(self, f.name, spec["rule"].check(f"{self.TABLE}.{f.name}", value))
+            object.__setattr__(self, f.name, spec["rule"].check(f"{self.TABLE}.{f.name}", value, spec["unit"]))
 
 
 # --- the tree ------------------------------------------------------------------------------------
@@ -252,7 +279,8 @@ def register(root):
 
 def check(key, value):
     """``value`` checked against the rule of parameter ``key`` (for code outside the settings classes)."""
-    return parameter_of(key).rule.check(key, value)
+    p = parameter_of(key)
+    return p.rule.check(key, value, p.unit)
 
 
 def parameter_of(key):

@@ -70,8 +70,10 @@ COLUMNS = {
     "analytic": (
         Column("stable", bool, "", "the closed loop on the true plant is stable"),
         Column("spectral_radius", float, "1", "upper bound of the closed loop's spectral radius"),
-        Column("performance_index", float, "1/s", "J of eq. 51 of the design (cost units per second)"),
-        Column("closed_loop_performance_index", float, "1/s", "true cost per second on the plant (eq. 42)"),
+        Column("performance_index", float, "1", "J of eq. 51 of the design (the mean rate of the dimensionless "
+                                                 "cost of eq. 23)"),
+        Column("closed_loop_performance_index", float, "1", "J of the design on the true plant (eq. 42): the "
+                                                            "mean rate of the cost of eq. 23"),
         Column("augmented_state_dimension", int, "1", "dimension of the augmented state"),
         *_signal_columns("rms_", PERFORMANCE, "steady-state RMS of"),
         *_signal_columns("passive_rms_", PASSIVE, "passive car: steady-state RMS of"),

@@ -32,8 +32,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import ParameterError, ScenarioError, shown, shown_name
-from .scenario import PARAMETERS, Scenario, flatten, load_scenario, scenario_from_dict
+from .errors import MAX_SEED, SEED_RULE, ParameterError, ScenarioError, shown, shown_name
+from .scenario import PARAMETERS, Scenario, check_kind, flatten, load_scenario, scenario_from_dict
 
 MODES = ("analytic", "montecarlo", "cosim")
 MAX_CELLS = 1_000_000   # larger sweeps need --yes
@@ -209,7 +209,20 @@ def sweep_from_dict(data, source="sweep", base_dir=None, name="sweep", allow_lar
         sizes = " x ".join(f"{len(a.values)} ({a.name})" for a in max(sweep.parts, key=lambda p: p.size).axes)
         fail(f"{sweep.size} cells (largest part: {sizes}) is over {MAX_CELLS}; give --yes to run it")
     _check_cells(sweep, fail)
+    if mode == "montecarlo":
+        _check_run_seeds(sweep, fail)
     return sweep
+
+
+def _check_run_seeds(sweep, fail):
+    """Run i of a montecarlo cell has the seeds road.seed + i and noise.seed + i: the last must be a seed too."""
+    base = flatten(sweep.base)
+    for key in ("road.seed", "noise.seed"):
+        largest = max(max((point[a.keys.index(key)] for a in p.axes if key in a.keys for point in a.values),
+                          default=base[key]) for p in sweep.parts)
+        if largest + sweep.seeds - 1 > MAX_SEED:
+            fail(f"{key} must be <= {MAX_SEED - sweep.seeds + 1} with seeds = {sweep.seeds} (run i uses {key} + i, "
+                 f"{SEED_RULE}), got {largest}")
 
 
 def _known(data, known, prefix, fail):
@@ -302,11 +315,12 @@ def _values(key, raw, where, fail):
              f"got {shown(raw)}")
     if not raw:
         fail(f"{where}axis {key} is empty: give at least one value")
-    rule = PARAMETERS[key].rule
+    p = PARAMETERS[key]
     values = []
     for value in raw:
         try:
-            values.append(rule.check(key, value))
+            check_kind(key, p.type, value)  # as in a scenario file: 0.1, not "0.1"
+            values.append(p.rule.check(key, value, p.unit))
         except ParameterError as exc:
             fail(f"{where}axis {key}, value {shown(value)}: {exc}")
     return values

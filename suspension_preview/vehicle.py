@@ -31,16 +31,24 @@ class QuarterCar(Settings):
 
     TABLE = "vehicle"
 
-    # The upper bounds lie far beyond any road vehicle; they keep the numerics finite.
-    sprung_mass: float = parameter(250.0, "kg", "Body (sprung) mass ms", Number(0.0, True, 1e5), fmus=_FMUS)
-    unsprung_mass: float = parameter(30.0, "kg", "Wheel (unsprung) mass mu", Number(0.0, True, 1e4), fmus=_FMUS)
-    suspension_stiffness: float = parameter(1.0e4, "N/m", "Suspension spring stiffness ks", Number(0.0, True, 1e8),
+    # Physical bounds, wide enough for every shipped scenario and for real vehicles from a bicycle or
+    # motorcycle corner (tens of kg of body on a wheel of a few kg, a soft tire) to a loaded truck
+    # axle's wheel end (about 5 t of body on up to a tonne of axle and twin tires, a leaf or air spring
+    # of 1e5-1e6 N/m, tires of 1e6-2e6 N/m), with a margin of about ten either way; the paper's car
+    # (250 kg, 30 kg, 10 kN/m, 1 kN.s/m, 100 kN/m) sits well inside. Within them every design and run
+    # stays finite (tests/test_parameter_bounds.py designs and simulates at the corners); a mass of
+    # 1e-300 kg, which "> 0" let through, made the sampled model overflow. An undamped suspension
+    # (cs = 0) is allowed: the controller damps it.
+    sprung_mass: float = parameter(250.0, "kg", "Body (sprung) mass ms", Number(10.0, False, 1e4), fmus=_FMUS)
+    unsprung_mass: float = parameter(30.0, "kg", "Wheel (unsprung) mass mu", Number(1.0, False, 2e3), fmus=_FMUS)
+    suspension_stiffness: float = parameter(1.0e4, "N/m", "Suspension spring stiffness ks", Number(100.0, False, 1e7),
                                             fmus=_FMUS)
-    suspension_damping: float = parameter(1000.0, "N.s/m", "Suspension damping cs", Number(0.0, False, 1e7),
+    suspension_damping: float = parameter(1000.0, "N.s/m", "Suspension damping cs", Number(0.0, False, 1e6),
                                           fmus=_FMUS)
-    tire_stiffness: float = parameter(1.0e5, "N/m", "Tire stiffness kt", Number(0.0, True, 1e9), fmus=_FMUS)
+    tire_stiffness: float = parameter(1.0e5, "N/m", "Tire stiffness kt", Number(1e4, False, 1e7), fmus=_FMUS)
+    # From 1 mm (a judged fraction stays finite) to 1 m each way (beyond any road vehicle's travel).
     rattle_space: float = parameter(0.08, "m", "Suspension travel available each way; used only to judge results",
-                                    Number(0.0, True, 10.0))
+                                    Number(1e-3, False, 1.0))
 
     @property
     def body_acceleration_row(self):

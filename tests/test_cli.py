@@ -47,7 +47,7 @@ def test_unstable_json_has_null_rms(tmp_path, capsys):
 
 @pytest.mark.parametrize("args, message", [
     (["design", "--delay", "0.055"], "delay must be a whole number of samples of sample_time=0.01 s"),
-    (["design", "--preview", "-0.1"], "preview must be >= 0, got -0.1"),
+    (["design", "--preview", "-0.1"], "controller.preview must be >= 0 s, got -0.1 s"),
     (["design", "missing.toml"], "missing.toml: cannot read the scenario file"),
 ])
 def test_user_errors_are_one_line_exit_2(args, message):
@@ -61,7 +61,8 @@ def test_a_bad_rho4_is_a_one_line_error_before_anything_is_written(tmp_path):
     out = tmp_path / "paper"
     result = run_cli("reproduce", "--rho4", "-0.001", "--out", str(out), "--fmu-dir", str(tmp_path / "fmu"))
     assert result.returncode == 2
-    assert result.stderr.strip() == "suspension-preview reproduce: error: --rho4 must be > 0, got -0.001"
+    assert result.stderr.strip() == ("suspension-preview reproduce: error: --rho4 must be >= 1e-12 1/N2, "
+                                    "got -0.001 1/N2")
     assert not out.exists() and not (tmp_path / "fmu").exists()
 
 

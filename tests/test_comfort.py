@@ -112,8 +112,8 @@ def test_batched_input_equals_row_by_row(metric):
 @pytest.mark.parametrize(
     "acceleration, sample_time, message",
     [
-        ([0.0, 1.0, 0.0], -0.01, r"sample_time must be > 0, got -0\.01"),
-        ([0.0, 1.0, 0.0], 0.0, r"sample_time must be > 0, got 0\.0"),
+        ([0.0, 1.0, 0.0], -0.01, r"sample_time must be > 0 s, got -0\.01 s"),
+        ([0.0, 1.0, 0.0], 0.0, r"sample_time must be > 0 s, got 0 s"),
         ([0.0, 1.0, 0.0], float("nan"), r"sample_time must be finite, got nan"),
         ([0.0, 1.0, 0.0], float("inf"), r"sample_time must be finite, got inf"),
         ([0.0, 1.0, 0.0], [0.01, 0.02], r"sample_time must be a real number, got \[0\.01"),

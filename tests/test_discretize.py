@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from suspension_preview.cost import CostWeights, cost_matrices
-from suspension_preview.discretize import discretize
+from suspension_preview.discretize import discretize, precise_integration
 from suspension_preview.vehicle import QuarterCar
 
 RTOL = 1e-10  # the issue's bound; both methods are accurate to ~1e-14 here
@@ -92,13 +92,17 @@ def test_stiff_car_matches_quadrature():
 
 
 def test_free_masses_are_analytic():
-    """With stiffness and damping negligible the car is two free masses pushed apart by u:
+    """Without stiffness and damping (below the schema's bounds: the state matrix of the paper's car with
+    those terms set to 0) the car is two free masses pushed apart by u:
     G = [Ts^2/2 (1/ms + 1/mu), -Ts^2/(2 mu), Ts/ms, -Ts/mu]."""
-    ms, mu, ts = 250.0, 30.0, 0.01
-    disc = discretize(QuarterCar(ms, mu, 1e-9, 0.0, 1e-9), CostWeights(), ts)
+    car, ts = QuarterCar(), 0.01
+    ms, mu = car.sprung_mass, car.unsprung_mass
+    A, B, _, _, _ = car.matrices()
+    A[2:, :] = 0.0  # no spring, damper or tire force
+    _, G1, _, _, _, _ = precise_integration(A, np.zeros((4, 4)), ts)
     expected = np.array([ts**2 / 2 * (1 / ms + 1 / mu), -ts**2 / (2 * mu), ts / ms, -ts / mu])
-    assert_close("G", disc.G, expected, rtol=1e-9)  # stiffness terms are ~1e-14 relative
-    assert disc.Q22 == pytest.approx(1e-4 * ts, rel=1e-15)
+    assert_close("G", G1 @ B, expected, rtol=1e-12)
+    assert discretize(car, CostWeights(), ts).Q22 == pytest.approx(1e-4 * ts, rel=1e-15)
 
 
 def test_paper_typo_q34_is_fixed():

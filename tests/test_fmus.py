@@ -91,18 +91,18 @@ def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
 # --- bad parameters: in a subprocess, whose exit code shows that the host survived --------------
 
 BAD = [
-    ("plant", {"vehicle.sprung_mass": -250.0}, "vehicle.sprung_mass must be > 0, got -250.0"),
+    ("plant", {"vehicle.sprung_mass": -250.0}, "vehicle.sprung_mass must be >= 10 kg, got -250 kg"),
     ("plant", {"plant.delay": 0.055}, "plant.delay must be a whole number of samples of sample_time=0.01 s"),
-    ("plant", {"noise.body_acceleration": 0.0}, "noise.body_acceleration must be > 0, got 0.0"),
+    ("plant", {"noise.body_acceleration": 0.0}, "noise.body_acceleration must be >= 1e-12 m2/s3, got 0 m2/s3"),
     ("controller", {"controller.delay": 0.033}, "controller.delay must be a whole number of samples"),
-    ("controller", {"controller.weights.control_force": 0.0}, "controller.weights.control_force must be > 0, got 0.0"),
-    ("controller", {"vehicle.tire_stiffness": -1.0}, "vehicle.tire_stiffness must be > 0, got -1.0"),
+    ("controller", {"controller.weights.control_force": 0.0}, "controller.weights.control_force must be >= 1e-12 1/N2, got 0 1/N2"),
+    ("controller", {"vehicle.tire_stiffness": -1.0}, "vehicle.tire_stiffness must be >= 10000 N/m, got -1 N/m"),
     ("road", {"road.iso_class": "Q"}, "road.iso_class must be one of A-H, got 'Q'"),
     ("road", {"road.profile": "file", "road.path": "/no/such/profile.csv"}, "road.path must name an existing file"),
-    ("road", {"controller.preview": -0.1}, "controller.preview must be >= 0, got -0.1"),
-    ("road", {"road.profile": "bump", "road.bump_height": 1e300}, "road.bump_height must be <= 10, got 1e+300"),
+    ("road", {"controller.preview": -0.1}, "controller.preview must be >= 0 s, got -0.1 s"),
+    ("road", {"road.profile": "bump", "road.bump_height": 1e300}, "road.bump_height must be <= 1 m, got 1e+300 m"),
     ("controller", {"controller.measurement_range.preview": 0.0},
-     "controller.measurement_range.preview must be > 0, got 0.0"),
+     "controller.measurement_range.preview must be > 0 m/s, got 0 m/s"),
     ("controller", {"controller.lookahead": False},
      "controller.preview must be 0 when controller.lookahead = false (no look-ahead sensor), got 0.3 s"),
 ]

@@ -82,7 +82,7 @@ def test_the_as_printed_reading_is_todays_scenario():
 
 def test_the_calibrated_weight_can_be_overridden():
     assert readings(2e-3)[1].scenario(paper_values()["table1"][3]).controller.weights.control_force == 2e-3
-    with pytest.raises(ParameterError, match=r"^--rho4 must be > 0, got -1\.0$"):
+    with pytest.raises(ParameterError, match=r"^--rho4 must be >= 1e-12 1/N2, got -1 1/N2$"):
         readings(-1.0)
 
 

@@ -191,7 +191,7 @@ def test_parameter_only_the_fmu_rejects(monkeypatch, tmp_path, fmu_dir):
 
     report = run_scenario(paper_bump(), tmp_path / "out", fmu_dir)
     assert not report.complete
-    assert "vehicle.sprung_mass must be > 0, got -1.0" in report.summary["reason"]
+    assert "vehicle.sprung_mass must be >= 10 kg, got -1 kg" in report.summary["reason"]
     assert report.summary["controlled"]["samples"] == 0
 
 
@@ -224,7 +224,7 @@ def test_cosim_error_of_an_exchange_carries_every_fmus_log(monkeypatch, fmu_dir)
         cosimulate(paper_bump(), fmu_dir)
     exc = caught.value
     assert (exc.instance, exc.phase, exc.time, exc.interrupted) == (None, "initial exchange", None, False)
-    assert ("plant", "Error", "get Real: plant plant: vehicle.sprung_mass must be > 0, got -1.0") in exc.log
+    assert ("plant", "Error", "get Real: plant plant: vehicle.sprung_mass must be >= 10 kg, got -1 kg") in exc.log
     assert exc.result.time.size == 0
 
 

@@ -97,10 +97,10 @@ def test_every_key_is_read_from_toml():
 
 @pytest.mark.parametrize("values, message", [
     ({"vehicle.mass": 1.0}, r"^unknown parameter 'vehicle\.mass'$"),
-    ({"road.seed": -1}, r"^road\.seed must be a non-negative integer, got -1$"),
+    ({"road.seed": -1}, r"^road\.seed must be a whole number from 0 to 2147483647, got -1$"),
     ({"road.profile": "ramp"}, r"^road\.profile must be one of random, bump, file, got 'ramp'$"),
-    ({"controller.weights.control_force": 0.0}, r"^controller\.weights\.control_force must be > 0, got 0\.0$"),
-    ({"simulation.duration": 0.0}, r"^simulation\.duration must be > 0, got 0\.0$"),
+    ({"controller.weights.control_force": 0.0}, r"^controller\.weights\.control_force must be >= 1e-12 1/N2, got 0 1/N2$"),
+    ({"simulation.duration": 0.0}, r"^simulation\.duration must be > 0 s, got 0 s$"),
 ])
 def test_unflatten_applies_the_rules(values, message):
     with pytest.raises(ParameterError, match=message):
@@ -108,7 +108,7 @@ def test_unflatten_applies_the_rules(values, message):
 
 
 def test_fmu_errors_name_the_fmu():
-    with pytest.raises(ScenarioError, match=r"^plant p1: plant\.delay must be >= 0, got -0\.1$"):
+    with pytest.raises(ScenarioError, match=r"^plant p1: plant\.delay must be >= 0 s, got -0\.1 s$"):
         scenario_of_fmu({"plant.delay": -0.1}, "plant", "plant p1")
 
 
@@ -169,7 +169,7 @@ def test_a_parameter_added_to_the_schema_alone(tmp_path):
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["keys"] == 1.5 and out["toml"] == 2.5
-    assert out["-1"] == "s.toml: noise.spare_gain must be > 0, got -1.0"
+    assert out["-1"] == "s.toml: noise.spare_gain must be > 0, got -1"  # dimensionless: no unit
     assert out["'x'"] == "s.toml: noise.spare_gain must be a number, got 'x'"
     assert out["fmu"] == [["parameter", "1.5", "1", "A throwaway parameter (must be > 0)"]]
     assert out["plant"] == []

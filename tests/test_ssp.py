@@ -395,7 +395,7 @@ BAD = [
      r"resources/plant\.ssv: parameter 'vehicle\.sprung_mas' is not a variable of SuspensionPreviewPlant\.fmu"),
     ("bad parameter value", dict(ssv=("plant", edit(
         '<ssv:Real value="250.0"', '<ssv:Real value="-250.0"'))),
-     r"component plant: vehicle\.sprung_mass must be > 0, got -250\.0"),
+     r"component plant: vehicle\.sprung_mass must be >= 10 kg, got -250 kg"),
     ("no stop time", dict(ssd=edit(' stopTime="5.0"', '')),
      r"the DefaultExperiment has no stopTime"),
 ]

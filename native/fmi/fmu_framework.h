@@ -39,15 +39,17 @@ typedef union fmu_value {
 typedef enum fmu_rule_kind {
     FMU_RULE_NONE,   /* not a parameter */
     FMU_RULE_NUMBER, /* finite, within [minimum, maximum], minimum excluded if strict */
-    FMU_RULE_SEED,   /* a non-negative integer */
+    FMU_RULE_SEED,   /* a whole number within [minimum, maximum] */
     FMU_RULE_CHOICE, /* one of options (compared without ASCII case if fold_case) */
     FMU_RULE_TEXT,   /* any string */
     FMU_RULE_FLAG    /* true or false */
 } fmu_rule_kind;
 
-/* A parameter's rule, as the schema declares it (suspension_preview/schema.py). The texts complete
- * "<key> must be ...": minimum_text ("> 0") and maximum_text ("<= 100000") for a number, text for
- * the other kinds ("a non-negative integer", "one of A-H"). */
+/* A parameter's rule, as the schema declares it (suspension_preview/schema.py), generated into
+ * fmu_variables.c. The texts complete "<key> must be ...": minimum_text (">= 10 kg") and
+ * maximum_text ("<= 10000 kg") for a number, whose value a message shows followed by unit (" kg",
+ * "" for a dimensionless one); text for the other kinds ("a whole number from 0 to 2147483647",
+ * "one of A-H"). A seed's bounds are minimum and maximum too. */
 typedef struct fmu_rule {
     fmu_rule_kind kind;
     const char *text;
@@ -58,6 +60,7 @@ typedef struct fmu_rule {
     int has_maximum;
     double maximum;
     const char *maximum_text;
+    const char *unit;            /* " kg", or "" */
     const char *const *options;  /* FMU_RULE_CHOICE */
     size_t option_count;
     int fold_case;

@@ -16,12 +16,25 @@ static void must_be(fmu_text *message, const char *name, const char *rule)
     fmu_text_append(message, ", got ");
 }
 
+/* A number as errors.with_unit shows it: repr without a trailing ".0", then the unit (" s", or ""). */
+static void append_number(fmu_text *message, double value, const char *unit)
+{
+    char buffer[FMU_REPR_SIZE];
+    size_t n = fmu_repr_real(value, buffer);
+    if (n >= 2 && buffer[n - 2] == '.' && buffer[n - 1] == '0') {
+        n -= 2;
+    }
+    buffer[n] = '\0';
+    fmu_text_append(message, buffer);
+    fmu_text_append(message, unit);
+}
+
 static int is_finite(double value)
 {
     return value == value && value != HUGE_VAL && value != -HUGE_VAL;
 }
 
-/* errors.real_number then errors.check_nonnegative. */
+/* errors.real_number then errors.check_nonnegative of a length of time (s). */
 static int check_nonnegative(const char *name, double value, fmu_text *message)
 {
     if (!is_finite(value)) {
@@ -30,8 +43,8 @@ static int check_nonnegative(const char *name, double value, fmu_text *message)
         return 1;
     }
     if (!(value >= 0.0)) {
-        must_be(message, name, ">= 0");
-        fmu_text_append_real(message, value);
+        must_be(message, name, ">= 0 s");
+        append_number(message, value, " s");
         return 1;
     }
     return 0;
@@ -96,18 +109,18 @@ static int check_rule(const fmu_variable *variable, fmu_value *value, fmu_text *
         low_ok = !rule->has_minimum || (rule->strict ? x > rule->minimum : x >= rule->minimum);
         if (!low_ok) {
             must_be(message, variable->name, rule->minimum_text);
-            fmu_text_append_real(message, x);
+            append_number(message, x, rule->unit);
             return 1;
         }
         if (rule->has_maximum && !(x <= rule->maximum)) {
             must_be(message, variable->name, rule->maximum_text);
-            fmu_text_append_real(message, x);
+            append_number(message, x, rule->unit);
             return 1;
         }
         return 0;
     }
     case FMU_RULE_SEED:
-        if (value->integer < 0) {
+        if (!(value->integer >= rule->minimum && value->integer <= rule->maximum)) {
             must_be(message, variable->name, rule->text);
             fmu_text_append_integer(message, value->integer);
             return 1;

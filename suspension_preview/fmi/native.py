@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..errors import FmuBuildError, ParameterError
+from ..errors import FmuBuildError, ParameterError, unit_suffix
 from ..plant import ROAD_HEIGHT_TOLERANCE
 from ..road import MAX_ROAD_HEIGHT
 from ..scenario import MAX_AUGMENTED_DIMENSION, PARAMETERS, RoadSettings
@@ -120,20 +120,25 @@ def _c_real(value):
 
 
 def _rule(p):
-    """The C initializer of an fmu_rule for Parameter ``p``."""
+    """The C initializer of an fmu_rule for Parameter ``p``: its bounds, and its texts with the unit,
+    written from the schema's own (fmu_rules.c types none of them)."""
     rule = p.rule
     has_unset = p.optional and p.fmu_none is not None and not isinstance(p.fmu_none, Same)
     unset = (1, _c_real(p.fmu_none)) if has_unset else (0, "0.0")
+    unit = _c_string(unit_suffix(p.unit))  # " kg", or "" for a dimensionless value
     if isinstance(rule, Number):
         fields = ("FMU_RULE_NUMBER", '""', int(rule.minimum > -math.inf), _c_real(rule.minimum), int(rule.strict),
-                  _c_string(f"{'>' if rule.strict else '>='} {rule.minimum:g}"), int(rule.maximum < math.inf),
-                  _c_real(rule.maximum), _c_string(f"<= {rule.maximum:g}"), "NULL", 0, 0)
+                  _c_string(rule.minimum_text(p.unit)), int(rule.maximum < math.inf),
+                  _c_real(rule.maximum), _c_string(rule.maximum_text(p.unit)), unit, "NULL", 0, 0)
+    elif isinstance(rule, Seed):
+        fields = ("FMU_RULE_SEED", _c_string(rule.text), 1, _c_real(rule.minimum), 0, '""', 1,
+                  _c_real(rule.maximum), '""', '""', "NULL", 0, 0)
     elif isinstance(rule, Choice):
-        fields = ("FMU_RULE_CHOICE", _c_string(rule.text), 0, "0.0", 0, '""', 0, "0.0", '""',
+        fields = ("FMU_RULE_CHOICE", _c_string(rule.text), 0, "0.0", 0, '""', 0, "0.0", '""', '""',
                   f"OPTIONS_{p.key.replace('.', '_').upper()}", len(rule.options), int(rule.fold_case))
     else:
-        kind = {Seed: "FMU_RULE_SEED", Text: "FMU_RULE_TEXT", Flag: "FMU_RULE_FLAG"}[type(rule)]
-        fields = (kind, _c_string(rule.text), 0, "0.0", 0, '""', 0, "0.0", '""', "NULL", 0, 0)
+        kind = {Text: "FMU_RULE_TEXT", Flag: "FMU_RULE_FLAG"}[type(rule)]
+        fields = (kind, _c_string(rule.text), 0, "0.0", 0, '""', 0, "0.0", '""', '""', "NULL", 0, 0)
     return "{" + ", ".join(str(f) for f in fields + unset) + "}"
 
 

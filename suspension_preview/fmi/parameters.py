@@ -14,7 +14,7 @@ FMU_NAMES = ("controller", "plant", "road")
 
 def parameter_table(fmu):
     """``(name, start, unit, description)`` of each parameter of the FMU ``fmu``."""
-    return tuple((p.key, p.fmu_start(), p.unit, f"{p.description} (must be {p.rule.text})")
+    return tuple((p.key, p.fmu_start(), p.unit, f"{p.description} (must be {p.rule.describe(p.unit)})")
                  for p in fmu_parameters(fmu))
 
 
