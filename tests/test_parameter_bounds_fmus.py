@@ -41,8 +41,13 @@ _COARSE = {"controller.sample_time": 0.1, **_ON_EVERY_GRID}
 CONTEXT = {"controller.sample_time": _ON_EVERY_GRID,
            "controller.delay": _COARSE, "controller.preview": _COARSE, "plant.delay": _COARSE}
 
+#: The values of the findings: a mass of 1e-300 kg (the native plant gave NaN outputs with fmi2OK, the
+#: Python one a ZeroDivisionError), a delay of 50 s (a message without its unit).
+FINDINGS = [("plant", "vehicle.sprung_mass", 1e-300), ("controller", "vehicle.sprung_mass", 1e-300),
+            ("controller", "controller.delay", 50.0)]
+
 CASES = [(fmu, p.key, value) for fmu in ("controller", "plant", "road") for p in fmu_parameters(fmu)
-         if isinstance(p.rule, (Number, Seed)) for value in _boundary_values(p)]
+         if isinstance(p.rule, (Number, Seed)) for value in _boundary_values(p)] + FINDINGS
 
 
 def _values(fmu, key, value):
