@@ -89,8 +89,8 @@ class Seed(Rule):
     """A seed of the random streams: a whole number from 0 to :data:`~.errors.MAX_SEED` (2^31 - 1, the
     largest FMI 2.0 Integer: every seed accepted is stored exactly by both FMU families)."""
 
-    minimum: int = 0
-    maximum: int = MAX_SEED
+    minimum: ClassVar[int] = 0
+    maximum: ClassVar[int] = MAX_SEED  # the bounds of check_seed, for the native FMUs' tables
 
     type = int
 
