@@ -17,7 +17,10 @@ from suspension_preview.fmi import build, native
 from suspension_preview.fmi.ssp import LOOP_NAME, write_loop
 from suspension_preview.scenario import Scenario
 
-BUILDERS = {"python": (build.DEFAULT_DIR, build.build_all), "native": (native.DEFAULT_DIR, native.build_all_native)}
+#: Family -> (the folder it is built into in a checkout, its builder). ``run`` and the other commands build their
+#: own into the per-user cache unless given --fmu-dir.
+BUILDERS = {"python": (Path("build") / "fmu", build.build_all),
+            "native": (Path("build") / "fmu-native", native.build_all_native)}
 
 
 def main(argv=None):

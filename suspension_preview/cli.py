@@ -67,12 +67,14 @@ def _parser():
         prog="suspension-preview",
         description="Delay-aware stochastic optimal preview control of an active quarter-car suspension.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    _list_option(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("design", help="design the controller and print its performance index and RMS",
-                       description="Design the LQG preview controller of a scenario (default: the paper's "
-                                   "values) and print its performance index (eq. 51) and steady-state RMS.")
-    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's values)")
+                       description="Design the LQG preview controller of a scenario (default: paper_bump, the "
+                                   "paper's bump test, Figure 2) and print its performance index (eq. 51) and "
+                                   "steady-state RMS.")
+    _scenario_argument(p)
     p.add_argument("--delay", type=float, metavar="S", help="delay the design assumes (s)")
     p.add_argument("--preview", type=float, metavar="S", help="preview time Tp (s)")
     p.add_argument("--plant-delay", type=float, metavar="S",
@@ -85,12 +87,11 @@ def _parser():
                                    "controller, plant and road FMUs, controlled and passive, and write result.csv, "
                                    "passive.csv, summary.json and plots. Exit 1 if an FMU fails part-way (the "
                                    "rows computed so far are kept).")
-    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's bump test)")
+    _scenario_argument(p)
     p.add_argument("--out", metavar="DIR", help="output folder (default: results/<scenario name>)")
     p.add_argument("--fmus", choices=("python", "native"), default="python",
                    help="the FMU family: pythonfmu (default) or native C")
-    p.add_argument("--fmu-dir", metavar="DIR",
-                   help="where the FMUs are built and kept (default: build/fmu, native: build/fmu-native)")
+    p.add_argument("--fmu-dir", metavar="DIR", help=FMU_DIR_HELP)
     p.add_argument("--system", metavar="FILE.ssp",
                    help="run an SSP 1.0 system instead (connections and parameter values from the file); "
                         "for the project's own loop the same files as run on its scenario")
@@ -109,8 +110,7 @@ def _parser():
     p.add_argument("--rho4", type=float, metavar="VALUE",
                    help="force weight rho4 (1/N^2) of the calibrated reading (default: the effective weight "
                         "reproduce.CALIBRATED_FORCE_WEIGHT; the paper prints 1e-4)")
-    p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
-                   help="where the FMUs are built and kept (default: build/fmu)")
+    p.add_argument("--fmu-dir", metavar="DIR", help=FMU_DIR_HELP)
     p.add_argument("--jobs", type=int, metavar="N",
                    help="worker processes that compute the cells (default: the CPUs available, at most 2; "
                         "1: all in this process); the results are the same for any number")
@@ -129,21 +129,20 @@ def _parser():
     p.add_argument("--yes", action="store_true", help="run a sweep of more than a million cells")
     p.add_argument("--restart", action="store_true", help="discard the cells stored in --out and start over")
     p.add_argument("--no-plots", action="store_true", help="write the results without the figures")
-    p.add_argument("--fmu-dir", metavar="DIR", default="build/fmu",
-                   help="where the FMUs are built and kept, cosim mode (default: build/fmu)")
+    p.add_argument("--fmu-dir", metavar="DIR", help=f"cosim mode: {FMU_DIR_HELP}")
     p.set_defaults(handler=_sweep)
 
     p = sub.add_parser("export", help="write the loop as an SSP 1.0 file",
                        description="Write the controller, plant and road FMUs, their connections and a scenario's "
-                                   "parameter values (default: the paper's bump test) as an SSP 1.0 file.")
-    p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's bump test)")
+                                   "parameter values (default: paper_bump, the paper's bump test) as an SSP 1.0 "
+                                   "file.")
+    _scenario_argument(p)
     p.add_argument("--ssp", metavar="FILE", required=True, help="the .ssp file to write")
     p.add_argument("--fmus", choices=("python", "native"), default="python",
                    help="the FMU family: pythonfmu (default) or native C")
     p.add_argument("--proxyfmu", action="store_true",
                    help="sources as proxyfmu://localhost?file=...: ecos runs each FMU in a process of its own")
-    p.add_argument("--fmu-dir", metavar="DIR",
-                   help="where the FMUs are built and kept (default: build/fmu, native: build/fmu-native)")
+    p.add_argument("--fmu-dir", metavar="DIR", help=FMU_DIR_HELP)
     p.set_defaults(handler=_export)
 
     p = sub.add_parser("check", help="check that a results folder holds one consistent result set",
@@ -155,16 +154,60 @@ def _parser():
     return parser
 
 
-def _check(args):
-    from .resultset import check
+#: What ``--fmu-dir`` says of the default folder.
+FMU_DIR_HELP = ("where the FMUs are built and kept (default: fmu, native: fmu-native, in "
+                "$XDG_CACHE_HOME/suspension-preview, else ~/.cache/suspension-preview)")
 
-    problems = check(args.folder)
+
+def _scenario_argument(p):
+    from .catalog import DEFAULT
+
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                   help=f"a scenario TOML file, or the name of a built-in or shipped scenario (default: {DEFAULT}, "
+                        f"the paper's bump test; --list-scenarios lists them)")
+    _list_option(p)
+
+
+class _ListScenarios(argparse.Action):
+    """``--list-scenarios``: print the known scenarios and exit 0 (as ``--version`` does)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .catalog import listing
+
+        print("\n".join(listing()))
+        parser.exit(0)
+
+
+def _list_option(parser):
+    parser.add_argument("--list-scenarios", action=_ListScenarios, nargs=0,
+                        help="list the built-in and shipped scenarios, a line each, and exit")
+
+
+def _check(args):
+    """``check DIR``: a run's, a reproduction's or a sweep's folder; one line per problem (exit 1) or one OK line."""
+    from .resultset import MANIFESTS, check
+    from .sweep import SUMMARY as SWEEP, check_sweep
+
+    folder = Path(args.folder)
+    kind = next((name for name in MANIFESTS + (SWEEP,) if (folder / name).is_file()), None)
+    if not folder.is_dir():
+        problems = ["no such folder" if not folder.exists() else "a file, not a folder of results"]
+    elif kind is None:
+        problems = [f"no results here: no {MANIFESTS[1]} (run), {MANIFESTS[0]} (reproduce) or {SWEEP} (sweep)"]
+    elif kind == SWEEP:
+        problems, summary = check_sweep(folder)
+    else:
+        problems = check(folder)
     if problems:
         for problem in problems:
             print(f"{args.folder}: {problem}", file=sys.stderr)
         return EXIT_INCOMPLETE
-    summary = json.loads(next(p for p in (Path(args.folder) / "manifest.json", Path(args.folder) / "summary.json")
-                              if p.is_file()).read_text())
+    if kind == SWEEP:
+        print(f"{args.folder}: one consistent sweep of {summary['file']}, {summary['done']} of {summary['cells']} "
+              f"cells" + ("" if summary["complete"] else
+                          " (incomplete: the same sweep command computes the missing cells)"))
+        return 0
+    summary = json.loads((folder / kind).read_text())
     print(f"{args.folder}: one consistent result set, run {summary['run_id']}"
           + ("" if summary.get("complete", True) else " (marked incomplete)"))
     return 0
@@ -178,17 +221,16 @@ def _fmu_dir(args):
     return args.fmu_dir
 
 
-def _load(args, default=None):
-    from .scenario import Scenario, load_scenario
+def _load(args):
+    """The command's scenario (:func:`~.catalog.choose`). Its ``scenario: NAME (SOURCE)`` line is the first
+    line a command prints once its input is checked (nothing is printed on stdout for bad input)."""
+    from .catalog import choose
 
-    if args.scenario:
-        return load_scenario(args.scenario)
-    return default() if default else Scenario()
+    return choose(args.scenario)
 
 
 def _run(args):
     from .run import run_scenario
-    from .scenario import paper_bump
 
     real_time = _real_time_factor(args.real_time)
     if args.system:
@@ -198,9 +240,11 @@ def _run(args):
             raise ParameterError(f"give a scenario or --system, not both (got {args.scenario} and {args.system})")
         report = run_system(args.system, args.out, progress=True, real_time=real_time)
     else:
-        scenario = _load(args, paper_bump)
+        chosen = _load(args)
+        scenario = chosen.scenario
         report = run_scenario(scenario, Path(args.out) if args.out else Path("results") / scenario.name,
-                              _fmu_dir(args), progress=True, family=args.fmus, real_time=real_time)
+                              _fmu_dir(args), progress=True, family=args.fmus, real_time=real_time,
+                              started=lambda: print(chosen.line, flush=True))
     out, s = report.out_dir, report.summary
     warnings, paced = _warnings(s), _real_time_lines(s.get("real_time"))
     if not report.complete:
@@ -276,10 +320,12 @@ def _real_time_lines(figures):
 def _export(args):
     from .fmi.ssp import write_loop
     from .fmi.system import ensure_family
-    from .scenario import paper_bump
 
-    scenario = _load(args, paper_bump)
-    path = write_loop(args.ssp, scenario, ensure_family(args.fmus, args.fmu_dir), proxyfmu=args.proxyfmu)
+    chosen = _load(args)
+    scenario = chosen.scenario
+    path = write_loop(args.ssp, scenario, ensure_family(args.fmus, args.fmu_dir, progress=True),
+                      proxyfmu=args.proxyfmu)
+    print(chosen.line)
     print(f"wrote {path}: the loop with the parameter set {scenario.name!r}, {scenario.duration:g} s in steps of "
           f"{scenario.controller.sample_time:g} s")
     if scenario.road.profile == "file":
@@ -316,7 +362,8 @@ def _design(args):
     from .memory import check_design
     from .summary import design_summary
 
-    scenario = _load(args)
+    chosen = _load(args)
+    scenario = chosen.scenario
     changes = {}
     if args.delay is not None:
         changes["controller.delay"] = args.delay
@@ -330,9 +377,11 @@ def _design(args):
     if args.json:
         from .results import json_ready
 
-        json.dump(json_ready(result), sys.stdout, indent=2)
+        json.dump(json_ready({"scenario": {"name": scenario.name, "source": chosen.source}, **result}), sys.stdout,
+                  indent=2)
         print()
         return 0
+    print(chosen.line)
     print(f"design for delay {result['delay']:g} s, preview {result['preview']:g} s, "
           f"plant delay {result['plant_delay']:g} s "
           f"(augmented state dimension {result['augmented_state_dimension']})")

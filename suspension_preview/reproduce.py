@@ -32,7 +32,6 @@ from . import interrupts, plots, report, resultset
 from .analysis import passive
 from .errors import CosimInterrupted, Interrupted, ParameterError, WorkerError, check_positive
 from .lqg import design
-from .fmi.build import DEFAULT_DIR
 from .fmi.master import CosimError
 from .fmi.parameters import start_values
 from .fmi.system import Loop, cosimulate, ensure_family
@@ -293,7 +292,7 @@ def _inside(paper, ours):
             if s in ours["peak_band"]}
 
 
-def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DIR, progress=False,
+def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, progress=False,
               control_force_weight=CALIBRATED_FORCE_WEIGHT, jobs=1):
     """Compute the tables and Figure 2 in both readings; :func:`.report.write` writes ``tables.json``,
     ``report.md`` and the plots.
@@ -305,8 +304,8 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
         Realizations for the median and band of each peak.
     rows : dict, optional
         Table name -> indices of the paper's rows to compute (default: every row of every table).
-    fmu_dir : path
-        Where the FMUs are built.
+    fmu_dir : path, optional
+        Where the FMUs are built (default: ``fmu`` in the per-user cache folder, :func:`~.fmi.build.cache_dir`).
     control_force_weight : float
         rho4 (1/N^2) of the calibrated reading (default :data:`CALIBRATED_FORCE_WEIGHT`).
     jobs : int
@@ -328,8 +327,8 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=DEFAULT_DI
     largest = max(scenarios, key=lambda sc: sc.controller.delay_steps + sc.controller.preview_steps)
     check_batch("--seeds", seeds, largest.steps, 5 + largest.controller.delay_steps + largest.controller.preview_steps,
                 processes=jobs)
-    shared = _Shared(seeds, max(sc.controller.preview_steps for sc in scenarios), ensure_family("python", fmu_dir),
-                     threadpool_info())
+    fmus = ensure_family("python", fmu_dir, progress)
+    shared = _Shared(seeds, max(sc.controller.preview_steps for sc in scenarios), fmus, threadpool_info())
     tables = {"complete": True, "reason": "", "seeds": seeds, "band_percentiles": list(BAND), "passive": None,
               "figure2": None,
               "readings": {r.name: {"label": r.label, "control_force_weight": r.control_force_weight,

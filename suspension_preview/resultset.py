@@ -3,7 +3,9 @@
 A command that writes results (``run``, ``reproduce``) does so through :func:`staged`:
 
 * it takes the lock ``<out>.lock`` beside the output folder (``fcntl.flock``); a second writer
-  aimed at the same folder is refused at once with :class:`~.errors.OutputBusyError`;
+  aimed at the same folder is refused at once with :class:`~.errors.OutputBusyError`. The lock
+  file exists only while a writer holds it: the writer removes it before releasing the lock (a
+  killed writer leaves it, and the next writer into the folder removes it);
 * it writes every file into a fresh staging folder ``.<name>.staging-<run id>`` beside ``<out>``
   (same file system), then :meth:`Stage.seal` records the run id and the SHA-256 of every other
   file of the set in the set's manifest (``summary.json`` of a run);
@@ -26,7 +28,7 @@ import os
 import secrets
 import shutil
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 
 from .errors import OutputBusyError, OutputError, shown_name
@@ -83,25 +85,52 @@ class Stage:
         return sealed
 
 
+def lock_path(out_dir):
+    """The lock file of the output folder ``out_dir``: ``<out>.lock`` beside it."""
+    out_dir = Path(out_dir)
+    return out_dir.parent / f"{out_dir.name}.lock"
+
+
 def _lock(out_dir, writer="run"):
-    """Hold an exclusive lock on ``<out>.lock``; raise :class:`OutputBusyError` if another writer holds it."""
-    path = out_dir.parent / f"{out_dir.name}.lock"
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        _try_lock(fd)
-    except BlockingIOError:
-        owner = os.pread(fd, 32, 0).decode(errors="replace").strip()
-        os.close(fd)
-        raise OutputBusyError(
-            f"the output folder {shown_name(out_dir, 120)} is in use by another {writer}"
-            + (f" (process {owner})" if owner.isdigit() else "")
-            + f"; it holds the lock {shown_name(path.name, 60)} beside the folder") from None
-    except BaseException:
-        os.close(fd)
-        raise
+    """Hold an exclusive lock on ``<out>.lock``; raise :class:`OutputBusyError` if another writer holds it.
+
+    The holder removes the file before it releases the lock (:func:`_unlock`), so a process that
+    opened the file before that may lock a file that is no longer there: the lock counts only
+    when the file locked is still the one at the path (same device and inode), else it is tried
+    again on the file now there. So at most one process holds the lock of a folder at a time.
+    Returns the open descriptor.
+    """
+    path = lock_path(out_dir)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            _try_lock(fd)
+            if _is_at(fd, path):
+                break
+        except BlockingIOError:
+            owner = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            os.close(fd)
+            raise OutputBusyError(
+                f"the output folder {shown_name(out_dir, 120)} is in use by another {writer}"
+                + (f" (process {owner})" if owner.isdigit() else "")
+                + f"; it holds the lock {shown_name(path.name, 60)} beside the folder") from None
+        except BaseException:
+            os.close(fd)
+            raise
+        os.close(fd)  # the holder before us removed it after we opened it: lock the file now there
     os.ftruncate(fd, 0)
     os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
     return fd
+
+
+def _is_at(fd, path):
+    """Whether the open file ``fd`` is the file at ``path`` (not one removed or replaced since)."""
+    try:
+        here = os.stat(path)
+    except FileNotFoundError:
+        return False
+    mine = os.fstat(fd)
+    return (mine.st_dev, mine.st_ino) == (here.st_dev, here.st_ino)
 
 
 def _try_lock(fd):
@@ -113,9 +142,39 @@ def _try_lock(fd):
     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
 
 
-def _unlock(fd):
-    os.ftruncate(fd, 0)
-    os.close(fd)  # closing the last descriptor releases the lock
+def _unlock(fd, path):
+    """Remove the lock file, then release the lock (closing the last descriptor releases it)."""
+    if _is_at(fd, path):  # still ours (not removed by hand and made again by another writer)
+        try:
+            os.unlink(path)
+        except OSError:  # where an open file cannot be removed (Windows, which has no lock): after closing
+            os.close(fd)
+            with suppress(OSError):
+                os.unlink(path)
+            return
+    os.close(fd)
+
+
+def lock_owner(out_dir):
+    """The process id written in the lock file of ``out_dir`` if that process is alive, else None.
+
+    A writer holds the lock while the file names it; a file naming a dead process is the
+    leftover of a killed writer. Reads only: taking the lock to look would refuse a writer
+    starting at that moment.
+    """
+    try:
+        text = lock_path(out_dir).read_text(errors="replace").strip()
+    except OSError:
+        return None
+    if not text.isdigit():
+        return None
+    try:
+        os.kill(int(text), 0)
+    except ProcessLookupError:
+        return None
+    except PermissionError:  # alive, another user's
+        pass
+    return int(text)
 
 
 def check_target(out_dir, names):
@@ -232,7 +291,7 @@ def locked(out_dir, writer="run"):
     try:
         yield out_dir
     finally:
-        _unlock(fd)
+        _unlock(fd, lock_path(out_dir))
 
 
 #: The manifest of a set: ``manifest.json`` where a command writes one (reproduce), else ``summary.json`` (run).
@@ -252,11 +311,19 @@ def check(folder, manifest=None):
     if manifest is None:
         manifest = next((m for m in MANIFESTS if (folder / m).is_file()), MANIFESTS[-1])
     path = folder / manifest
+    if not path.is_file():
+        return [f"{folder} holds no result set: no {' or '.join(MANIFESTS)}"]
     try:
         data = json.loads(path.read_text())
-        run_id, files = data[RUN_ID], data[FILES]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        return [f"{path}: no run id and checksums ({type(exc).__name__}: {exc})"]
+    except (OSError, ValueError) as exc:  # unreadable, not UTF-8, not JSON
+        why = getattr(exc, "strerror", None) or exc
+        return [f"{path}: no run id and checksums (it cannot be read as JSON: {why})"]
+    files = data.get(FILES) if isinstance(data, dict) else None
+    if not isinstance(data, dict) or not isinstance(data.get(RUN_ID), str):
+        return [f"{path}: no run id and checksums (no \"{RUN_ID}\")"]
+    if not isinstance(files, dict) or not all(isinstance(d, str) for d in files.values()):
+        return [f"{path}: no run id and checksums (no \"{FILES}\": a SHA-256 by file name)"]
+    run_id = data[RUN_ID]
     problems = []
     present = set(_files(folder)) - {manifest}
     for name in sorted(present - set(files)):
@@ -267,7 +334,16 @@ def check(folder, manifest=None):
         elif sha256(folder / name) != digest:
             problems.append(f"{name} does not match its checksum in {manifest}")
         elif Path(name).name == manifest:
-            nested = json.loads((folder / name).read_text()).get(RUN_ID)
+            nested = _run_id_of(folder / name)
             if nested != run_id:
                 problems.append(f"{name} names run {nested}, the set is run {run_id}")
     return problems
+
+
+def _run_id_of(path):
+    """The run id a manifest names (None if it names none)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except ValueError:
+        return None
+    return data.get(RUN_ID) if isinstance(data, dict) else None

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from . import interrupts, plots, resultset
 from .fmi.master import CosimError
-from .fmi.system import cosimulate
+from .fmi.system import cosimulate, ensure_family
 from .metrics import reductions
 from .progress import bar as progress_bar
 from .stream import RunRecorder
@@ -47,14 +47,16 @@ class RunReport:
         return self.summary["complete"]
 
 
-def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python", loop=None, real_time=None):
+def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python", loop=None, real_time=None,
+                 started=None):
     """Run ``scenario`` controlled and passive through the FMUs of ``family`` ("python" or
     "native", built into ``fmu_dir`` or the family's default folder); write the results to ``out_dir``.
 
     ``loop`` (a :class:`~.fmi.system.Loop`, e.g. an SSP's) gives the FMUs, their parameter values
     and connections instead of the ones built into ``fmu_dir``. ``real_time``: a factor > 0 paces
     the controlled run on the wall clock (the passive reference after it runs unpaced); its figures
-    go to the summary's ``real_time``. Returns a :class:`RunReport`.
+    go to the summary's ``real_time``. ``started`` (a function of no arguments) is called once the input
+    is checked and the output folder held, before the FMUs are built and run. Returns a :class:`RunReport`.
     Scenario errors, a memory need over the limit, and an output folder that is in use or holds
     other files raise before anything is written.
     """
@@ -64,6 +66,10 @@ def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python
     ds = design_summary(scenario)  # design errors are input errors: raise before any FMU runs
     out_dir = Path(out_dir)
     with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
+        if started is not None:
+            started()
+        if loop is None:  # built before the progress bar starts: a build says so on lines of its own
+            ensure_family(family, fmu_dir, progress=progress)
         replaced = any((out_dir / name).exists() for name in OUTPUTS)
         summary = write_run(scenario, stage, stage.path, fmu_dir, progress, ds, family, loop, real_time)
     return RunReport(out_dir, summary, replaced, deferral.signum is not None, deferral.signum)

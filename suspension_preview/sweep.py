@@ -145,7 +145,7 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
     client : distributed.Client, optional   an existing client to use instead (left open)
     restart : bool              discard the cells stored in ``out_dir`` (needed when they are another sweep's)
     progress : bool             a progress bar on a terminal
-    fmu_dir : path, optional    where the FMUs are built (cosim; default ``build/fmu``)
+    fmu_dir : path, optional    where the FMUs are built (cosim; default ``fmu`` in the per-user cache folder)
     plots : bool                draw the figures
 
     Returns
@@ -184,10 +184,10 @@ def _run_locked(sweep, out_dir, scheduler, workers, client, restart, progress, f
              "failures": [], "compute_wall_seconds": 0.0, "cell_seconds": 0.0}
     _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent, running=True)
     if sweep.mode == "cosim" and missing:
-        from .fmi.build import DEFAULT_DIR, ensure_built
+        from .fmi.build import default_dir, ensure_built
 
-        fmu_dir = Path(fmu_dir or DEFAULT_DIR).resolve()
-        ensure_built(fmu_dir)  # once, here: the workers find them built
+        fmu_dir = Path(fmu_dir).resolve() if fmu_dir else default_dir()
+        ensure_built(fmu_dir, progress=progress)  # once, here: the workers find them built
     interrupted = False
     try:
         if missing:
@@ -475,6 +475,113 @@ def _csv(kind, value):
     if kind is str:
         return '"' + str(value).replace('"', '""') + '"' if any(ch in str(value) for ch in ',"\n') else str(value)
     return str(value)
+
+
+#: The files a sweep writes at the top of its folder, beside ``cells/`` and the plots.
+SUMMARY, RESULTS = "sweep.json", ("results.parquet", "results.csv")
+_PLOTS = ("heatmap.png", "curves.png")  # how the name of a sweep's plot ends (sweep_plots)
+
+
+def check_sweep(folder):
+    """Problems with the sweep in ``folder`` (an empty list: consistent), and its ``sweep.json`` (None if unread).
+
+    A sweep's folder is not sealed as a run's (its cells are stored as they finish, so that it
+    can be resumed). It is consistent when ``sweep.json`` can be read and says no sweep is under
+    way, every file in ``cells/`` holds cells of the sweep that ``sweep.json`` names (its digest),
+    they are as many as ``sweep.json`` counts done, ``results.parquet`` and ``results.csv`` hold
+    one row for each of them in cell order, every plot ``sweep.json`` lists is there, and there
+    is no other file. An incomplete sweep (cells missing) can be consistent.
+    """
+    from .resultset import lock_owner
+
+    folder = Path(folder)
+    try:
+        summary = json.loads((folder / SUMMARY).read_text())
+    except (OSError, ValueError) as exc:
+        return [f"{SUMMARY} cannot be read as JSON ({getattr(exc, 'strerror', None) or exc})"], None
+    needed = ("digest", "cells", "done", "complete", "running")
+    if not isinstance(summary, dict) or any(key not in summary for key in needed):
+        return [f"{SUMMARY} is not a sweep's summary (it needs {', '.join(needed)})"], None
+    if summary["running"]:
+        owner = lock_owner(folder)
+        if owner is not None:
+            return [f"a sweep is writing into it now (process {owner}); check it when that sweep has ended"], summary
+    problems = [f"{SUMMARY} says a sweep is under way, but none is: it was stopped before it finished (killed?); "
+                f"the same sweep command resumes it"] if summary["running"] else []
+    done = _stored_cells(folder / CELLS, summary["digest"], problems)
+    if not summary["running"] and len(done) != summary["done"]:
+        problems.append(f"{CELLS}/ holds {len(done)} cells, {SUMMARY} says {summary['done']} are done")
+    outside = sorted(i for i in done if not 0 <= i < summary["cells"])
+    if outside:
+        problems.append(f"{CELLS}/ holds cell {outside[0]}, beyond the {summary['cells']} cells of the sweep")
+    for name in RESULTS if not summary["running"] else ():
+        rows = _result_cells(folder / name)
+        if rows is None:
+            problems.append(f"{name} is missing")
+        elif isinstance(rows, str):
+            problems.append(f"{name} cannot be read ({rows})")
+        elif rows != sorted(done):
+            problems.append(f"{name} holds {len(rows)} rows, not one for each of the {len(done)} cells stored in "
+                            f"{CELLS}/ in order")
+    plots = summary.get("plots") or []
+    for name in plots:
+        if not (folder / name).is_file():
+            problems.append(f"{name} is listed in {SUMMARY} but missing")
+    known = {SUMMARY, CELLS, *RESULTS, *plots}
+    for path in sorted(folder.iterdir()):
+        if path.name not in known and not (path.is_file() and path.name.endswith(_PLOTS)):
+            problems.append(f"{path.name} is not a file a sweep writes")
+    return problems, summary
+
+
+def _stored_cells(folder, digest, problems):
+    """The cell indices stored in ``folder`` (a sweep's ``cells/``); what is wrong there goes to ``problems``."""
+    done = set()
+    if not folder.is_dir():
+        if folder.exists():
+            problems.append(f"{CELLS} is a file, not the folder of stored cells")
+        return done
+    for path in sorted(folder.iterdir()):
+        name = f"{CELLS}/{path.name}"
+        if path.suffix == ".tmp":
+            problems.append(f"{name} is a partial file left by a sweep stopped while storing cells (the next "
+                            f"sweep into this folder replaces it)")
+            continue
+        if path.suffix != ".json" or not path.is_file():
+            problems.append(f"{name} is not a file a sweep writes")
+            continue
+        try:
+            data = json.loads(path.read_text())
+            indices = [int(row[0]) for row in data["cells"]]
+        except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+            problems.append(f"{name} cannot be read as stored cells ({getattr(exc, 'strerror', None) or exc})")
+            continue
+        if data.get("digest") != digest:
+            problems.append(f"{name} holds cells of another sweep (its digest is not that of {SUMMARY})")
+            continue
+        done.update(indices)
+    return done
+
+
+def _result_cells(path):
+    """The ``cell`` column of ``results.parquet`` or ``results.csv``; None if missing, a reason if unreadable."""
+    import csv
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    if not path.is_file():
+        return None
+    try:
+        if path.suffix == ".parquet":
+            return [int(c) for c in pq.read_table(path, columns=["cell"]).column("cell").to_pylist()]
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+        if not rows or rows[0][:1] != ["cell"]:
+            return "no cell column"
+        return [int(row[0]) for row in rows[1:]]
+    except (OSError, ValueError, KeyError, TypeError, IndexError, pa.ArrowException) as exc:
+        return str(getattr(exc, "strerror", None) or exc).splitlines()[0]
 
 
 def command(args):

@@ -141,6 +141,12 @@ class Sweep:
         return hashlib.sha256(text.encode()).hexdigest()
 
 
+def is_sweep_data(data):
+    """Whether ``data`` (a TOML file read) has a top-level key of a sweep file (``mode``, ``base``, ``axes``,
+    ...), which no scenario file has."""
+    return isinstance(data, dict) and any(key in data for key in _TOP)
+
+
 def load_sweep(path, allow_large=False):
     """Read and check a sweep file.
 

@@ -18,6 +18,21 @@ def one_blas_thread():
         yield
 
 
+@pytest.fixture(autouse=True, scope="session")
+def private_cache(tmp_path_factory):
+    """XDG_CACHE_HOME in a temporary folder for the whole session (child processes inherit it): FMUs a
+    command builds into its default folder stay out of the user's home."""
+    import os
+
+    before = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(tmp_path_factory.mktemp("cache"))
+    yield
+    if before is None:
+        del os.environ["XDG_CACHE_HOME"]
+    else:
+        os.environ["XDG_CACHE_HOME"] = before
+
+
 @pytest.fixture
 def paper():
     """The paper's random-road scenario (lambda = 0.05 s, Tp = 0.3 s)."""

@@ -18,7 +18,7 @@ def run_cli(*args):
 
 
 def test_design_json_matches_the_library(capsys):
-    assert main(["design", "--delay", "0", "--preview", "0.3", "--plant-delay", "0.4", "--json"]) == 0
+    assert main(["design", "paper_table1", "--delay", "0", "--preview", "0.3", "--plant-delay", "0.4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     sc = Scenario().replace({"controller.delay": 0.0, "plant.delay": 0.4})
     d = design(sc)
@@ -31,7 +31,7 @@ def test_design_json_matches_the_library(capsys):
 
 
 def test_design_table(capsys):
-    assert main(["design"]) == 0
+    assert main(["design", "paper_table1"]) == 0
     text = capsys.readouterr().out
     assert "augmented state dimension 40" in text
     assert f"{design(Scenario()).performance_index:.6g}" in text

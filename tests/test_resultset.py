@@ -50,7 +50,7 @@ def test_a_set_replaces_the_earlier_one_only_when_sealed(tmp_path):
             (stage.path / "a.csv").write_text("2\n")
             raise RuntimeError("failed")
     assert (out / "a.csv").read_text() == "1\n" and check(out) == []  # the earlier set, untouched
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "out.lock"]  # no staging folder left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no staging folder, no lock file left
 
 
 def test_a_mixed_folder_is_detected(tmp_path):

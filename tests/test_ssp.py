@@ -138,7 +138,7 @@ def test_the_build_writes_the_loop_with_the_papers_values(fmu_dir, tmp_path, mon
         Path(folder).mkdir()
         return {name: Path(shutil.copy(path, folder)) for name, path in fmu_paths(fmu_dir).items()}
 
-    monkeypatch.setitem(build_fmu.BUILDERS, "python", (build_fmu.build.DEFAULT_DIR, build_all))
+    monkeypatch.setitem(build_fmu.BUILDERS, "python", (build_fmu.BUILDERS["python"][0], build_all))
     assert build_fmu.main(["--out", str(out)]) == 0
     assert f"{out / LOOP_NAME}.ssp  (SSP 1.0, the paper's values)" in capsys.readouterr().out
     with read_system(out / f"{LOOP_NAME}.ssp") as system:

@@ -176,7 +176,7 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused_in_one_line_and_touches_
                         err), err
     assert len(before) >= 2 and after == before  # sweep.json and the first task's cells, unchanged
     assert report.complete and report.summary["computed_this_run"] == 4
-    assert not (tmp_path / "out.lock").read_text()  # released: no owner written in it
+    assert not (tmp_path / "out.lock").exists()  # released: the lock file removed
 
 
 def test_cosim_cells_on_the_workers_equal_run_bit_for_bit(tmp_path, client, fmu_dir):

@@ -19,7 +19,9 @@ import re
 import shutil
 import sys
 import tempfile
+import time
 import zipfile
+from contextlib import contextmanager
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -32,7 +34,6 @@ FMUS = {
     "road": ("suspension_preview_road.py", "SuspensionPreviewRoad"),
 }
 STAMP = "sources.sha256"
-DEFAULT_DIR = Path("build") / "fmu"
 
 #: Exponents of the SI base units of every unit the FMUs use (FMI 2.0, section 2.2.2).
 BASE_UNITS = {
@@ -45,6 +46,34 @@ BASE_UNITS = {
 
 _ROOT_ORDER = ["ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions", "LogCategories",
                "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure"]
+
+
+def cache_dir():
+    """The per-user cache folder of the package: ``$XDG_CACHE_HOME/suspension-preview``, or
+    ``~/.cache/suspension-preview`` when XDG_CACHE_HOME is unset or not an absolute path."""
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    return (Path(base) if os.path.isabs(base) else Path.home() / ".cache") / "suspension-preview"
+
+
+def default_dir():
+    """Where the pythonfmu FMUs are built and kept unless a folder is given: ``fmu`` in :func:`cache_dir`."""
+    return cache_dir() / "fmu"
+
+
+@contextmanager
+def announced(what, out_dir, expected, progress=True):
+    """Say on stderr that ``what`` is being built into ``out_dir`` (taking about ``expected``), then how long it took.
+
+    Only around a build that happens, and only when ``progress``: a command whose FMUs are up to
+    date prints nothing.
+    """
+    if not progress:
+        yield
+        return
+    print(f"building {what} into {out_dir} ({expected})", file=sys.stderr, flush=True)
+    started = time.perf_counter()
+    yield
+    print(f"built {what} in {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
 
 
 def package_dir():
@@ -66,15 +95,17 @@ def sources_digest():
     digest = hashlib.sha256()
     files = [source_dir() / script for script, _ in FMUS.values()]
     files += sorted(p for p in package_dir().rglob("*") if p.is_file() and "__pycache__" not in p.parts
-                    and p.suffix in (".py", ".json", ".csv", ".toml") and "fmu_src" not in p.parts)
+                    and p.suffix in (".py", ".json", ".csv", ".toml") and "fmu_src" not in p.parts
+                    and p.relative_to(package_dir()).parts[0] != "scenarios")  # installed beside the package
     for path in files:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 
 
-def fmu_paths(out_dir=DEFAULT_DIR):
-    """FMU name -> path of its .fmu file in ``out_dir``."""
+def fmu_paths(out_dir=None):
+    """FMU name -> path of its .fmu file in ``out_dir`` (default :func:`default_dir`)."""
+    out_dir = default_dir() if out_dir is None else out_dir
     return {name: Path(out_dir) / f"{cls}.fmu" for name, (_, cls) in FMUS.items()}
 
 
@@ -97,13 +128,14 @@ def _is_current(out_dir, digest):
         return False
 
 
-def ensure_built(out_dir=DEFAULT_DIR):
+def ensure_built(out_dir=None, progress=False):
     """Build the FMUs into ``out_dir`` unless they are there, intact, and their sources have not changed.
 
-    A stale, missing, truncated or altered FMU is rebuilt. Concurrent callers wait for one another's build
-    (a lock on ``build.lock`` in ``out_dir``).
+    ``out_dir`` defaults to :func:`default_dir`. A stale, missing, truncated or altered FMU is
+    rebuilt; ``progress`` says so on stderr (:func:`announced`). Concurrent callers wait for one
+    another's build (a lock on ``build.lock`` in ``out_dir``).
     """
-    out_dir = Path(out_dir)
+    out_dir = default_dir() if out_dir is None else Path(out_dir)
     digest = sources_digest()
     if _is_current(out_dir, digest):
         return fmu_paths(out_dir)
@@ -111,7 +143,8 @@ def ensure_built(out_dir=DEFAULT_DIR):
     with _build_lock(out_dir):
         if _is_current(out_dir, digest):  # another process built them while we waited
             return fmu_paths(out_dir)
-        return build_all(out_dir)
+        with announced("the FMUs", out_dir, "a few seconds", progress):
+            return build_all(out_dir)
 
 
 def _make_folder(out_dir):
@@ -143,15 +176,16 @@ class _build_lock:
         self.file.close()
 
 
-def build_all(out_dir=DEFAULT_DIR):
-    """Build, complete and validate the three FMUs into ``out_dir``; returns name -> path.
+def build_all(out_dir=None):
+    """Build, complete and validate the three FMUs into ``out_dir`` (default :func:`default_dir`); returns
+    name -> path.
 
     The FMUs are built in a temporary folder and moved into place only once all three pass
     validation, so a failed build leaves an earlier good one untouched.
     """
     from pythonfmu import FmuBuilder
 
-    out_dir = Path(out_dir)
+    out_dir = default_dir() if out_dir is None else Path(out_dir)
     _make_folder(out_dir)
     digest = sources_digest()
     built = {}
@@ -195,7 +229,7 @@ def _bundled_sources(folder, script, name):
     """Copy the package into ``folder/name`` and the script beside it, importing ``name``."""
     bundle = folder / name
     shutil.copytree(package_dir(), bundle,
-                    ignore=shutil.ignore_patterns("__pycache__", "fmu_src", "native", "*.pyc"))
+                    ignore=shutil.ignore_patterns("__pycache__", "fmu_src", "native", "scenarios", "*.pyc"))
     text, imports = _IMPORT.subn(rf"\1 {name}", (source_dir() / script).read_text())
     if not imports:
         raise FmuBuildError(f"{script} does not import suspension_preview at the start of a line")

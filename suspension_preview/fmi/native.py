@@ -34,7 +34,7 @@ from ..plant import ROAD_HEIGHT_TOLERANCE
 from ..road import MAX_ROAD_HEIGHT
 from ..scenario import MAX_AUGMENTED_DIMENSION, PARAMETERS, RoadSettings
 from ..schema import Choice, Flag, Number, Same, Seed, Text
-from .build import BASE_UNITS
+from .build import BASE_UNITS, announced, cache_dir
 from .interfaces import INTERFACES
 
 
@@ -66,7 +66,12 @@ PLATFORMS = {
 PATH_SIZE = 4096  # bytes of a profile path in the road model
 
 MODELS = {"controller": "model_controller.c", "plant": "model_plant.c", "road": "model_road.c"}
-DEFAULT_DIR = Path("build") / "fmu-native"
+
+
+def default_dir():
+    """Where the native FMUs are built and kept unless a folder is given: ``fmu-native`` in the cache folder
+    (:func:`~.build.cache_dir`)."""
+    return cache_dir() / "fmu-native"
 
 
 @dataclass(frozen=True)
@@ -391,11 +396,12 @@ def build_native(fmu, out_dir, platforms=None):
     return out
 
 
-def build_all_native(out_dir=DEFAULT_DIR, platforms=None):
-    """Build and validate (fmpy) the three native FMUs into ``out_dir``; returns name -> path."""
+def build_all_native(out_dir=None, platforms=None):
+    """Build and validate (fmpy) the three native FMUs into ``out_dir`` (default :func:`default_dir`); returns
+    name -> path."""
     from fmpy.validation import validate_fmu
 
-    out_dir = Path(out_dir)
+    out_dir = default_dir() if out_dir is None else Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {}
     with ThreadPoolExecutor(max_workers=min(3, os.cpu_count() or 1)) as pool:  # each build waits on its compiler
@@ -409,15 +415,20 @@ def build_all_native(out_dir=DEFAULT_DIR, platforms=None):
     return paths
 
 
-def native_paths(out_dir=DEFAULT_DIR):
-    """FMU name -> path of its native .fmu in ``out_dir``."""
+def native_paths(out_dir=None):
+    """FMU name -> path of its native .fmu in ``out_dir`` (default :func:`default_dir`)."""
+    out_dir = default_dir() if out_dir is None else out_dir
     return {fmu: Path(out_dir) / f"{INTERFACES[fmu].model_name}.fmu" for fmu in MODELS}
 
 
-def ensure_native_built(out_dir=DEFAULT_DIR):
-    """Build the native FMUs into ``out_dir`` unless they are there and their sources have not changed."""
+def ensure_native_built(out_dir=None, progress=False):
+    """Build the native FMUs into ``out_dir`` (default :func:`default_dir`) unless they are there and their
+    sources have not changed; ``progress`` says so on stderr when it builds (about 20 s, each platform's
+    compiler on three files)."""
+    out_dir = default_dir() if out_dir is None else Path(out_dir)
     paths = native_paths(out_dir)
-    stamp = Path(out_dir) / "sources.sha256"
+    stamp = out_dir / "sources.sha256"
     if all(p.is_file() for p in paths.values()) and stamp.is_file() and stamp.read_text().strip() == sources_digest():
         return paths
-    return build_all_native(out_dir)
+    with announced("the native FMUs", out_dir, "about 20 s", progress):
+        return build_all_native(out_dir)

@@ -7,15 +7,17 @@ from . import build, native
 from .master import Master
 from .parameters import start_values
 
-#: FMU family -> (default folder, function that builds the FMUs there unless they are up to date).
-FAMILIES = {"python": (build.DEFAULT_DIR, build.ensure_built), "native": (native.DEFAULT_DIR, native.ensure_native_built)}
+#: FMU family -> the function that builds its FMUs into a folder (default: the family's folder in the
+#: per-user cache, :func:`~.build.cache_dir`) unless they are up to date there.
+FAMILIES = {"python": build.ensure_built, "native": native.ensure_native_built}
 
 
-def ensure_family(family, fmu_dir=None):
+def ensure_family(family, fmu_dir=None, progress=False):
     """The FMUs of ``family`` ("python": pythonfmu, "native": C), built into ``fmu_dir`` (default
-    ``build/fmu`` or ``build/fmu-native``) if missing or stale; returns name -> path."""
-    default_dir, ensure = FAMILIES[family]
-    return ensure(default_dir if fmu_dir is None else fmu_dir)
+    ``fmu`` or ``fmu-native`` in the per-user cache folder, ``$XDG_CACHE_HOME/suspension-preview``
+    or ``~/.cache/suspension-preview``) if missing or stale; returns name -> path. ``progress``:
+    a build says so on stderr, with the time it took."""
+    return FAMILIES[family](fmu_dir, progress=progress)
 
 
 @dataclass(frozen=True)
