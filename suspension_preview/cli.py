@@ -146,9 +146,11 @@ def _parser():
     p.set_defaults(handler=_export)
 
     p = sub.add_parser("check", help="check that a results folder holds one consistent result set",
-                       description="Check that a folder written by run or reproduce holds one run's files: every "
-                                   "file listed in its manifest (summary.json or manifest.json) with a matching "
-                                   "SHA-256, and nothing else. Exit 0 if so, 1 if not.")
+                       description="Check that a folder written by run or reproduce holds one run's files (every "
+                                   "file listed in its manifest, summary.json or manifest.json, with a matching "
+                                   "SHA-256, and nothing else), or that a sweep's folder is consistent (its stored "
+                                   "cells, sweep.json, results and plots agree). One line if so and exit 0; one line "
+                                   "per problem and exit 1 if not.")
     p.add_argument("folder", metavar="DIR")
     p.set_defaults(handler=_check)
     return parser

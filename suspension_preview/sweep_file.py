@@ -169,6 +169,10 @@ def load_sweep(path, allow_large=False):
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
     except RecursionError:
         raise ScenarioError(f"{path}: malformed TOML: arrays or tables nested too deeply") from None
+    tables = {f.name for f in dataclasses.fields(Scenario)} - {"name"}
+    if data and not is_sweep_data(data) and set(data) <= tables:
+        raise ScenarioError(f"{path} is a scenario file, not a sweep: run it with `suspension-preview run {path}`, or "
+                            f"name it as a sweep's base")
     return sweep_from_dict(data, source=str(path), base_dir=path.parent, name=path.stem, allow_large=allow_large)
 
 

@@ -128,3 +128,10 @@ def test_the_readme_design_examples_print_the_figures_it_states(capsys):
         text = capsys.readouterr().out
         printed = re.search(r"^body_acceleration \(m/s\^2\) +\S+ +\S+ +([+-][0-9.]+)%$", text, re.MULTILINE)
         assert round(float(printed.group(1))) == int(percent), (args, text)
+
+
+def test_a_scenario_file_given_to_sweep_points_to_run(capsys):
+    path = SCENARIOS / "rough_class_e.toml"
+    assert main(["sweep", str(path)]) == 2
+    assert capsys.readouterr().err == (f"suspension-preview sweep: error: {path} is a scenario file, not a sweep: run "
+                                       f"it with `suspension-preview run {path}`, or name it as a sweep's base\n")
