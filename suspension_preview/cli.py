@@ -44,7 +44,7 @@ def main(argv=None):
         return EXIT_USAGE
     except OSError as exc:  # a disk that is full, a folder that cannot be written
         name = exc.filename
-        where = "" if name is None else f": {os.fsdecode(name) if isinstance(name, bytes) else name}"
+        where = "" if name is None else f": {shown_name(os.fsdecode(name) if isinstance(name, bytes) else name, 160)}"
         print(f"suspension-preview {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
