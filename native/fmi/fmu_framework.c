@@ -14,6 +14,7 @@
  * logs nothing on its normal path. There is no global mutable state: everything lives in the
  * instance.
  */
+#include <limits.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -31,8 +32,6 @@
 typedef enum fmu_mode { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEPPING, MODE_TERMINATED } fmu_mode;
 
 #define MESSAGE_SIZE 1024
-#define STATE_MAGIC 0x53504653u /* "SPFS" */
-#define STATE_VERSION 1u
 
 typedef struct fmu_instance {
     const fmu_description *d;
@@ -184,27 +183,23 @@ static void destroy_model(fmu_instance *inst)
     }
 }
 
-/* Validate the parameters and create the model (at initialization); the message on failure names
- * the parameter, its value and the rule, as the Python FMU's does. */
-static fmi2Status build_model(fmu_instance *inst, const char *where)
+/* Validate the parameters in values and create a model from them into *model (NULL on failure);
+ * the message on failure names the parameter, its value and the rule, as the Python FMU's does. */
+static fmi2Status create_model(fmu_instance *inst, fmu_value *values, void **model, const char *where)
 {
     fmu_text *text;
     fmu_text reason;
     char reason_buffer[MESSAGE_SIZE];
-    if (inst->model != NULL) {
-        return fmi2OK;
-    }
     reason.buffer = reason_buffer;
     reason.size = sizeof reason_buffer;
     fmu_text_clear(&reason);
+    *model = NULL;
     if (fmu_validate(inst->d->variables, inst->d->variable_count, inst->d->checks, inst->d->check_count,
-                     inst->values, inst->d->sample_time_vr, &reason) == 0 &&
-        inst->d->model->create(&inst->allocator, inst->values, inst->resource_dir, &inst->model, &reason) ==
-            FMU_MODEL_OK) {
-        inst->outputs_stale = 1;
+                     values, inst->d->sample_time_vr, &reason) == 0 &&
+        inst->d->model->create(&inst->allocator, values, inst->resource_dir, model, &reason) == FMU_MODEL_OK) {
         return fmi2OK;
     }
-    inst->model = NULL;
+    *model = NULL;
     text = start_message(inst);
     fmu_text_append(text, inst->d->kind);
     fmu_text_append(text, " ");
@@ -212,6 +207,20 @@ static fmi2Status build_model(fmu_instance *inst, const char *where)
     fmu_text_append(text, ": ");
     fmu_text_append(text, reason.buffer);
     return fail(inst, where, text->buffer);
+}
+
+/* The model of the instance's own values (at initialization). */
+static fmi2Status build_model(fmu_instance *inst, const char *where)
+{
+    fmi2Status status;
+    if (inst->model != NULL) {
+        return fmi2OK;
+    }
+    status = create_model(inst, inst->values, &inst->model, where);
+    if (status == fmi2OK) {
+        inst->outputs_stale = 1;
+    }
+    return status;
 }
 
 static fmi2Status refresh_outputs(fmu_instance *inst, const char *where)
@@ -696,6 +705,15 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         fmu_text_append(text, " s)");
         return fail(inst, "do_step", text->buffer);
     }
+    if (inst->steps >= inst->d->max_steps) {  /* the step count never overflows */
+        fmu_text *text = start_message(inst);
+        fmu_text_append(text, "the run has reached the limit of ");
+        fmu_text_append_integer(text, inst->d->max_steps);
+        fmu_text_append(text, " steps (at t=");
+        fmu_text_append_real(text, currentCommunicationPoint);
+        fmu_text_append(text, " s); reset the instance");
+        return fail(inst, "do_step", text->buffer);
+    }
     result = inst->d->model->step(inst->model, inst->values, start_message(inst));
     inst->outputs_stale = 1;
     if (result == FMU_MODEL_OK) {
@@ -805,9 +823,50 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 }
 
 /* --- FMU state ----------------------------------------------------------------------------------
- * A state is one flat blob: a header (magic, version, variable count, total size), the mode, the
- * failure flag and text, the step count, every variable's value (strings with their length), and
- * the model's own blob. The same blob is the serialized form. */
+ * A state is one flat blob, which is also its serialized form (format 2). Every field is 8 bytes
+ * in the platform's byte order (little-endian on linux64 and win64) and every text is padded with
+ * zero bytes to a multiple of 8, so each field starts on an 8-byte boundary:
+ *
+ *   header  magic "SPSTATE\0"; version 2; the blob's length in bytes; its checksum, the CRC-32 of
+ *           the bytes after the checksum field; the GUID's length and the GUID (this FMU's);
+ *   body    the mode (0 instantiated, 1 initialization, 2 stepping, 3 terminated), the failure flag
+ *           and the failure's text (length < 1024), the count of completed steps, the start time,
+ *           every variable's value in value-reference order (Real a double, Integer and Boolean a
+ *           64-bit integer, String its length and bytes), whether the model exists, the size of
+ *           the model's state and that state (the model's flat record, see its model_*.c).
+ *
+ * A blob is refused with fmi2Error and a logged reason naming the field, unless all of it checks
+ * out: magic, version, length equal to the bytes given, checksum, this FMU's GUID, every field
+ * within its range (mode 0-3; flags 0 or 1; a failure only when stepping or terminated; steps 0
+ * before stepping and within 0..max_steps; a finite start time; Integers within 32 bits; texts
+ * without NUL bytes and zero padding; a model exactly when stepping or terminated, possibly in
+ * initialization), the model's state of the size and within the ranges of the model built from
+ * the blob's parameters (check_state), and nothing after its end. The whole blob is checked before
+ * anything changes: a refused blob leaves the instance exactly as it was. */
+
+static const unsigned char STATE_MAGIC[8] = {'S', 'P', 'S', 'T', 'A', 'T', 'E', '\0'};
+#define STATE_VERSION 2u
+#define STATE_CHECKED_FROM 32u  /* the checksum covers the bytes from here to the end */
+#define STATE_MAX_GUID 256u
+
+unsigned long fmu_crc32(const unsigned char *bytes, size_t size)
+{
+    uint32_t crc = 0xFFFFFFFFu;
+    size_t i;
+    int bit;
+    for (i = 0; i < size; ++i) {
+        crc ^= bytes[i];
+        for (bit = 0; bit < 8; ++bit) {
+            crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+        }
+    }
+    return (unsigned long)(crc ^ 0xFFFFFFFFu);
+}
+
+static size_t padded(size_t length)
+{
+    return (length + 7u) & ~(size_t)7u;
+}
 
 typedef struct blob_writer {
     unsigned char *p;  /* NULL: only count */
@@ -827,21 +886,28 @@ static void put_u64(blob_writer *w, uint64_t value)
     put(w, &value, sizeof value);
 }
 
+static void put_text(blob_writer *w, const char *text, size_t length)
+{
+    static const unsigned char ZEROS[8] = {0};
+    put_u64(w, length);
+    put(w, text, length);
+    put(w, ZEROS, padded(length) - length);
+}
+
 /* Writes the state (w->p may be NULL to count); returns the model's blob offset. */
 static size_t write_state(const fmu_instance *inst, blob_writer *w)
 {
     size_t i, model_offset;
     const uint64_t model_size = inst->model != NULL ? inst->d->model->state_size(inst->model) : 0;
-    const uint64_t failure_length = inst->failed ? strlen(inst->failure) : 0;
-    put_u64(w, STATE_MAGIC);
+    put(w, STATE_MAGIC, sizeof STATE_MAGIC);
     put_u64(w, STATE_VERSION);
-    put_u64(w, inst->d->variable_count);
-    put_u64(w, 0);  /* total size, patched by the caller */
+    put_u64(w, 0);  /* length, patched by the caller */
+    put_u64(w, 0);  /* checksum, patched by the caller */
+    put_text(w, inst->d->guid, strlen(inst->d->guid));
     put_u64(w, (uint64_t)inst->mode);
     put_u64(w, (uint64_t)inst->failed);
-    put_u64(w, failure_length);
-    put(w, inst->failure, (size_t)failure_length);
-    put_u64(w, (uint64_t)inst->steps);
+    put_text(w, inst->failure, inst->failed ? strlen(inst->failure) : 0);
+    put_u64(w, (uint64_t)(int64_t)inst->steps);
     put(w, &inst->start_time, sizeof inst->start_time);
     for (i = 0; i < inst->d->variable_count; ++i) {
         const fmu_value *v = &inst->values[i];
@@ -853,12 +919,9 @@ static size_t write_state(const fmu_instance *inst, blob_writer *w)
         case FMU_BOOLEAN:
             put_u64(w, (uint64_t)(int64_t)v->integer);
             break;
-        case FMU_STRING: {
-            const uint64_t length = strlen(v->string);
-            put_u64(w, length);
-            put(w, v->string, (size_t)length);
+        case FMU_STRING:
+            put_text(w, v->string, strlen(v->string));
             break;
-        }
         }
     }
     put_u64(w, inst->model != NULL);
@@ -872,7 +935,7 @@ static fmi2Status save_state(fmu_instance *inst, fmu_state *state)
 {
     blob_writer counter = {NULL, 0}, writer;
     size_t model_offset;
-    uint64_t total;
+    uint64_t length, checksum;
     write_state(inst, &counter);
     if (state->bytes == NULL || state->size != counter.size) {
         sp_release(&inst->allocator, state->bytes);
@@ -885,154 +948,369 @@ static fmi2Status save_state(fmu_instance *inst, fmu_state *state)
     writer.p = state->bytes;
     writer.size = 0;
     model_offset = write_state(inst, &writer);
-    total = writer.size;
-    memcpy(state->bytes + 3 * sizeof(uint64_t), &total, sizeof total);
     if (inst->model != NULL) {
         inst->d->model->save_state(inst->model, state->bytes + model_offset);
     }
+    length = writer.size;
+    memcpy(state->bytes + 16, &length, sizeof length);
+    checksum = fmu_crc32(state->bytes + STATE_CHECKED_FROM, writer.size - STATE_CHECKED_FROM);
+    memcpy(state->bytes + 24, &checksum, sizeof checksum);
     return fmi2OK;
 }
 
+/* A blob being read: every read is bounds-checked; the first problem is written into message. */
 typedef struct blob_reader {
     const unsigned char *p;
     size_t size, at;
-    int bad;
+    fmu_text *message;
 } blob_reader;
 
-static void take(blob_reader *r, void *data, size_t size)
+static int truncated(blob_reader *r, const char *field)
 {
-    if (r->bad || size > r->size - r->at) {
-        r->bad = 1;
-        memset(data, 0, size);
-        return;
+    fmu_text_append(r->message, "the blob ends (at byte ");
+    fmu_text_append_integer(r->message, (long)r->size);
+    fmu_text_append(r->message, ") inside ");
+    fmu_text_append(r->message, field);
+    return -1;
+}
+
+static int take(blob_reader *r, void *data, size_t size, const char *field)
+{
+    if (size > r->size - r->at) {
+        return truncated(r, field);
     }
     memcpy(data, r->p + r->at, size);
     r->at += size;
+    return 0;
 }
 
-static uint64_t take_u64(blob_reader *r)
+/* A u64 within minimum..maximum (as signed 64-bit numbers), else the message names it. */
+static int take_count(blob_reader *r, const char *field, int64_t minimum, int64_t maximum, int64_t *value)
 {
-    uint64_t value;
-    take(r, &value, sizeof value);
-    return value;
+    uint64_t raw;
+    if (take(r, &raw, sizeof raw, field) != 0) {
+        return -1;
+    }
+    *value = (int64_t)raw;
+    if (*value < minimum || *value > maximum) {
+        fmu_text_append(r->message, field);
+        fmu_text_append(r->message, " must be within ");
+        fmu_text_append_integer(r->message, (long)minimum);
+        fmu_text_append(r->message, "..");
+        fmu_text_append_integer(r->message, (long)maximum);
+        fmu_text_append(r->message, ", got ");
+        fmu_text_append_integer(r->message, (long)*value);
+        return -1;
+    }
+    return 0;
 }
 
-/* Check a blob's header and walk it without changing the instance; 0 if it is a state of this FMU. */
-static int check_blob(const fmu_instance *inst, const unsigned char *bytes, size_t size)
+/* A text of at most maximum bytes, without NUL bytes, zero-padded: *text points into the blob. */
+static int take_text(blob_reader *r, const char *field, size_t maximum, const char **text, size_t *length)
+{
+    int64_t n;
+    size_t i;
+    if (take_count(r, field, 0, (int64_t)(maximum < (size_t)INT64_MAX ? maximum : (size_t)INT64_MAX), &n) != 0) {
+        return -1;
+    }
+    *length = (size_t)n;
+    if (*length > r->size - r->at || padded(*length) > r->size - r->at) {
+        return truncated(r, field);
+    }
+    *text = (const char *)(r->p + r->at);
+    for (i = 0; i < padded(*length); ++i) {
+        if ((*text)[i] == '\0' && i < *length) {
+            fmu_text_append(r->message, field);
+            fmu_text_append(r->message, " holds a NUL byte");
+            return -1;
+        }
+        if ((*text)[i] != '\0' && i >= *length) {
+            fmu_text_append(r->message, field);
+            fmu_text_append(r->message, " is not padded with zero bytes");
+            return -1;
+        }
+    }
+    r->at += padded(*length);
+    return 0;
+}
+
+/* What a checked blob holds besides the variables' values. */
+typedef struct parsed_state {
+    int64_t mode, failed, steps, has_model;
+    const char *failure;
+    size_t failure_length;
+    double start_time;
+    const unsigned char *model_state;
+    size_t model_size;
+} parsed_state;
+
+static void free_values(fmu_instance *inst, fmu_value *values)
+{
+    size_t i;
+    if (values == NULL) {
+        return;
+    }
+    for (i = 0; i < inst->d->variable_count; ++i) {
+        if (inst->d->variables[i].type == FMU_STRING) {
+            sp_release(&inst->allocator, values[i].string);
+        }
+    }
+    sp_release(&inst->allocator, values);
+}
+
+/* The header: magic, version, length, checksum and GUID. */
+static int check_header(const fmu_instance *inst, blob_reader *r)
+{
+    unsigned char magic[sizeof STATE_MAGIC];
+    uint64_t version, length, checksum, actual;
+    const char *guid;
+    size_t guid_length;
+    if (take(r, magic, sizeof magic, "the magic") != 0 || memcmp(magic, STATE_MAGIC, sizeof magic) != 0) {
+        fmu_text_clear(r->message);
+        fmu_text_append(r->message, "not a state of a native suspension-preview FMU (no \"SPSTATE\" magic)");
+        return -1;
+    }
+    if (take(r, &version, sizeof version, "the version") != 0) {
+        return -1;
+    }
+    if (version != STATE_VERSION) {
+        fmu_text_append(r->message, "state format version ");
+        fmu_text_append_integer(r->message, (long)version);
+        fmu_text_append(r->message, " is not this FMU's (2)");
+        return -1;
+    }
+    if (take(r, &length, sizeof length, "the length") != 0 || take(r, &checksum, sizeof checksum, "the checksum") != 0) {
+        return -1;
+    }
+    if (length != r->size) {
+        fmu_text_append(r->message, "the state says it has ");
+        fmu_text_append_integer(r->message, (long)length);
+        fmu_text_append(r->message, " bytes, got ");
+        fmu_text_append_integer(r->message, (long)r->size);
+        return -1;
+    }
+    actual = fmu_crc32(r->p + STATE_CHECKED_FROM, r->size - STATE_CHECKED_FROM);
+    if (checksum != actual) {
+        fmu_text_append(r->message, "the checksum does not match the bytes: the state is corrupted");
+        return -1;
+    }
+    if (take_text(r, "the GUID", STATE_MAX_GUID, &guid, &guid_length) != 0) {
+        return -1;
+    }
+    if (guid_length != strlen(inst->d->guid) || memcmp(guid, inst->d->guid, guid_length) != 0) {
+        fmu_text_append(r->message, "the state is of another FMU: GUID ");
+        fmu_text_append(r->message, "'");
+        if (guid_length < 64) {
+            char copy[64];
+            memcpy(copy, guid, guid_length);
+            copy[guid_length] = '\0';
+            fmu_text_append(r->message, copy);
+        }
+        fmu_text_append(r->message, "', this FMU's is ");
+        fmu_text_append(r->message, inst->d->guid);
+        return -1;
+    }
+    return 0;
+}
+
+/* Check the whole framework part of a blob; with values != NULL, also give the variables' values
+ * (strings copied) in *values. 0, or -1 with the reason in r->message (nothing allocated). */
+static int parse_state(fmu_instance *inst, const unsigned char *bytes, size_t size, parsed_state *s,
+                       fmu_value **values, fmu_text *message)
 {
     blob_reader r;
     size_t i;
-    uint64_t model_size;
+    fmu_value *staged = NULL;
+    int64_t model_size;
     r.p = bytes;
     r.size = size;
     r.at = 0;
-    r.bad = 0;
-    if (take_u64(&r) != STATE_MAGIC || take_u64(&r) != STATE_VERSION ||
-        take_u64(&r) != inst->d->variable_count || take_u64(&r) != size || take_u64(&r) > MODE_TERMINATED) {
+    r.message = message;
+    if (bytes == NULL || size < STATE_CHECKED_FROM) {
+        fmu_text_append(message, "the state has ");
+        fmu_text_append_integer(message, (long)size);
+        fmu_text_append(message, " bytes, fewer than its header");
         return -1;
     }
-    take_u64(&r);
-    {
-        const uint64_t length = take_u64(&r);
-        if (length >= MESSAGE_SIZE || length > r.size - r.at) {
+    if (check_header(inst, &r) != 0 || take_count(&r, "mode", MODE_INSTANTIATED, MODE_TERMINATED, &s->mode) != 0 ||
+        take_count(&r, "failed", 0, 1, &s->failed) != 0 ||
+        take_text(&r, "the failure's text", MESSAGE_SIZE - 1, &s->failure, &s->failure_length) != 0 ||
+        take_count(&r, "steps", 0, s->mode >= MODE_STEPPING ? inst->d->max_steps : 0, &s->steps) != 0 ||
+        take(&r, &s->start_time, sizeof s->start_time, "start_time") != 0) {
+        return -1;
+    }
+    if ((s->failed || s->failure_length > 0) && s->mode < MODE_STEPPING) {
+        fmu_text_append(message, "a failure is recorded before stepping (mode ");
+        fmu_text_append_integer(message, (long)s->mode);
+        fmu_text_append(message, ")");
+        return -1;
+    }
+    if (!s->failed && s->failure_length > 0) {
+        fmu_text_append(message, "a failure's text without the failure flag");
+        return -1;
+    }
+    if (!isfinite(s->start_time)) {
+        fmu_text_append(message, "start_time must be finite, got ");
+        fmu_text_append_real(message, s->start_time);
+        return -1;
+    }
+    if (values != NULL) {
+        staged = (fmu_value *)sp_allocate_bytes(&inst->allocator, inst->d->variable_count * sizeof(fmu_value));
+        if (staged == NULL) {
+            fmu_text_append(message, "out of memory");
             return -1;
         }
-        r.at += (size_t)length;
     }
-    take_u64(&r);
-    r.at += sizeof(double);
-    for (i = 0; i < inst->d->variable_count && !r.bad; ++i) {
-        if (inst->d->variables[i].type == FMU_REAL) {
-            r.at += sizeof(double);
-        } else if (inst->d->variables[i].type == FMU_STRING) {
-            const uint64_t length = take_u64(&r);
-            if (length > r.size - r.at) {
-                return -1;
-            }
-            r.at += (size_t)length;
-        } else {
-            take_u64(&r);
-        }
-        if (r.at > r.size) {
-            return -1;
-        }
-    }
-    take_u64(&r);
-    model_size = take_u64(&r);
-    return r.bad || model_size != r.size - r.at ? -1 : 0;
-}
-
-static fmi2Status restore_state(fmu_instance *inst, const unsigned char *bytes, size_t size)
-{
-    blob_reader r;
-    size_t i;
-    int rebuild = 0, has_model;
-    uint64_t length, model_size;
-    if (check_blob(inst, bytes, size) != 0) {
-        return fail(inst, "fmi2SetFMUstate", "not a state of this FMU (or a corrupted one)");
-    }
-    r.p = bytes;
-    r.size = size;
-    r.at = 4 * sizeof(uint64_t);
-    r.bad = 0;
-    inst->mode = (fmu_mode)take_u64(&r);
-    inst->failed = (int)take_u64(&r);
-    length = take_u64(&r);
-    take(&r, inst->failure, (size_t)length);
-    inst->failure[length] = '\0';
-    inst->steps = (long)take_u64(&r);
-    take(&r, &inst->start_time, sizeof inst->start_time);
     for (i = 0; i < inst->d->variable_count; ++i) {
-        fmu_value *v = &inst->values[i];
-        const int parameter = inst->d->variables[i].causality == FMU_PARAMETER;
-        switch (inst->d->variables[i].type) {
+        const fmu_variable *v = &inst->d->variables[i];
+        int bad = 0;
+        switch (v->type) {
         case FMU_REAL: {
             double x;
-            take(&r, &x, sizeof x);
-            rebuild |= parameter && memcmp(&x, &v->real, sizeof x) != 0;
-            v->real = x;
+            bad = take(&r, &x, sizeof x, v->name);
+            if (staged != NULL) {
+                staged[i].real = x;
+            }
             break;
         }
         case FMU_INTEGER:
         case FMU_BOOLEAN: {
-            const int x = (int)(int64_t)take_u64(&r);
-            rebuild |= parameter && x != v->integer;
-            v->integer = x;
+            int64_t x;
+            bad = v->type == FMU_INTEGER ? take_count(&r, v->name, INT_MIN, INT_MAX, &x)
+                                         : take_count(&r, v->name, 0, 1, &x);
+            if (staged != NULL) {
+                staged[i].integer = (int)x;
+            }
             break;
         }
         case FMU_STRING: {
-            char *copy;
-            length = take_u64(&r);
-            copy = (char *)sp_allocate_bytes(&inst->allocator, (size_t)length + 1);
-            if (copy == NULL) {
-                return fail(inst, "fmi2SetFMUstate", "out of memory");
+            const char *text;
+            size_t length;
+            bad = take_text(&r, v->name, r.size, &text, &length);
+            if (!bad && staged != NULL) {
+                staged[i].string = (char *)sp_allocate_bytes(&inst->allocator, length + 1);
+                if (staged[i].string == NULL) {
+                    fmu_text_append(message, "out of memory");
+                    bad = 1;
+                } else {
+                    memcpy(staged[i].string, text, length);
+                    staged[i].string[length] = '\0';
+                }
             }
-            take(&r, copy, (size_t)length);
-            copy[length] = '\0';
-            rebuild |= parameter && strcmp(copy, v->string) != 0;
-            sp_release(&inst->allocator, v->string);
-            v->string = copy;
             break;
         }
         }
+        if (bad) {
+            free_values(inst, staged);
+            return -1;
+        }
     }
-    has_model = (int)take_u64(&r);
-    model_size = take_u64(&r);
-    if (rebuild || !has_model) {
+    if (take_count(&r, "has_model", 0, 1, &s->has_model) != 0 ||
+        take_count(&r, "the model's state size", 0, (int64_t)(r.size - r.at), &model_size) != 0) {
+        free_values(inst, staged);
+        return -1;
+    }
+    if ((s->mode == MODE_INSTANTIATED && s->has_model) || (s->mode >= MODE_STEPPING && !s->has_model)) {
+        fmu_text_append(message, s->has_model ? "a model before initialization mode" : "no model while stepping");
+        free_values(inst, staged);
+        return -1;
+    }
+    s->model_state = r.p + r.at;
+    s->model_size = (size_t)model_size;
+    if (s->model_size != r.size - r.at) {
+        fmu_text_append(message, "the model's state ends before the blob");
+        free_values(inst, staged);
+        return -1;
+    }
+    if (values != NULL) {
+        *values = staged;
+    }
+    return 0;
+}
+
+static int same_parameters(const fmu_instance *inst, const fmu_value *values)
+{
+    size_t i;
+    for (i = 0; i < inst->d->variable_count; ++i) {
+        const fmu_variable *v = &inst->d->variables[i];
+        const fmu_value *a = &inst->values[i], *b = &values[i];
+        if (v->causality != FMU_PARAMETER) {
+            continue;
+        }
+        if ((v->type == FMU_REAL && memcmp(&a->real, &b->real, sizeof a->real) != 0) ||
+            ((v->type == FMU_INTEGER || v->type == FMU_BOOLEAN) && a->integer != b->integer) ||
+            (v->type == FMU_STRING && strcmp(a->string, b->string) != 0)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static fmi2Status refuse_state(fmu_instance *inst, const char *where, const char *reason)
+{
+    fmu_text *text = start_message(inst);
+    fmu_text_append(text, "state refused, the instance is unchanged: ");
+    fmu_text_append(text, reason);
+    return fail(inst, where, text->buffer);
+}
+
+/* Check all of a blob, then (and only then) make it the instance's state. */
+static fmi2Status restore_state(fmu_instance *inst, const unsigned char *bytes, size_t size)
+{
+    static const char *const where = "fmi2SetFMUstate";
+    char reason_buffer[MESSAGE_SIZE];
+    fmu_text reason;
+    parsed_state s;
+    fmu_value *values = NULL;
+    void *model = NULL;
+    int bad;
+    reason.buffer = reason_buffer;
+    reason.size = sizeof reason_buffer;
+    fmu_text_clear(&reason);
+    if (parse_state(inst, bytes, size, &s, &values, &reason) != 0) {
+        return refuse_state(inst, where, reason.buffer);
+    }
+    if (s.has_model) {
+        if (inst->model != NULL && same_parameters(inst, values)) {
+            model = inst->model;
+        } else if (create_model(inst, values, &model, where) != fmi2OK) {
+            free_values(inst, values);
+            return fmi2Error;  /* logged by create_model: the blob's parameters break a rule */
+        }
+        if (inst->d->model->state_size(model) != s.model_size) {
+            fmu_text_append(&reason, "the model's state has ");
+            fmu_text_append_integer(&reason, (long)s.model_size);
+            fmu_text_append(&reason, " bytes, the model of its parameters ");
+            fmu_text_append_integer(&reason, (long)inst->d->model->state_size(model));
+            bad = 1;
+        } else {
+            bad = inst->d->model->check_state(model, s.model_state, (long)s.steps, &reason) != 0;
+        }
+        if (bad) {
+            if (model != inst->model) {
+                inst->d->model->destroy(&inst->allocator, model);
+            }
+            free_values(inst, values);
+            return refuse_state(inst, where, reason.buffer);
+        }
+    }
+    /* Everything checked: from here on nothing fails. */
+    if (model != inst->model) {
         destroy_model(inst);
+        inst->model = model;
     }
+    free_values(inst, inst->values);
+    inst->values = values;
+    inst->mode = (fmu_mode)s.mode;
+    inst->failed = (int)s.failed;
+    memcpy(inst->failure, s.failure, s.failure_length);
+    inst->failure[s.failure_length] = '\0';
+    inst->steps = (long)s.steps;
+    inst->start_time = s.start_time;
     inst->outputs_stale = 1;
-    if (!has_model) {
-        return fmi2OK;
+    if (model != NULL) {
+        inst->d->model->restore_state(model, s.model_state);
     }
-    if (build_model(inst, "fmi2SetFMUstate") != fmi2OK) {
-        return fmi2Error;
-    }
-    if (inst->d->model->state_size(inst->model) != model_size) {
-        destroy_model(inst);
-        return fail(inst, "fmi2SetFMUstate", "the model's state has another size than this FMU's");
-    }
-    inst->d->model->restore_state(inst->model, bytes + r.at);
     return fmi2OK;
 }
 
@@ -1120,8 +1398,16 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     if (inst == NULL || FMUstate == NULL || (size > 0 && serializedState == NULL)) {
         return fmi2Error;
     }
-    if (check_blob(inst, (const unsigned char *)serializedState, size) != 0) {
-        return fail(inst, "fmi2DeSerializeFMUstate", "not a serialized state of this FMU (or a corrupted one)");
+    {
+        char reason_buffer[MESSAGE_SIZE];
+        fmu_text reason;
+        parsed_state s;
+        reason.buffer = reason_buffer;
+        reason.size = sizeof reason_buffer;
+        fmu_text_clear(&reason);
+        if (parse_state(inst, (const unsigned char *)serializedState, size, &s, NULL, &reason) != 0) {
+            return refuse_state(inst, "fmi2DeSerializeFMUstate", reason.buffer);
+        }
     }
     state = (fmu_state *)sp_allocate_bytes(&inst->allocator, sizeof *state);
     if (state == NULL) {

@@ -128,10 +128,15 @@ typedef struct fmu_model {
     void (*outputs)(void *model, fmu_value *values);
     /* Advance one sample with the inputs in values; never allocates. */
     fmu_model_status (*step)(void *model, const fmu_value *values, fmu_text *message);
-    /* The evolving state as a flat blob of state_size bytes (restored into a model created from
-     * the same parameters). */
+    /* The evolving state as a flat blob of state_size bytes, a multiple of 8 (restored into a
+     * model created from the same parameters). check_state validates a blob of state_size bytes
+     * against this model's design (ring heads within its buffers, counters equal to steps, the FMU's
+     * count of completed steps, generator states usable) without changing anything: 0, or -1 with
+     * message naming the field, its value and the rule. restore_state is called only on a blob that
+     * check_state accepted. */
     size_t (*state_size)(const void *model);
     void (*save_state)(const void *model, unsigned char *blob);
+    int (*check_state)(const void *model, const unsigned char *blob, long steps, fmu_text *message);
     void (*restore_state)(void *model, const unsigned char *blob);
 } fmu_model;
 
@@ -145,6 +150,7 @@ typedef struct fmu_description {
     const fmu_check *checks;
     size_t check_count;
     unsigned sample_time_vr;
+    long max_steps;                   /* scenario.MAX_STEPS: the longest run, in samples */
     const fmu_model *model;
 } fmu_description;
 
@@ -167,6 +173,9 @@ int fmu_validate(const fmu_variable *variables, size_t variable_count, const fmu
  * C:/p, file://host/p is //host/p as a UNC path). Returns 0, or -1 for a URI that is not a file
  * URI, a bad percent escape or a path longer than size - 1. */
 int fmu_uri_to_path(const char *uri, int windows, char *path, size_t size);
+
+/* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, as zlib.crc32) of size bytes. */
+unsigned long fmu_crc32(const unsigned char *bytes, size_t size);
 
 /* Python's repr() of a float into buffer (at least FMU_REPR_SIZE bytes); returns the length. */
 #define FMU_REPR_SIZE 32

@@ -189,41 +189,73 @@ static fmu_model_status step(void *model, const fmu_value *v, fmu_text *message)
     return FMU_MODEL_WARNING;
 }
 
-/* State: xh (n), u, k, the dropout counts and the warned channels. */
+/* The evolving state: this record, then the estimate xh (n doubles). */
+typedef struct controller_state {
+    double command;
+    int64_t step_count;                /* the FMU's count of completed steps */
+    int64_t dropouts[SP_MAX_CHANNELS]; /* each 0..step_count, 0 for a channel the design lacks */
+    int64_t warned;                    /* channels whose first dropout was logged: a mask of the design's */
+} controller_state;
+
 static size_t state_size(const void *model)
 {
     const controller_model *m = (const controller_model *)model;
-    return (m->controller.n + 1) * sizeof(double) + sizeof(long) * (1 + SP_MAX_CHANNELS) + sizeof(unsigned);
+    return sizeof(controller_state) + m->controller.n * sizeof(double);
 }
 
 static void save_state(const void *model, unsigned char *blob)
 {
     const controller_model *m = (const controller_model *)model;
-    const size_t n = m->controller.n;
-    memcpy(blob, m->controller.z, n * sizeof(double));
-    blob += n * sizeof(double);
-    memcpy(blob, &m->controller.command, sizeof(double));
-    blob += sizeof(double);
-    memcpy(blob, &m->controller.step_count, sizeof(long));
-    blob += sizeof(long);
-    memcpy(blob, m->controller.dropouts, sizeof(long) * SP_MAX_CHANNELS);
-    blob += sizeof(long) * SP_MAX_CHANNELS;
-    memcpy(blob, &m->warned, sizeof(unsigned));
+    controller_state s;
+    size_t c;
+    memset(&s, 0, sizeof s);
+    s.command = m->controller.command;
+    s.step_count = m->controller.step_count;
+    for (c = 0; c < SP_MAX_CHANNELS; ++c) {
+        s.dropouts[c] = m->controller.dropouts[c];
+    }
+    s.warned = m->warned;
+    memcpy(blob, &s, sizeof s);
+    memcpy(blob + sizeof s, m->controller.z, m->controller.n * sizeof(double));
+}
+
+static int check_state(const void *model, const unsigned char *blob, long steps, fmu_text *message)
+{
+    const controller_model *m = (const controller_model *)model;
+    const int64_t channels = (int64_t)m->controller.m;
+    controller_state s;
+    int64_t c;
+    memcpy(&s, blob, sizeof s);
+    if (fmu_check_range(message, "controller state", "step_count", s.step_count, steps, steps,
+                        " (the FMU's count of completed steps)") != 0 ||
+        fmu_check_range(message, "controller state", "warned", s.warned, 0, ((int64_t)1 << channels) - 1,
+                        " (a mask of the design's channels)") != 0) {
+        return -1;
+    }
+    for (c = 0; c < SP_MAX_CHANNELS; ++c) {
+        if (fmu_check_range(message, "controller state", CHANNEL_NAMES[c], s.dropouts[c], 0,
+                            c < channels ? s.step_count : 0, " dropouts (0..step_count, 0 for a channel "
+                                                             "the design lacks)") != 0) {
+            return -1;
+        }
+    }
+    return 0;
 }
 
 static void restore_state(void *model, const unsigned char *blob)
 {
     controller_model *m = (controller_model *)model;
-    const size_t n = m->controller.n;
-    memcpy(m->controller.z, blob, n * sizeof(double));
-    blob += n * sizeof(double);
-    memcpy(&m->controller.command, blob, sizeof(double));
-    blob += sizeof(double);
-    memcpy(&m->controller.step_count, blob, sizeof(long));
-    blob += sizeof(long);
-    memcpy(m->controller.dropouts, blob, sizeof(long) * SP_MAX_CHANNELS);
-    blob += sizeof(long) * SP_MAX_CHANNELS;
-    memcpy(&m->warned, blob, sizeof(unsigned));
+    controller_state s;
+    size_t c;
+    memcpy(&s, blob, sizeof s);
+    m->controller.command = s.command;
+    m->controller.step_count = (long)s.step_count;
+    for (c = 0; c < SP_MAX_CHANNELS; ++c) {
+        m->controller.dropouts[c] = (long)s.dropouts[c];
+    }
+    m->warned = (unsigned)s.warned;
+    memcpy(m->controller.z, blob + sizeof s, m->controller.n * sizeof(double));
 }
 
-const fmu_model fmu_controller_model = {create, destroy, outputs, step, state_size, save_state, restore_state};
+const fmu_model fmu_controller_model = {create, destroy, outputs, step, state_size, save_state, check_state,
+                                        restore_state};

@@ -109,53 +109,75 @@ static fmu_model_status step(void *model, const fmu_value *v, fmu_text *message)
     return FMU_MODEL_FAILED;
 }
 
-/* State: x (4), the command ring, its head, k, the generator, the noise of step k and the previous
- * road inputs with the road-height warning's flag. */
+/* The evolving state: this record, then the command ring (delay_steps doubles, oldest at head). */
+typedef struct plant_state {
+    double x[SP_NX];
+    double noise[2];
+    double road[2];
+    fmu_generator_state rng;
+    int64_t head;        /* 0..delay_steps - 1 (0 without a delay) */
+    int64_t step_count;  /* the FMU's count of completed steps */
+    int64_t has_road;    /* 0 or 1 */
+    int64_t road_warned; /* 0 or 1 */
+} plant_state;
+
 static size_t state_size(const void *model)
 {
     const plant_model *m = (const plant_model *)model;
-    return sizeof m->plant.state + (size_t)m->plant.delay_steps * sizeof(double) + sizeof m->plant.head +
-           sizeof m->plant.step_count + sizeof m->plant.rng + sizeof m->plant.noise + sizeof m->road +
-           sizeof m->has_road + sizeof m->road_warned;
+    return sizeof(plant_state) + (size_t)m->plant.delay_steps * sizeof(double);
 }
-
-#define SAVE(field) (memcpy(blob, &p->field, sizeof p->field), blob += sizeof p->field)
-#define LOAD(field) (memcpy(&p->field, blob, sizeof p->field), blob += sizeof p->field)
 
 static void save_state(const void *model, unsigned char *blob)
 {
     const plant_model *m = (const plant_model *)model;
     const sp_quarter_car_plant *p = &m->plant;
-    SAVE(state);
-    memcpy(blob, p->commands, (size_t)p->delay_steps * sizeof(double));
-    blob += (size_t)p->delay_steps * sizeof(double);
-    SAVE(head);
-    SAVE(step_count);
-    SAVE(rng);
-    SAVE(noise);
-    memcpy(blob, m->road, sizeof m->road);
-    blob += sizeof m->road;
-    memcpy(blob, &m->has_road, sizeof m->has_road);
-    blob += sizeof m->has_road;
-    memcpy(blob, &m->road_warned, sizeof m->road_warned);
+    plant_state s;
+    memset(&s, 0, sizeof s);
+    memcpy(s.x, p->state, sizeof s.x);
+    memcpy(s.noise, p->noise, sizeof s.noise);
+    memcpy(s.road, m->road, sizeof s.road);
+    fmu_save_generator(&p->rng, &s.rng);
+    s.head = p->head;
+    s.step_count = p->step_count;
+    s.has_road = m->has_road;
+    s.road_warned = m->road_warned;
+    memcpy(blob, &s, sizeof s);
+    memcpy(blob + sizeof s, p->commands, (size_t)p->delay_steps * sizeof(double));
+}
+
+static int check_state(const void *model, const unsigned char *blob, long steps, fmu_text *message)
+{
+    const plant_model *m = (const plant_model *)model;
+    const int64_t l = m->plant.delay_steps;
+    plant_state s;
+    memcpy(&s, blob, sizeof s);
+    if (fmu_check_range(message, "plant state", "head", s.head, 0, l > 0 ? l - 1 : 0,
+                        " (the command ring of plant.delay)") != 0 ||
+        fmu_check_range(message, "plant state", "step_count", s.step_count, steps, steps,
+                        " (the FMU's count of completed steps)") != 0 ||
+        fmu_check_range(message, "plant state", "has_road", s.has_road, 0, 1, " (a flag)") != 0 ||
+        fmu_check_range(message, "plant state", "road_warned", s.road_warned, 0, 1, " (a flag)") != 0) {
+        return -1;
+    }
+    return fmu_check_generator(message, "plant state", "the sensor generator", &s.rng);
 }
 
 static void restore_state(void *model, const unsigned char *blob)
 {
     plant_model *m = (plant_model *)model;
     sp_quarter_car_plant *p = &m->plant;
-    LOAD(state);
-    memcpy(p->commands, blob, (size_t)p->delay_steps * sizeof(double));
-    blob += (size_t)p->delay_steps * sizeof(double);
-    LOAD(head);
-    LOAD(step_count);
-    LOAD(rng);
-    LOAD(noise);
-    memcpy(m->road, blob, sizeof m->road);
-    blob += sizeof m->road;
-    memcpy(&m->has_road, blob, sizeof m->has_road);
-    blob += sizeof m->has_road;
-    memcpy(&m->road_warned, blob, sizeof m->road_warned);
+    plant_state s;
+    memcpy(&s, blob, sizeof s);
+    memcpy(p->state, s.x, sizeof s.x);
+    memcpy(p->noise, s.noise, sizeof s.noise);
+    memcpy(m->road, s.road, sizeof s.road);
+    fmu_load_generator(&p->rng, &s.rng);
+    p->head = (int)s.head;
+    p->step_count = (long)s.step_count;
+    m->has_road = (int)s.has_road;
+    m->road_warned = (int)s.road_warned;
+    memcpy(p->commands, blob + sizeof s, (size_t)p->delay_steps * sizeof(double));
 }
 
-const fmu_model fmu_plant_model = {create, destroy, outputs, step, state_size, save_state, restore_state};
+const fmu_model fmu_plant_model = {create, destroy, outputs, step, state_size, save_state, check_state,
+                                   restore_state};

@@ -322,46 +322,106 @@ static fmu_model_status step(void *model, const fmu_value *v, fmu_text *message)
     return FMU_MODEL_FAILED;
 }
 
-/* State: k, eta, both generators, the rate ring (random road), its head and the height. */
+/* The evolving state: this record; for a random profile then a random_road_state and the rate
+ * ring (preview_steps + 1 doubles, w1(k) at head). */
+typedef struct road_state {
+    int64_t step_count;        /* the FMU's count of completed steps */
+    double eta;
+    fmu_generator_state rng;   /* look-ahead noise */
+} road_state;
+
+typedef struct random_road_state {
+    fmu_generator_state road_rng;
+    int64_t head;              /* 0..preview_steps */
+    double height;
+} random_road_state;
+
+static size_t ring_size(const sp_road_with_lookahead *r)
+{
+    return r->profile.kind == SP_ROAD_RANDOM ? (size_t)r->preview_steps + 1 : 0;
+}
+
 static size_t state_size(const void *model)
 {
     const sp_road_with_lookahead *r = &((const road_model *)model)->road;
-    const size_t ring = r->profile.kind == SP_ROAD_RANDOM ? (size_t)r->preview_steps + 1 : 0;
-    return sizeof r->step_count + sizeof r->eta + sizeof r->rng + sizeof r->road_rng + ring * sizeof(double) +
-           sizeof r->head + sizeof r->height;
+    const size_t ring = ring_size(r);
+    return sizeof(road_state) + (ring ? sizeof(random_road_state) + ring * sizeof(double) : 0);
 }
-
-#define SAVE(field) (memcpy(blob, &r->field, sizeof r->field), blob += sizeof r->field)
-#define LOAD(field) (memcpy(&r->field, blob, sizeof r->field), blob += sizeof r->field)
 
 static void save_state(const void *model, unsigned char *blob)
 {
     const sp_road_with_lookahead *r = &((const road_model *)model)->road;
-    SAVE(step_count);
-    SAVE(eta);
-    SAVE(rng);
-    SAVE(road_rng);
-    if (r->profile.kind == SP_ROAD_RANDOM) {
-        memcpy(blob, r->rates, ((size_t)r->preview_steps + 1) * sizeof(double));
-        blob += ((size_t)r->preview_steps + 1) * sizeof(double);
+    const size_t ring = ring_size(r);
+    road_state s;
+    memset(&s, 0, sizeof s);
+    s.step_count = r->step_count;
+    s.eta = r->eta;
+    fmu_save_generator(&r->rng, &s.rng);
+    memcpy(blob, &s, sizeof s);
+    if (ring) {
+        random_road_state t;
+        memset(&t, 0, sizeof t);
+        fmu_save_generator(&r->road_rng, &t.road_rng);
+        t.head = (int64_t)r->head;
+        t.height = r->height;
+        memcpy(blob + sizeof s, &t, sizeof t);
+        memcpy(blob + sizeof s + sizeof t, r->rates, ring * sizeof(double));
     }
-    SAVE(head);
-    SAVE(height);
+}
+
+static int check_state(const void *model, const unsigned char *blob, long steps, fmu_text *message)
+{
+    const road_model *m = (const road_model *)model;
+    const sp_road_with_lookahead *r = &m->road;
+    road_state s;
+    memcpy(&s, blob, sizeof s);
+    if (fmu_check_range(message, "road state", "step_count", s.step_count, steps, steps,
+                        " (the FMU's count of completed steps)") != 0 ||
+        fmu_check_generator(message, "road state", "the look-ahead generator", &s.rng) != 0) {
+        return -1;
+    }
+    if (ring_size(r)) {
+        random_road_state t;
+        memcpy(&t, blob + sizeof s, sizeof t);
+        return fmu_check_range(message, "road state", "head", t.head, 0, r->preview_steps,
+                               " (the rate ring of controller.preview)") != 0 ||
+                       fmu_check_generator(message, "road state", "the road generator", &t.road_rng) != 0
+                   ? -1
+                   : 0;
+    }
+    if (r->profile.kind == SP_ROAD_MEASURED) {
+        sp_road_with_lookahead at = *r;  /* the readings of step_count must be on the profile */
+        sp_road_outputs o;
+        at.step_count = (long)s.step_count;
+        if (sp_road_with_lookahead_outputs(&at, &o) != SP_OK) {
+            fmu_text_append(message, "road state: step_count ");
+            fmu_text_append_integer(message, (long)s.step_count);
+            fmu_text_append(message, " is past the end of road profile ");
+            fmu_text_append(message, m->path);
+            return -1;
+        }
+    }
+    return 0;
 }
 
 static void restore_state(void *model, const unsigned char *blob)
 {
     sp_road_with_lookahead *r = &((road_model *)model)->road;
-    LOAD(step_count);
-    LOAD(eta);
-    LOAD(rng);
-    LOAD(road_rng);
-    if (r->profile.kind == SP_ROAD_RANDOM) {
-        memcpy(r->rates, blob, ((size_t)r->preview_steps + 1) * sizeof(double));
-        blob += ((size_t)r->preview_steps + 1) * sizeof(double);
+    const size_t ring = ring_size(r);
+    road_state s;
+    memcpy(&s, blob, sizeof s);
+    r->step_count = (long)s.step_count;
+    r->eta = s.eta;
+    fmu_load_generator(&r->rng, &s.rng);
+    if (ring) {
+        random_road_state t;
+        memcpy(&t, blob + sizeof s, sizeof t);
+        fmu_load_generator(&r->road_rng, &t.road_rng);
+        r->head = (size_t)t.head;
+        r->height = t.height;
+        memcpy(r->rates, blob + sizeof s + sizeof t, ring * sizeof(double));
     }
-    LOAD(head);
-    LOAD(height);
 }
 
-const fmu_model fmu_road_model = {create, destroy, outputs, step, state_size, save_state, restore_state};
+const fmu_model fmu_road_model = {create, destroy, outputs, step, state_size, save_state, check_state,
+                                  restore_state};

@@ -32,7 +32,7 @@ from xml.etree import ElementTree as ET
 from ..errors import FmuBuildError, ParameterError
 from ..plant import ROAD_HEIGHT_TOLERANCE
 from ..road import MAX_ROAD_HEIGHT
-from ..scenario import MAX_AUGMENTED_DIMENSION, PARAMETERS, RoadSettings
+from ..scenario import MAX_AUGMENTED_DIMENSION, MAX_STEPS, PARAMETERS, RoadSettings
 from ..schema import Choice, Flag, Number, Same, Seed, Text
 from .build import BASE_UNITS
 from .interfaces import INTERFACES
@@ -187,7 +187,8 @@ def config_header(fmu):
               f"#define FMU_MAX_ROAD_HEIGHT {_c_real(MAX_ROAD_HEIGHT)}",
               f"#define FMU_MAX_ROAD_HEIGHT_TEXT \"{MAX_ROAD_HEIGHT:g}\"",
               f"#define FMU_ROAD_HEIGHT_TOLERANCE {_c_real(ROAD_HEIGHT_TOLERANCE)}",
-              f"#define FMU_PATH_SIZE {PATH_SIZE}", "", "#endif", ""]
+              f"#define FMU_PATH_SIZE {PATH_SIZE}",
+              f"#define FMU_MAX_STEPS {MAX_STEPS}L", "", "#endif", ""]
     return "\n".join(lines)
 
 
@@ -226,7 +227,7 @@ def variables_source(fmu, guid):
               "const fmu_description fmu_this = {",
               f"    {_c_string(INTERFACES[fmu].model_name)}, {_c_string(guid)}, {_c_string(fmu)},",
               "    VARIABLES, FMU_VARIABLE_COUNT, CHECKS, sizeof CHECKS / sizeof CHECKS[0],",
-              f"    {index['controller.sample_time']}, &fmu_{fmu}_model,", "};", ""]
+              f"    {index['controller.sample_time']}, FMU_MAX_STEPS, &fmu_{fmu}_model,", "};", ""]
     return "\n".join(lines)
 
 
