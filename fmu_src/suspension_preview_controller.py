@@ -11,6 +11,7 @@ from math import isfinite
 from pythonfmu import DefaultExperiment
 
 from suspension_preview.controller import CHANNELS, PreviewController
+from suspension_preview.errors import ParameterError, check_record, shown
 from suspension_preview.lqg import design
 from suspension_preview.fmi.interfaces import INTERFACES, RANGE_KEYS
 from suspension_preview.fmi.parameters import scenario_of
@@ -61,8 +62,12 @@ class SuspensionPreviewController(ProjectSlave):
         return {"controller": self.controller.get_state(), "warned": sorted(self._warned)}
 
     def restore(self, state):
+        check_record("controller FMU state", state, ("controller", "warned"))
+        warned = state["warned"]
+        if not isinstance(warned, list) or not set(warned) <= set(CHANNELS):
+            raise ParameterError(f"controller FMU state warned must list channels of {CHANNELS}, got {shown(warned)}")
         self.controller.set_state(state["controller"])
-        self._warned = set(state["warned"])
+        self._warned = set(warned)
 
     def finish(self):
         counts = {n: int(c) for n, c in zip(CHANNELS, self.controller.dropouts) if c}

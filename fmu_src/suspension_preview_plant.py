@@ -9,6 +9,7 @@ it moves in a way ``road_rate`` does not explain.
 
 from pythonfmu import DefaultExperiment
 
+from suspension_preview.errors import ParameterError, check_reals, check_record, shown
 from suspension_preview.fmi.interfaces import INTERFACES
 from suspension_preview.fmi.parameters import scenario_of
 from suspension_preview.fmi.slave import ProjectSlave
@@ -56,6 +57,10 @@ class SuspensionPreviewPlant(ProjectSlave):
         return {"plant": self.plant.get_state(), "road": self._road, "road_warned": self._road_warned}
 
     def restore(self, state):
+        check_record("plant FMU state", state, ("plant", "road", "road_warned"))
+        road = None if state["road"] is None else tuple(check_reals("plant FMU state road", state["road"], 2).tolist())
+        if not isinstance(state["road_warned"], bool):
+            raise ParameterError(f"plant FMU state road_warned must be true or false, got {shown(state['road_warned'])}")
         self.plant.set_state(state["plant"])
-        self._road = None if state["road"] is None else tuple(state["road"])
+        self._road = road
         self._road_warned = state["road_warned"]

@@ -14,7 +14,7 @@ from math import isfinite
 import numpy as np
 
 from .augment import CHANNELS
-from .errors import EstimateError, ParameterError
+from .errors import EstimateError, ParameterError, check_count, check_reals, check_record, shown
 
 
 def measurement_limits(lqg):
@@ -190,11 +190,22 @@ class PreviewController:
                 "dropouts": list(self.dropouts)}
 
     def set_state(self, state):
-        """Restore what :meth:`get_state` returned."""
-        estimate = np.array(state["estimate"], dtype=float)
-        if estimate.shape != (self._n,):
-            raise ParameterError(f"controller state must have {self._n} estimates, got {estimate.size}")
+        """Restore what :meth:`get_state` returned. Every field is checked first (ParameterError
+        naming it): the estimate's size, the step count within 0..scenario.MAX_STEPS, each dropout
+        count within 0..step_count; a refused state leaves the controller as it was."""
+        from .scenario import MAX_STEPS
+
+        check_record("controller state", state, ("estimate", "command", "step_count", "dropouts"))
+        estimate = check_reals("controller state estimate", state["estimate"], self._n)
+        command = float(check_reals("controller state command", [state["command"]], 1)[0])
+        step_count = check_count("controller state step_count", state["step_count"], 0, MAX_STEPS)
+        counts = state["dropouts"]
+        if not isinstance(counts, list) or len(counts) != len(self.channels):
+            raise ParameterError(f"controller state dropouts must be a list of {len(self.channels)} counts, "
+                                 f"got {shown(counts)}")
+        dropouts = [check_count(f"controller state dropouts of {c}", n, 0, step_count)
+                    for c, n in zip(self.channels, counts)]
         self._z[:self._n] = estimate
-        self.command = float(state["command"])
-        self.step_count = int(state["step_count"])
-        self.dropouts = [int(c) for c in state["dropouts"]]
+        self.command = command
+        self.step_count = step_count
+        self.dropouts = dropouts

@@ -166,6 +166,35 @@ def check_seed(name, seed):
     return int(seed)
 
 
+def check_record(name, value, keys):
+    """Return ``value`` if it is a dict with exactly the string ``keys`` (a record of a saved state),
+    else raise :class:`ParameterError` naming what is missing or extra."""
+    if not isinstance(value, dict):
+        raise ParameterError(f"{name} must be a record of {', '.join(keys)}, got {shown(value)}")
+    missing, extra = [k for k in keys if k not in value], [k for k in value if k not in keys]
+    if missing or extra:
+        raise ParameterError(f"{name} must hold exactly {', '.join(keys)}; missing {missing}, extra "
+                             f"{[shown_name(k) for k in extra[:5]]}")
+    return value
+
+
+def check_count(name, value, minimum, maximum):
+    """Return ``value`` if it is an integer (not a bool) within ``minimum .. maximum``, else raise
+    :class:`ParameterError` (a restored counter, ring head or flag)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not minimum <= value <= maximum:
+        raise ParameterError(f"{name} must be an integer within {minimum}..{maximum}, got {shown(value)}")
+    return int(value)
+
+
+def check_reals(name, values, count):
+    """Return ``values`` as a float array if it is a list of ``count`` real numbers (NaN and inf
+    allowed: a restored signal), else raise :class:`ParameterError`."""
+    if (not isinstance(values, list) or len(values) != count or
+            any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values)):
+        raise ParameterError(f"{name} must be a list of {count} numbers, got {shown(values)}")
+    return np.array(values, dtype=float)
+
+
 def steps_of(name, duration, sample_time):
     """Return ``duration / sample_time`` as a whole number of samples.
 

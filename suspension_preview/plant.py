@@ -12,8 +12,8 @@ import numpy as np
 
 from .cost import CostWeights
 from .discretize import discretize
-from .errors import ParameterError, check_seed, steps_of
-from .noise import SENSOR_STREAM, generator
+from .errors import ParameterError, check_count, check_reals, check_record, check_seed, steps_of
+from .noise import SENSOR_STREAM, check_generator_state, generator
 from .schema import check
 
 #: How far (m, plus the same fraction of the height) a road height may stray from ``z0(k) + Ts w1(k)``
@@ -108,12 +108,19 @@ class QuarterCarPlant:
                 "noise": self.noise.tolist(), "rng": self._rng.bit_generator.state}
 
     def set_state(self, saved):
-        """Restore what :meth:`get_state` returned."""
-        self.state = np.array(saved["state"], dtype=float)
-        self.commands = np.array(saved["commands"], dtype=float)
-        self.step_count = int(saved["step_count"])
-        self.noise = np.array(saved["noise"], dtype=float)
-        self._rng.bit_generator.state = saved["rng"]
+        """Restore what :meth:`get_state` returned. Every field is checked first (ParameterError
+        naming it): 4 states, ``delay_steps`` commands, 2 noise samples, the step count within
+        0..scenario.MAX_STEPS, a PCG64 generator state; a refused state leaves the plant as it was."""
+        from .scenario import MAX_STEPS
+
+        check_record("plant state", saved, ("state", "commands", "step_count", "noise", "rng"))
+        state = check_reals("plant state state", saved["state"], 4)
+        commands = check_reals("plant state commands", saved["commands"], self.delay_steps)
+        step_count = check_count("plant state step_count", saved["step_count"], 0, MAX_STEPS)
+        noise = check_reals("plant state noise", saved["noise"], 2)
+        rng = check_generator_state("plant state rng", saved["rng"])
+        self._rng.bit_generator.state = rng
+        self.state, self.commands, self.step_count, self.noise = state, commands, step_count, noise
 
 
 def unexplained_height_change(height, rate, next_height, sample_time):

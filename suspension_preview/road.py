@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, ProfileEndError, check_seed, shown, steps_of
-from .noise import PREVIEW_STREAM, ROAD_STREAM, generator
+from .errors import (ParameterError, ProfileEndError, check_count, check_reals, check_record, check_seed, shown,
+                     steps_of)
+from .noise import PREVIEW_STREAM, ROAD_STREAM, check_generator_state, generator
 from .schema import check
 
 #: Largest road height (m) a profile may reach, either way.
@@ -297,10 +298,22 @@ class RoadWithLookahead:
         return {"step_count": self.step_count, "eta": self.eta, "rng": self._rng.bit_generator.state}
 
     def set_state(self, saved):
-        """Restore what :meth:`get_state` returned."""
-        self.step_count = int(saved["step_count"])
-        self.eta = float(saved["eta"])
-        self._rng.bit_generator.state = saved["rng"]
+        """Restore what :meth:`get_state` returned. Every field is checked first (ParameterError
+        naming it): the step count within 0..scenario.MAX_STEPS and, for a measured profile, with
+        its readings on the profile (ProfileEndError otherwise), eta a number, a PCG64 generator
+        state; a refused state leaves the road as it was."""
+        from .scenario import MAX_STEPS  # scenario imports this module
+
+        check_record("road state", saved, ("step_count", "eta", "rng"))
+        step_count = check_count("road state step_count", saved["step_count"], 0, MAX_STEPS)
+        eta = float(check_reals("road state eta", [saved["eta"]], 1)[0])
+        rng = check_generator_state("road state rng", saved["rng"])
+        if isinstance(self.profile, MeasuredRoad):
+            needed = step_count + 1 + self.preview_steps
+            if needed > int(math.floor(self.profile.duration / self.sample_time * (1 + 1e-12))):
+                self.profile.height_at(self.sample_time * np.arange(needed, needed + 1))  # ProfileEndError
+        self._rng.bit_generator.state = rng
+        self.step_count, self.eta = step_count, eta
         if self.step_count < self._first:  # back before the held window: draw the profile again
             self._restart_profile()
         self._ensure(self.step_count + 1 + self.preview_steps)

@@ -21,9 +21,8 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from suspension_preview.fmi import native
-from suspension_preview.fmi.master import FmuInstance
 
-from test_native_fmus import need
+from test_native_fmus import _initialized, _outputs, need
 
 FUZZ_SOURCE = Path(__file__).resolve().parent / "native_fuzz" / "fuzz_fmi.c"
 SANITIZERS = ("-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
@@ -96,12 +95,7 @@ def test_fuzz_sanitized_stress(fuzzers, fmu):
 # --- the blob's header -----------------------------------------------------------------------------------
 
 def _instance(native_dir, fmu, params, name="n"):
-    inst = FmuInstance(native.native_paths(native_dir)[fmu], name)
-    inst.slave.setupExperiment(startTime=0.0)
-    inst.slave.enterInitializationMode()
-    inst.set(params)
-    inst.slave.exitInitializationMode()
-    return inst
+    return _initialized(native.native_paths(native_dir)[fmu], params, name)
 
 
 def _blob(inst):
@@ -133,11 +127,6 @@ def _inputs(inst, rng):
     names = [v.name for v in inst.md.modelVariables if v.causality == "input"]
     if names:
         inst.slave.setReal([inst.vr(n) for n in names], list(rng.standard_normal(len(names))))
-
-
-def _outputs(inst):
-    names = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Real"]
-    return inst.slave.getReal([inst.vr(n) for n in names])
 
 
 def _step(inst, k, rng):
