@@ -60,7 +60,8 @@ class SuspensionPreviewPlant(ProjectSlave):
         check_record("plant FMU state", state, ("plant", "road", "road_warned"))
         road = None if state["road"] is None else tuple(check_reals("plant FMU state road", state["road"], 2).tolist())
         if not isinstance(state["road_warned"], bool):
-            raise ParameterError(f"plant FMU state road_warned must be true or false, got {shown(state['road_warned'])}")
+            raise ParameterError(f"plant FMU state road_warned must be true or false, "
+                                 f"got {shown(state['road_warned'])}")
         self.plant.set_state(state["plant"])
         self._road = road
         self._road_warned = state["road_warned"]

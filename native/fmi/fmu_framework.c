@@ -1079,7 +1079,8 @@ static int check_header(const fmu_instance *inst, blob_reader *r)
         fmu_text_append(r->message, " is not this FMU's (2)");
         return -1;
     }
-    if (take(r, &length, sizeof length, "the length") != 0 || take(r, &checksum, sizeof checksum, "the checksum") != 0) {
+    if (take(r, &length, sizeof length, "the length") != 0 ||
+        take(r, &checksum, sizeof checksum, "the checksum") != 0) {
         return -1;
     }
     if (length != r->size) {

@@ -220,7 +220,8 @@ static void get_everything(fmi2Component c)
             }
         }
         if (chance(0.1) && n < 256) {
-            vrs[n++] = (fmi2ValueReference)(chance(0.5) ? fmu_this.variable_count + below(5) : below(fmu_this.variable_count));
+            const size_t vr = chance(0.5) ? fmu_this.variable_count + below(5) : below(fmu_this.variable_count);
+            vrs[n++] = (fmi2ValueReference)vr;
         }
         switch (type) {
         case FMU_REAL:
