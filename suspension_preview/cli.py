@@ -62,11 +62,22 @@ def _version():
         return __version__
 
 
+class _Version(argparse.Action):
+    """``--version``: the version is looked up (importlib.metadata) only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog} {_version()}")
+        parser.exit()
+
+
 def _parser():
     parser = argparse.ArgumentParser(
         prog="suspension-preview",
         description="Delay-aware stochastic optimal preview control of an active quarter-car suspension.")
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_Version, help="show the program's version number and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("design", help="design the controller and print its performance index and RMS",
@@ -378,4 +389,6 @@ def _sweep(args):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from suspension_preview import main as console_script
+
+    sys.exit(console_script())

@@ -7,7 +7,17 @@ are sized so that scheduling costs little. Each finished task is written at once
 one file in ``cells/``; an interrupted sweep (Ctrl-C, a worker or the scheduler gone) keeps them,
 and the same command computes only the cells still missing. A second sweep into the same folder is
 refused at once: a sweep holds the lock ``<out>.lock`` beside it (as ``run`` and ``reproduce`` do,
-:func:`~.resultset.locked`). The output folder holds:
+:func:`~.resultset.locked`). An existing scheduler (``--scheduler``) is reached, and has a worker,
+before anything is written: one that cannot be reached leaves no trace.
+
+SIGINT and SIGTERM are deferred for the whole sweep (:func:`~.interrupts.deferred`): Dask's calls
+are never interrupted half-way. The sweep looks at them whenever it waits for a task (at once:
+the signal wakes the wait), and when a cluster has started or a scheduler answered (those calls
+take their few seconds, at most the 10 s connection timeout); then it hands out no more tasks,
+cancels those under way, closes the cluster and writes what is done. The worker processes of the
+local cluster are started with SIGINT blocked (:func:`~.interrupts.kept_from_children`): Ctrl-C
+at a terminal reaches the whole process group, and the sweep, not its workers, acts on it. The
+output folder holds:
 
 * ``results.parquet`` and ``results.csv``: one row per finished cell, ``cell``, ``part`` (when the
   sweep has parts), the swept keys, then the mode's figures (:mod:`.sweep_cells`, SI units);
@@ -21,12 +31,14 @@ import json
 import math
 import os
 import platform
+import queue
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import SweepError
+from . import interrupts
+from .errors import Interrupted, SweepError
 from .results import json_ready, write_json
 from .scenario import flatten
 from .sweep_cells import columns, compute_task
@@ -37,15 +49,22 @@ TASKS_PER_WORKER = 4  # at least this many tasks per worker, for balance
 CELLS = "cells"
 NO_WORKERS = 120.0  # s without any worker: the sweep stops, keeping its finished cells
 POLL = 5.0          # s between looks at the cluster while no task finishes
+CONNECT = 10.0      # s to reach an existing scheduler
+FIRST_WORKER = 60.0  # s for an existing scheduler to have a worker
 
 
 @dataclass
 class SweepReport:
-    """What a sweep did: its folder, ``sweep.json``'s content, and whether the user interrupted it."""
+    """What a sweep did: its folder, ``sweep.json``'s content, and whether a signal interrupted it.
+
+    ``signum`` is that signal (SIGINT, SIGTERM), or None. A signal that arrives after the last cell
+    still leaves every cell done, with ``interrupted`` true.
+    """
 
     out_dir: Path
     summary: dict
     interrupted: bool = False
+    signum: int = None
 
     @property
     def complete(self):
@@ -155,14 +174,21 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
     Raises
     ------
     SweepError
-        If ``out_dir`` holds another sweep and ``restart`` is false, or the scheduler cannot be reached.
+        If ``out_dir`` holds another sweep and ``restart`` is false, or the scheduler cannot be reached
+        or has no worker (then nothing is written).
     OutputBusyError
         If another sweep is writing into ``out_dir`` (it holds the lock ``<out>.lock`` beside it).
+    Interrupted
+        If SIGINT or SIGTERM came before the sweep began (while reaching the scheduler): nothing is written.
     """
     from .resultset import locked
 
-    with locked(out_dir, "sweep"):  # one sweep at a time in a folder, from the first look to the last file
-        return _run_locked(sweep, Path(out_dir), scheduler, workers, client, restart, progress, fmu_dir, plots)
+    with interrupts.deferred() as deferral, _scheduler(scheduler, client) as client:
+        _stop_if_interrupted()
+        with locked(out_dir, "sweep"):  # one sweep at a time in a folder, from the first look to the last file
+            summary = _run_locked(sweep, Path(out_dir), scheduler, workers, client, restart, progress, fmu_dir,
+                                  plots)
+    return SweepReport(Path(out_dir), summary, deferral.signum is not None, deferral.signum)
 
 
 def _run_locked(sweep, out_dir, scheduler, workers, client, restart, progress, fmu_dir, plots):
@@ -183,32 +209,34 @@ def _run_locked(sweep, out_dir, scheduler, workers, client, restart, progress, f
     stats = {"computed": 0, "designs_solved": 0, "tasks": 0, "workers": 0, "scheduler": scheduler or "local",
              "failures": [], "compute_wall_seconds": 0.0, "cell_seconds": 0.0}
     _write_summary(out_dir, sweep, done, cells, digest, stats, started, spent, running=True)
-    if sweep.mode == "cosim" and missing:
+    if sweep.mode == "cosim" and missing and interrupts.pending() is None:
         from .fmi.build import DEFAULT_DIR, ensure_built
 
         fmu_dir = Path(fmu_dir or DEFAULT_DIR).resolve()
         ensure_built(fmu_dir)  # once, here: the workers find them built
-    interrupted = False
     try:
-        if missing:
-            _compute(sweep, missing, store, done, stats, len(cells), scheduler, workers, client, progress,
+        if missing and interrupts.pending() is None:
+            _compute(sweep, missing, store, done, stats, len(cells), workers, client, progress,
                      fmu_dir and str(fmu_dir))
-    except KeyboardInterrupt:
-        interrupted = True
-        stats["failures"].append("interrupted by the user")
-    except SweepError as exc:  # no cluster to run on: sweep.json says why, the command says it too
-        stats["failures"].append(str(exc))
-        raise
+    except Exception:
+        if interrupts.pending() is None:
+            raise
+        # The signal that stops the sweep reached the workers too (SIGTERM to the process group): the
+        # cluster's failure is part of the interruption.
     finally:
+        if interrupts.pending() is not None:
+            stats["failures"].append(f"interrupted by {interrupts.by(interrupts.pending())}")
         summary = _finish(out_dir, sweep, done, cells, digest, stats, started, spent, plots)
-    return SweepReport(out_dir, summary, interrupted)
+    return summary
 
 
-def _compute(sweep, missing, store, done, stats, total, scheduler, workers, client, progress, fmu_dir):
+def _compute(sweep, missing, store, done, stats, total, workers, client, progress, fmu_dir):
     from tqdm import tqdm
 
     cache = {}
-    with _cluster(scheduler, workers, client) as (cl, count):
+    with _cluster(workers, client) as (cl, count):
+        if interrupts.pending() is not None:  # while the cluster started: no task is handed out
+            return
         stats["workers"] = count
         design_key = _design_key(sweep, cache)
         tasks = plan(missing, sweep.mode, count, design_key)
@@ -223,11 +251,13 @@ def _compute(sweep, missing, store, done, stats, total, scheduler, workers, clie
                 try:
                     result = future.result()
                 except Exception as exc:  # noqa: BLE001 - a lost worker, scheduler or task: keep the rest
+                    if _cluster_gone(exc):
+                        why = getattr(exc, "reason", None) or f"{type(exc).__name__}: {_first_line(str(exc))}"
+                        stats["failures"].append(f"the scheduler is gone ({why})")
+                        break
                     task = futures[future]
                     stats["failures"].append(f"cells {task[0].index}..{task[-1].index}: "
-                                             f"{type(exc).__name__}: {exc}".strip())
-                    if _cluster_gone(exc):
-                        break
+                                             f"{type(exc).__name__}: {_first_line(str(exc))}".strip())
                     continue
                 store.write(result.rows)
                 for index, figures, seconds in result.rows:
@@ -239,33 +269,42 @@ def _compute(sweep, missing, store, done, stats, total, scheduler, workers, clie
                 bar.update(len(result.rows))
         finally:
             bar.close()
-            for future in futures:
-                future.cancel()
+            with contextlib.suppress(Exception):  # a scheduler that is gone has nothing left to cancel
+                cl.cancel(list(futures))
 
 
 def _finished(client, futures, stats):
-    """Yield ``futures`` as they finish; stop when the cluster has had no worker for :data:`NO_WORKERS` s."""
-    from distributed import wait
+    """Yield ``futures`` as they finish (cancelled ones included: a lost scheduler cancels them all).
 
-    pending, alone = set(futures), None
-    while pending:
-        try:
-            finished, pending = wait(pending, timeout=POLL, return_when="FIRST_COMPLETED")
-        except TimeoutError:
-            finished = ()
-        if finished:
-            alone = None
-            yield from finished
-            continue
-        try:
-            workers = client.scheduler_info()["workers"]
-        except (OSError, TimeoutError) as exc:
-            stats["failures"].append(f"the scheduler is gone ({exc})")
-            return
-        alone = None if workers else (alone or time.monotonic())
-        if alone is not None and time.monotonic() - alone > NO_WORKERS:
-            stats["failures"].append(f"no worker in the cluster for {NO_WORKERS:g} s")
-            return
+    Stops when a signal is pending (:func:`~.interrupts.pending`; it wakes the wait at once), when
+    the scheduler does not answer, or when the cluster has had no worker for :data:`NO_WORKERS` s.
+    """
+    finished = queue.SimpleQueue()  # filled by Dask's callback thread and by the signal handler
+    for future in futures:
+        future.add_done_callback(finished.put)
+    left, alone = len(futures), None
+    with interrupts.waking(lambda: finished.put(None)):
+        while left and interrupts.pending() is None:
+            try:
+                future = finished.get(timeout=POLL)
+            except queue.Empty:
+                future = None
+            else:
+                if future is None:  # a signal: looked at above
+                    continue
+            if future is not None:
+                left, alone = left - 1, None
+                yield future
+                continue
+            try:
+                workers = client.scheduler_info()["workers"]
+            except (OSError, TimeoutError) as exc:
+                stats["failures"].append(f"the scheduler is gone ({exc})")
+                return
+            alone = None if workers else (alone or time.monotonic())
+            if alone is not None and time.monotonic() - alone > NO_WORKERS:
+                stats["failures"].append(f"no worker in the cluster for {NO_WORKERS:g} s")
+                return
 
 
 def _cluster_gone(exc):
@@ -282,30 +321,61 @@ def _design_key(sweep, cache):
 
 
 @contextlib.contextmanager
-def _cluster(scheduler, workers, client):
-    """``(client, workers)``: the given client, one to ``scheduler``, or a new local cluster."""
+def _scheduler(scheduler, client):
+    """The given client, or one to the existing scheduler ``scheduler`` with a worker (closed at the end), or None.
+
+    Raises :class:`SweepError` if the scheduler cannot be reached in :data:`CONNECT` s or has no
+    worker within :data:`FIRST_WORKER` s. A pending signal ends the wait for a worker (the caller
+    looks at it).
+    """
+    if client is not None or not scheduler:
+        yield client
+        return
+    from distributed import Client
+
+    try:
+        with interrupts.kept_from_children():  # the client's threads leave SIGINT to the main thread
+            client = Client(scheduler, timeout=CONNECT)
+    except (OSError, TimeoutError) as exc:
+        _stop_if_interrupted()
+        raise SweepError(f"--scheduler {scheduler}: cannot reach the scheduler ({exc})") from None
+    try:
+        deadline = time.monotonic() + FIRST_WORKER
+        while not _workers(client, scheduler) and interrupts.pending() is None:
+            if time.monotonic() > deadline:
+                raise SweepError(f"--scheduler {scheduler}: no worker joined in {FIRST_WORKER:g} s")
+            time.sleep(0.1)
+        yield client
+    finally:
+        with contextlib.suppress(Exception):
+            client.close(timeout=5)
+
+
+def _stop_if_interrupted():
+    """Raise :class:`Interrupted` if a signal is pending: the sweep has not begun, nothing is written."""
+    signum = interrupts.pending()
+    if signum is not None:
+        raise Interrupted(f"interrupted by {interrupts.by(signum)} before the sweep began; nothing was written",
+                          signum)
+
+
+def _workers(client, scheduler):
+    try:
+        return len(client.scheduler_info()["workers"])
+    except (OSError, TimeoutError) as exc:
+        raise SweepError(f"--scheduler {scheduler}: the scheduler stopped answering ({exc})") from None
+
+
+@contextlib.contextmanager
+def _cluster(workers, client):
+    """``(client, workers)``: the given client (connected already), or a new local cluster of ``workers``."""
     if client is not None:
         yield client, max(1, len(client.scheduler_info()["workers"]))
         return
     from distributed import Client
 
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout=10)
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"--scheduler {scheduler}: cannot reach the scheduler ({exc})") from None
-        try:
-            try:
-                client.wait_for_workers(1, timeout=60)
-            except TimeoutError:
-                raise SweepError(f"--scheduler {scheduler}: no worker joined in 60 s") from None
-            yield client, len(client.scheduler_info()["workers"])
-        finally:
-            with contextlib.suppress(Exception):
-                client.close(timeout=5)
-        return
     count = workers or os.cpu_count() or 1
-    with _ignoring_interrupts():  # Ctrl-C is this process's to handle, not the workers' (they inherit this)
+    with interrupts.kept_from_children():  # Ctrl-C is this process's to act on, not the workers'
         cluster = local_cluster(count)
     with cluster, Client(cluster) as client:
         yield client, count
@@ -331,23 +401,11 @@ def local_cluster(workers):
     from distributed import LocalCluster
 
     with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the nannies hand this configuration to the workers
+        # No dashboard; the scheduler's HTTP server (which it always starts) on a free port: on its default,
+        # 8787, another cluster of the machine would make it warn. The workers' log lines left out (a worker
+        # that loses the scheduler as the sweep stops logs tracebacks): what failed is in sweep.json.
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                            silence_logs=logging.ERROR)
-
-
-@contextlib.contextmanager
-def _ignoring_interrupts():
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
+                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}, silence_logs=logging.CRITICAL)
 
 
 def _read_json(path):
@@ -479,7 +537,7 @@ def _csv(kind, value):
 
 def command(args):
     """The ``sweep`` command: load, check, run, report; the exit code."""
-    from .cli import EXIT_INCOMPLETE, EXIT_INTERRUPTED
+    from .cli import EXIT_INCOMPLETE
     from .sweep_file import load_sweep
 
     from .errors import ParameterError
@@ -491,14 +549,44 @@ def command(args):
                              f"has its own workers")
     sweep = load_sweep(args.sweep, allow_large=args.yes)
     out = Path(args.out) if args.out else Path("results") / Path(args.sweep).stem
-    report = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, restart=args.restart,
-                       progress=True, fmu_dir=args.fmu_dir, plots=not args.no_plots)
+    with _dask_quiet():
+        report = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, restart=args.restart,
+                           progress=True, fmu_dir=args.fmu_dir, plots=not args.no_plots)
     s = report.summary
     if not report.complete:
         print(f"suspension-preview sweep: incomplete: {s['done']} of {s['cells']} cells done, {s['missing']} "
               f"missing ({s['reason'] or 'stopped'}); results so far in {out}, sweep.json says complete: false; "
               f"the same command computes the missing cells", file=sys.stderr)
-        return EXIT_INTERRUPTED if report.interrupted else EXIT_INCOMPLETE
+        return interrupts.exit_code(report.signum) if report.interrupted else EXIT_INCOMPLETE
+    if report.interrupted:  # the signal came after the last cell: every cell is done
+        print(f"suspension-preview sweep: interrupted after the last cell; all {s['cells']} cells are in {out}",
+              file=sys.stderr)
+        return interrupts.exit_code(report.signum)
     print(f"{s['cells']} cells ({s['computed_this_run']} computed now, {s['designs_solved_this_run']} designs "
           f"solved) in {s['timing']['wall_seconds']:.1f} s; results in {out}")
     return 0
+
+
+@contextlib.contextmanager
+def _dask_quiet():
+    """Dask's log lines of this process left out but CRITICAL ones, for the block: what failed is in the
+    command's line and ``sweep.json`` (a lost scheduler, say, is otherwise a page of tracebacks)."""
+    import logging
+
+    import distributed  # noqa: F401  (its loggers get their levels when it is imported)
+
+    loggers = [logging.getLogger(name) for name in ["distributed", *logging.root.manager.loggerDict]
+               if name == "distributed" or name.startswith("distributed.")]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
+
+
+def _first_line(text):
+    """The first line of an error's message (Dask's for a lost scheduler has several)."""
+    return text.splitlines()[0] if text else text

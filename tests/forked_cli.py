@@ -2,8 +2,8 @@
 
 The fork server (``multiprocessing``'s ``forkserver``) imports ``forked_cli_warm`` once: the
 imports and matplotlib's font and mathtext caches are then paid once, not by every run. A forked
-run goes through the very :func:`suspension_preview.cli.main` a shell runs, in a process of its own
-(its own pid, signals and exit code); only the interpreter start and the imports are skipped.
+run goes through the very :func:`suspension_preview.main` the console script runs, in a process of its
+own (its own pid, signals and exit code); only the interpreter start and the imports are skipped.
 """
 
 import multiprocessing
@@ -15,9 +15,9 @@ def _main(argv, log, cpu_log):
     fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     os.dup2(fd, 1)
     os.dup2(fd, 2)
-    from suspension_preview import cli  # imported by the fork server already
+    import suspension_preview  # its command line imported by the fork server already
     try:
-        code = cli.main(argv)
+        code = suspension_preview.main(argv)  # the console script's function
     finally:
         times = os.times()
         with open(cpu_log, "a") as f:  # one line per finished run: the CPU seconds it took
