@@ -77,7 +77,7 @@ def _parser():
     parser = argparse.ArgumentParser(
         prog="suspension-preview",
         description="Delay-aware stochastic optimal preview control of an active quarter-car suspension.")
-    parser.add_argument("--version", action=_Version, help="show the program's version number and exit")
+    parser.add_argument("--version", action=_Version, help="show program's version number and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("design", help="design the controller and print its performance index and RMS",
