@@ -4,6 +4,8 @@ At ``t_k`` it shows the height ``z0(k)``, the mean rate ``w1(k)`` over ``[t_k, t
 ``z0(k+1) = z0(k) + Ts w1(k)``) and the look-ahead reading ``w1(k + Np) + eta(k)``.
 """
 
+import os
+
 from pythonfmu import DefaultExperiment
 
 from suspension_preview.fmi.interfaces import INTERFACES
@@ -23,7 +25,10 @@ class SuspensionPreviewRoad(ProjectSlave):
     DEPENDENCIES = _INTERFACE.dependencies
 
     def start(self):
-        sc = scenario_of(self.values, "road", f"road {self.instance_name}")
+        values, path = self.values, self.values.get("road.path", "")
+        if path and not os.path.isabs(path) and self.resources:  # relative to the FMU's resources, as in C
+            values = {**values, "road.path": os.path.join(self.resources, path)}
+        sc = scenario_of(values, "road", f"road {self.instance_name}")
         self.road = RoadWithLookahead.from_scenario(sc)
         self._outputs = self.road.outputs()
 

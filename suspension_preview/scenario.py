@@ -328,7 +328,7 @@ _KINDS = {float: "a number", int: "an integer", str: "a string", bool: "true or 
 
 
 def load_scenario(path):
-    """Read a scenario TOML file; relative profile paths are relative to the file.
+    """Read a scenario TOML file; a relative profile path is relative to the file (made absolute).
 
     Raises
     ------
@@ -362,8 +362,8 @@ def scenario_from_dict(data, source="scenario", base=None, name="scenario"):
                             f"(roughness = {values['road.roughness']!r} m^3 would override class "
                             f"{values['road.iso_class']!r})")
     path = values.get("road.path")
-    if path and base is not None and not Path(path).is_absolute():
-        values["road.path"] = str(Path(base) / path)
+    if path and base is not None and not Path(path).is_absolute():  # absolute: an FMU sees it from anywhere
+        values["road.path"] = str(Path(base).absolute() / path)
     try:
         scenario = unflatten(values, name=name)
         if scenario.road.profile == "file":

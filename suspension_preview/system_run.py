@@ -15,6 +15,7 @@ against the FMUs first). What is written to the output folder depends on the sys
   no plots: they need the project's scenario).
 """
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,8 @@ def run_system(path, out_dir=None, progress=False, real_time=None):
         default = scenario.name if scenario is not None else system.path.stem
         out_dir = Path(out_dir) if out_dir else Path("results") / default
         if loop is not None:
+            if scenario.road.profile == "file" and os.path.isabs(scenario.road.path):
+                scenario.road.make_profile()  # a profile the road FMU would refuse: refused before any work
             return run_scenario(scenario, out_dir, progress=progress, loop=loop, real_time=real_time)
         return _run_other(system, out_dir, why, progress, real_time)
 

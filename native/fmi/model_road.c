@@ -3,14 +3,27 @@
  * FMU's resources), with the look-ahead sensor (sp_road_with_lookahead).
  *
  * At t_k it shows z0(k), the mean rate w1(k) over [t_k, t_k+1] and yw(k) = w1(k + Np) + eta(k).
- * The CSV is read as road.py's MeasuredRoad.from_csv reads it, with its messages: rows of
- * distance, height (m); empty rows and rows starting with # skipped; one header line allowed.
+ * The profile file's rules, grammar and limits are written once, in the module docstring of
+ * suspension_preview/road.py; read_profile and check_profile follow it, with its messages.
  */
+#if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
+#define _POSIX_C_SOURCE 200809L /* open, fstat, O_NONBLOCK */
+#endif
 #include <ctype.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <locale.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/types.h>
+#ifdef _WIN32
+#include <io.h>
+#else
+#include <unistd.h>
+#endif
 
 #include "fmu_config.h"
 #include "fmu_models.h"
@@ -54,93 +67,359 @@ static int table_add(table *t, const sp_allocator *allocator, double distance, d
     return 0;
 }
 
-/* One CSV field as Python's float() reads it (surrounding blanks allowed); 0 if it is a number. */
-static int parse_number(const char *start, const char *end, double *value)
-{
-    char buffer[64];
-    char *stop;
-    size_t length;
-    while (start < end && isspace((unsigned char)*start)) {
-        ++start;
-    }
-    while (end > start && isspace((unsigned char)end[-1])) {
-        --end;
-    }
-    length = (size_t)(end - start);
-    if (length == 0 || length >= sizeof buffer) {
-        return -1;
-    }
-    memcpy(buffer, start, length);
-    buffer[length] = '\0';
-    *value = strtod(buffer, &stop);
-    return *stop == '\0' ? 0 : -1;
-}
-
 static void profile_where(fmu_text *message, const char *path)
 {
     fmu_text_append(message, "road profile in ");
     fmu_text_append(message, path);
 }
 
-/* Read the CSV at path into t; 0, or -1 with the message of road.py. */
-static int read_profile(const char *path, const sp_allocator *allocator, table *t, fmu_text *message)
+static int is_blank(char c)
 {
-    char line[512];
-    FILE *file = fopen(path, "r");
-    long number = 0;
-    int header = 0;
-    if (file == NULL) {
-        fmu_text_clear(message);
-        fmu_text_append(message, "road.path must name an existing file, got ");
-        fmu_text_append_string_repr(message, path);
-        return -1;
+    return c == ' ' || c == '\t';
+}
+
+static int is_digit(char c)
+{
+    return c >= '0' && c <= '9';
+}
+
+/* Whether [p, end) is one decimal number with optional blanks around it (road.py's _DECIMAL). */
+static int is_decimal(const char *p, const char *end)
+{
+    int digits = 0;
+    while (p < end && is_blank(*p)) {
+        ++p;
     }
-    while (fgets(line, sizeof line, file) != NULL) {
-        const char *p = line, *comma, *end;
-        double distance, height;
-        ++number;
-        end = line + strcspn(line, "\r\n");
-        while (p < end && isspace((unsigned char)*p)) {
+    while (end > p && is_blank(end[-1])) {
+        --end;
+    }
+    if (p < end && (*p == '+' || *p == '-')) {
+        ++p;
+    }
+    for (; p < end && is_digit(*p); ++p) {
+        digits = 1;
+    }
+    if (p < end && *p == '.') {
+        for (++p; p < end && is_digit(*p); ++p) {
+            digits = 1;
+        }
+    }
+    if (!digits) {
+        return 0;
+    }
+    if (p < end && (*p == 'e' || *p == 'E')) {
+        ++p;
+        if (p < end && (*p == '+' || *p == '-')) {
             ++p;
         }
-        if (p == end || *p == '#') {
+        if (!(p < end && is_digit(*p))) {
+            return 0;
+        }
+        while (p < end && is_digit(*p)) {
+            ++p;
+        }
+    }
+    return p == end;
+}
+
+/* The value of a decimal field [p, end) (is_decimal holds): strtod on the file's own copy, the
+ * byte after the field made a NUL and '.' made the locale's decimal separator. */
+static double decimal_value(char *p, char *end)
+{
+    const char point = localeconv()->decimal_point[0];
+    char *q;
+    *end = '\0'; /* a comma, CR, LF or the NUL after the file: never part of the next field */
+    if (point != '.' && point != '\0') {
+        for (q = p; q < end; ++q) {
+            if (*q == '.') {
+                *q = point;
+            }
+        }
+    }
+    return strtod(p, NULL);
+}
+
+/* The field [p, end) as road.py's _field_text shows it: blanks around it removed, its first
+ * FMU_PROFILE_FIELD_SHOWN bytes quoted, bytes outside printable ASCII as \xNN, "..." after. */
+static void append_field(fmu_text *message, const char *p, const char *end)
+{
+    static const char hex[] = "0123456789abcdef";
+    const char *stop;
+    while (p < end && is_blank(*p)) {
+        ++p;
+    }
+    while (end > p && is_blank(end[-1])) {
+        --end;
+    }
+    stop = end - p > FMU_PROFILE_FIELD_SHOWN ? p + FMU_PROFILE_FIELD_SHOWN : end;
+    fmu_text_append(message, "'");
+    for (; p < stop; ++p) {
+        const unsigned char c = (unsigned char)*p;
+        char shown[5] = {0};
+        if (c == '\'' || c == '\\') {
+            shown[0] = '\\';
+            shown[1] = (char)c;
+        } else if (c >= 0x20 && c < 0x7f) {
+            shown[0] = (char)c;
+        } else {
+            shown[0] = '\\';
+            shown[1] = 'x';
+            shown[2] = hex[c >> 4];
+            shown[3] = hex[c & 15];
+        }
+        fmu_text_append(message, shown);
+    }
+    fmu_text_append(message, "'");
+    if (stop < end) {
+        fmu_text_append(message, "...");
+    }
+}
+
+static void refuse_path(fmu_text *message, const char *rule, const char *path)
+{
+    fmu_text_clear(message);
+    fmu_text_append(message, "road.path must name ");
+    fmu_text_append(message, rule);
+    fmu_text_append(message, ", got ");
+    fmu_text_append_string_repr(message, path);
+}
+
+/* An open, fstat or read that failed with error: an existing file for ENOENT, else a readable one. */
+static void refuse_unreadable(fmu_text *message, const char *path, int error)
+{
+    refuse_path(message, error == ENOENT ? "an existing file" : "a readable file", path);
+    if (error != ENOENT) {
+        fmu_text_append(message, " (");
+        fmu_text_append(message, strerror(error));
+        fmu_text_append(message, ")");
+    }
+}
+
+/* A file over one of the limits: "road profile <path> <what>". */
+static void refuse_profile(fmu_text *message, const char *path, const char *what)
+{
+    fmu_text_clear(message);
+    fmu_text_append(message, "road profile ");
+    fmu_text_append(message, path);
+    fmu_text_append(message, what);
+}
+
+static void refuse_row(fmu_text *message, const char *path, long number)
+{
+    refuse_profile(message, path, ": row ");
+    fmu_text_append_integer(message, number);
+    fmu_text_append(message, " must be two numbers (distance, height)");
+}
+
+#ifdef _WIN32
+typedef struct _stat64 file_status;
+#define open_profile(path) _open((path), _O_RDONLY | _O_BINARY)
+#define status_of _fstat64
+#define read_bytes(fd, buffer, count) _read((fd), (buffer), (unsigned)(count))
+#define close_file _close
+#define IS_REGULAR(mode) (((mode) & _S_IFMT) == _S_IFREG)
+#else
+typedef struct stat file_status;
+#define open_profile(path) open((path), O_RDONLY | O_NONBLOCK)
+#define status_of fstat
+#define read_bytes read
+#define close_file close
+#define IS_REGULAR(mode) S_ISREG(mode)
+#endif
+
+/* What a file that is not a regular one is, in road.py's words. */
+static const char *file_kind(const file_status *st)
+{
+#ifndef _WIN32
+    if (S_ISDIR(st->st_mode)) {
+        return "a directory";
+    }
+    if (S_ISFIFO(st->st_mode)) {
+        return "a FIFO";
+    }
+    if (S_ISCHR(st->st_mode)) {
+        return "a character device";
+    }
+    if (S_ISBLK(st->st_mode)) {
+        return "a block device";
+    }
+    if (S_ISSOCK(st->st_mode)) {
+        return "a socket";
+    }
+#else
+    if ((st->st_mode & _S_IFMT) == _S_IFDIR) {
+        return "a directory";
+    }
+    if ((st->st_mode & _S_IFMT) == _S_IFCHR) {
+        return "a character device";
+    }
+#endif
+    return "not a regular file";
+}
+
+/* The bytes of the regular file at path (at most FMU_MAX_PROFILE_BYTES), NUL-terminated, through
+ * the host's allocator; NULL with road.py's message. Opened without blocking, then judged by
+ * fstat of the opened descriptor. */
+static char *read_profile_file(const char *path, const sp_allocator *allocator, size_t *size, fmu_text *message)
+{
+    file_status st;
+    char *bytes;
+    size_t capacity, length = 0;
+    const int fd = open_profile(path);
+    if (fd < 0) {
+        refuse_unreadable(message, path, errno);
+        return NULL;
+    }
+    if (status_of(fd, &st) != 0) {
+        refuse_unreadable(message, path, errno);
+        close_file(fd);
+        return NULL;
+    }
+    if (!IS_REGULAR(st.st_mode)) {
+        refuse_path(message, "a regular file", path);
+        fmu_text_append(message, ", ");
+        fmu_text_append(message, file_kind(&st));
+        close_file(fd);
+        return NULL;
+    }
+    /* Room for one byte past the limit (a file may be longer than fstat said) and the NUL. */
+    capacity = st.st_size >= 0 && (unsigned long long)st.st_size < FMU_MAX_PROFILE_BYTES ? (size_t)st.st_size + 2
+                                                                                         : FMU_MAX_PROFILE_BYTES + 2;
+    bytes = (char *)sp_allocate_bytes(allocator, capacity);
+    while (bytes != NULL && length <= FMU_MAX_PROFILE_BYTES) {
+        long got;
+        if (length + 1 == capacity) { /* longer than fstat said: grow, up to the limit */
+            const size_t larger = 2 * capacity < FMU_MAX_PROFILE_BYTES + 2 ? 2 * capacity : FMU_MAX_PROFILE_BYTES + 2;
+            char *grown = (char *)sp_allocate_bytes(allocator, larger);
+            if (grown != NULL) {
+                memcpy(grown, bytes, length);
+            }
+            sp_release(allocator, bytes);
+            bytes = grown;
+            capacity = larger;
             continue;
         }
-        comma = memchr(line, ',', (size_t)(end - line));
-        if (comma != NULL) {
-            const char *second_end = memchr(comma + 1, ',', (size_t)(end - comma - 1));
-            if (second_end == NULL) {
-                second_end = end;
-            }
-            if (parse_number(line, comma, &distance) == 0 && parse_number(comma + 1, second_end, &height) == 0) {
-                if (table_add(t, allocator, distance, height) != 0) {
-                    fclose(file);
-                    fmu_text_clear(message);
-                    fmu_text_append(message, "out of memory reading the road profile");
-                    return -1;
-                }
-                continue;
+        got = (long)read_bytes(fd, bytes + length, capacity - 1 - length);
+        if (got < 0 && errno == EINTR) {
+            continue;
+        }
+        if (got < 0) {
+            refuse_unreadable(message, path, errno);
+            sp_release(allocator, bytes);
+            close_file(fd);
+            return NULL;
+        }
+        if (got == 0) {
+            break;
+        }
+        length += (size_t)got;
+    }
+    close_file(fd);
+    if (bytes == NULL) {
+        fmu_text_clear(message);
+        fmu_text_append(message, "out of memory reading the road profile");
+        return NULL;
+    }
+    if (length > FMU_MAX_PROFILE_BYTES) {
+        refuse_profile(message, path, " is larger than " FMU_MAX_PROFILE_BYTES_TEXT " bytes (16 MiB), the limit");
+        sp_release(allocator, bytes);
+        return NULL;
+    }
+    bytes[length] = '\0';
+    *size = length;
+    return bytes;
+}
+
+/* Read the profile file at path into t (rows of road.py's module docstring); 0, or -1 with its
+ * message. */
+static int read_profile(const char *path, const sp_allocator *allocator, table *t, fmu_text *message)
+{
+    size_t size = 0;
+    char *bytes = read_profile_file(path, allocator, &size, message);
+    char *p, *end;
+    long number = 0, rows = 0, listed = 0;
+    if (bytes == NULL) {
+        return -1;
+    }
+    p = bytes;
+    end = bytes + size;
+    if (size >= 3 && memcmp(p, "\xef\xbb\xbf", 3) == 0) {
+        p += 3;
+    }
+    {
+        const char *q = p;
+        while (q < end) {
+            const char *lf = memchr(q, '\n', (size_t)(end - q));
+            ++rows;
+            q = lf != NULL ? lf + 1 : end;
+        }
+    }
+    if (rows > FMU_MAX_PROFILE_ROWS) {
+        refuse_profile(message, path, " has more than " FMU_MAX_PROFILE_ROWS_TEXT " rows, the limit");
+        sp_release(allocator, bytes);
+        return -1;
+    }
+    while (p < end) {
+        char *lf = memchr(p, '\n', (size_t)(end - p));
+        char *stop = lf != NULL ? lf : end, *first = p, *comma = NULL, *q;
+        long fields = 1;
+        ++number;
+        if (stop > p && stop[-1] == '\r') {
+            --stop;
+        }
+        while (first < stop && is_blank(*first)) {
+            ++first;
+        }
+        if (first == stop || *first == '#') {
+            p = lf != NULL ? lf + 1 : end;
+            continue;
+        }
+        for (q = p; q < stop; ++q) {
+            if (*q == ',') {
+                comma = comma != NULL ? comma : q;
+                ++fields;
             }
         }
-        if (t->count > 0 || header) {
-            fclose(file);
-            fmu_text_clear(message);
-            fmu_text_append(message, "road profile ");
-            fmu_text_append(message, path);
-            fmu_text_append(message, ": row ");
-            fmu_text_append_integer(message, number);
-            fmu_text_append(message, " must be two numbers (distance, height), got ");
-            *(char *)end = '\0';
-            fmu_text_append_string_repr(message, line);
+        if (fields == 2 && is_decimal(p, comma) && is_decimal(comma + 1, stop)) {
+            const double distance = decimal_value(p, comma), height = decimal_value(comma + 1, stop);
+            if (isinf(distance) || isinf(height)) {
+                refuse_row(message, path, number);
+                fmu_text_append(message, isinf(distance) ? ", field 1" : ", field 2");
+                fmu_text_append(message, " is beyond the range of a double: ");
+                append_field(message, isinf(distance) ? p : comma + 1, isinf(distance) ? comma : stop);
+                sp_release(allocator, bytes);
+                return -1;
+            }
+            if (table_add(t, allocator, distance, height) != 0) {
+                fmu_text_clear(message);
+                fmu_text_append(message, "out of memory reading the road profile");
+                sp_release(allocator, bytes);
+                return -1;
+            }
+        } else if (listed > 0) { /* one header row is allowed, before the data */
+            refuse_row(message, path, number);
+            if (fields != 2) {
+                fmu_text_append(message, ", got ");
+                fmu_text_append_integer(message, fields);
+                fmu_text_append(message, fields == 1 ? " field" : " fields");
+            } else {
+                const int second = is_decimal(p, comma);
+                fmu_text_append(message, second ? ", field 2" : ", field 1");
+                fmu_text_append(message, " is not a decimal number: ");
+                append_field(message, second ? comma + 1 : p, second ? stop : comma);
+            }
+            sp_release(allocator, bytes);
             return -1;
         }
-        header = 1;
+        ++listed;
+        p = lf != NULL ? lf + 1 : end;
     }
-    fclose(file);
+    sp_release(allocator, bytes);
     return 0;
 }
 
-/* MeasuredRoad.__post_init__: at least 2 rows, finite, heights within bounds, distance increasing. */
+/* MeasuredRoad.__post_init__: at least 2 rows, finite, distances and heights within bounds, distance
+ * increasing. */
 static int check_profile(const char *path, const table *t, fmu_text *message)
 {
     size_t i;
@@ -155,6 +434,17 @@ static int check_profile(const char *path, const table *t, fmu_text *message)
         if (!isfinite(t->rows[i])) {
             profile_where(message, path);
             fmu_text_append(message, " must hold finite numbers only");
+            return -1;
+        }
+    }
+    for (i = 0; i < t->count; ++i) {
+        if (fabs(t->rows[2 * i]) > FMU_MAX_ROAD_DISTANCE) {
+            profile_where(message, path);
+            fmu_text_append(message, ": distances must lie within +-" FMU_MAX_ROAD_DISTANCE_TEXT " m, data row ");
+            fmu_text_append_integer(message, (long)i + 1);
+            fmu_text_append(message, " has ");
+            fmu_text_append_real(message, t->rows[2 * i]);
+            fmu_text_append(message, " m");
             return -1;
         }
     }

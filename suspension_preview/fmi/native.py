@@ -31,7 +31,7 @@ from xml.etree import ElementTree as ET
 
 from ..errors import FmuBuildError, ParameterError
 from ..plant import ROAD_HEIGHT_TOLERANCE
-from ..road import MAX_ROAD_HEIGHT
+from ..road import MAX_PROFILE_BYTES, MAX_PROFILE_ROWS, MAX_ROAD_DISTANCE, MAX_ROAD_HEIGHT, PROFILE_FIELD_SHOWN
 from ..scenario import MAX_AUGMENTED_DIMENSION, PARAMETERS, RoadSettings
 from ..schema import Choice, Flag, Number, Same, Seed, Text
 from .build import BASE_UNITS
@@ -186,6 +186,13 @@ def config_header(fmu):
               f"#define FMU_MAX_AUGMENTED_DIMENSION {MAX_AUGMENTED_DIMENSION}",
               f"#define FMU_MAX_ROAD_HEIGHT {_c_real(MAX_ROAD_HEIGHT)}",
               f"#define FMU_MAX_ROAD_HEIGHT_TEXT \"{MAX_ROAD_HEIGHT:g}\"",
+              f"#define FMU_MAX_ROAD_DISTANCE {_c_real(MAX_ROAD_DISTANCE)}",
+              f"#define FMU_MAX_ROAD_DISTANCE_TEXT \"{MAX_ROAD_DISTANCE:g}\"",
+              f"#define FMU_MAX_PROFILE_BYTES {MAX_PROFILE_BYTES}",
+              f"#define FMU_MAX_PROFILE_BYTES_TEXT \"{MAX_PROFILE_BYTES}\"",
+              f"#define FMU_MAX_PROFILE_ROWS {MAX_PROFILE_ROWS}",
+              f"#define FMU_MAX_PROFILE_ROWS_TEXT \"{MAX_PROFILE_ROWS}\"",
+              f"#define FMU_PROFILE_FIELD_SHOWN {PROFILE_FIELD_SHOWN}",
               f"#define FMU_ROAD_HEIGHT_TOLERANCE {_c_real(ROAD_HEIGHT_TOLERANCE)}",
               f"#define FMU_PATH_SIZE {PATH_SIZE}", "", "#endif", ""]
     return "\n".join(lines)
