@@ -11,7 +11,7 @@ families read by the same rules, with the same messages (``native/fmi/model_road
 text):
 
 * ``road.path`` names a regular file (not a FIFO, device, directory or socket) of at most
-  :data:`MAX_PROFILE_BYTES` bytes (16 MiB) and :data:`MAX_PROFILE_ROWS` rows (1,000,000 lines,
+  :data:`MAX_PROFILE_BYTES` bytes (16 MiB) and :data:`MAX_PROFILE_ROWS` rows (500,000 lines,
   every kind counted). It is opened without blocking and read once, when the road is built.
 * Rows end with LF or CR LF; a UTF-8 byte order mark at the start of the file is ignored. Row
   numbers count every line of the file from 1.
@@ -56,7 +56,7 @@ MAX_ROAD_DISTANCE = 1.0e9
 MAX_PROFILE_BYTES = 16 * 1024 * 1024
 
 #: Most rows (lines of the file: data, header, comments and empty ones) a profile file may have.
-MAX_PROFILE_ROWS = 1_000_000
+MAX_PROFILE_ROWS = 500_000
 
 #: Characters of an offending field that a profile's message quotes.
 PROFILE_FIELD_SHOWN = 20
@@ -229,16 +229,15 @@ def _first_non_blank(buf, starts, stops):
     """Index of the first byte of each row ``buf[starts:stops]`` that is not a blank (``stops`` if none)."""
     first = starts.copy()
     rows = np.flatnonzero(starts < stops)
-    for _ in range(16):  # rows rarely start with more blanks: the rest one by one
+    for _ in range(4):  # rows rarely start with more blanks: for the rest, every non-blank byte's index
         at = buf[first[rows]]
         rows = rows[(at == ord(" ")) | (at == ord("\t"))]
         first[rows] += 1
         rows = rows[first[rows] < stops[rows]]
         if not rows.size:
             return first
-    for i in rows:
-        row = buf[first[i]:stops[i]].tobytes()
-        first[i] += len(row) - len(row.lstrip(b" \t"))
+    non_blank = np.append(np.flatnonzero((buf != ord(" ")) & (buf != ord("\t"))), buf.size)
+    first[rows] = np.minimum(non_blank[np.searchsorted(non_blank, first[rows])], stops[rows])
     return first
 
 
