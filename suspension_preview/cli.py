@@ -98,7 +98,14 @@ def _parser():
                         "for the project's own loop the same files as run on its scenario")
     p.add_argument("--real-time", nargs="?", const="1", metavar="FACTOR",
                    help="pace the controlled run on the wall clock, FACTOR simulated seconds per second "
-                        "(default 1); summary.json gains the achieved factor, the overruns and the step latencies")
+                        "(default 1); summary.json gains the achieved factor, the overruns and their causes, the "
+                        "wake-up lateness and the step latencies")
+    p.add_argument("--rt-priority", metavar="N",
+                   help="with --real-time: run the paced part at SCHED_FIFO priority N (1..99 on Linux; needs "
+                        "CAP_SYS_NICE or ulimit -r >= N); the thread's policy is restored after")
+    p.add_argument("--cpu", metavar="K",
+                   help="with --real-time: pin the paced part to CPU K (one this process may run on); the CPUs "
+                        "are restored after")
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("reproduce", help="reproduce the paper's Tables 1-4 and Figure 2",
@@ -235,7 +242,7 @@ def _load(args):
 def _run(args):
     from .run import run_scenario
 
-    real_time = _real_time_factor(args.real_time)
+    real_time = _real_time(args)
     if args.system:
         from .system_run import run_system
 
@@ -299,8 +306,28 @@ def _real_time_factor(text):
     return factor
 
 
+def _real_time(args):
+    """``--real-time`` with ``--rt-priority`` and ``--cpu``: None, a factor, or a
+    :class:`~.fmi.scheduling.RealTime`; priority and CPU are tried (and undone) here, so that one
+    the system does not permit is refused before any work."""
+    from .fmi import scheduling
+
+    factor = _real_time_factor(args.real_time)
+    for option, value in (("--rt-priority", args.rt_priority), ("--cpu", args.cpu)):
+        if value is not None and factor is None:
+            raise ParameterError(f"{option} {value} needs --real-time (it applies to the paced run)")
+    if args.rt_priority is None and args.cpu is None:
+        return factor
+    priority = None if args.rt_priority is None else scheduling.parse_priority(args.rt_priority)
+    cpu = None if args.cpu is None else scheduling.parse_cpu(args.cpu)
+    real_time = scheduling.RealTime(factor, priority, cpu)
+    scheduling.check(real_time)
+    return real_time
+
+
 def _real_time_lines(figures):
-    """The paced run in a line, and a warning if it fell behind."""
+    """The paced run in two lines (the achieved factor and step latencies; the wake-up lateness and how
+    the thread ran), and a warning if it fell behind, with each overrun's cause."""
     if figures is None:
         return []
     step = figures["latency"]["macro_step"]
@@ -311,10 +338,19 @@ def _real_time_lines(figures):
              f"{figures['overruns']} overruns in {figures['steps']} steps; macro step p50 {step['p50'] * 1e3:.3g} ms, "
              f"p99.9 {step['p99.9'] * 1e3:.3g} ms, max {step['max'] * 1e3:.3g} ms "
              f"({100 * share['max']:.3g} % of the sample time)"]
+    wake = figures["wake_up_lateness"]
+    how = [f"{figures['policy']}" + (f" priority {figures['rt_priority']}" if figures["rt_priority"] else ""),
+           "every CPU allowed" if figures["cpu"] is None else f"CPU {figures['cpu']}",
+           "memory locked" if figures["memory_locked"] else "memory not locked"]
+    lines.append("real time: wake-up lateness " + (
+        "- (one step)" if wake["max"] is None else ", ".join(
+            f"{p} {wake[p] * 1e3:.3g} ms" for p in ("p50", "p99", "p99.9", "max"))) + f"; {', '.join(how)}")
     if figures["overruns"]:
         stolen = figures["stolen_time"]
+        causes = ", ".join(f"{c['count']} {cause.replace('_', ' ')} (worst {c['worst_lateness'] * 1e3:.3g} ms)"
+                           for cause, c in figures["overrun_causes"].items() if c["count"])
         lines.append(f"warning: real time: the run fell behind: {figures['overruns']} of {figures['steps']} steps "
-                     f"finished after their slot, the worst by {figures['worst_lateness'] * 1e3:.3g} ms"
+                     f"finished after their slot, the worst by {figures['worst_lateness'] * 1e3:.3g} ms: {causes}"
                      + ("" if not stolen else f" (the hypervisor gave {stolen * 1e3:.0f} ms of this machine's CPU "
                                                f"time to other guests during the run)"))
     return lines

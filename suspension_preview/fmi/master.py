@@ -42,6 +42,7 @@ from .. import interrupts
 from ..progress import bar as progress_bar
 from . import archive, exit_guard
 from .pacing import Pacer
+from .scheduling import scheduled, settings
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
@@ -520,14 +521,17 @@ class Master:
         an FMU returns a non-OK status, :class:`CosimInterrupted` at the first step boundary after a
         SIGINT or SIGTERM. ``progress``: True for a bar of its own, or a bar (``update(n)``) to advance.
 
-        ``real_time``: a factor > 0 paces the steps on the wall clock, ``factor`` simulated seconds
-        per second (:mod:`.pacing`); the result's ``real_time`` then holds the achieved factor, the
-        overruns and the step latencies.
+        ``real_time``: a factor > 0, or a :class:`.scheduling.RealTime` (the factor, a SCHED_FIFO
+        priority, a CPU), paces the steps on the wall clock, ``factor`` simulated seconds per second
+        (:mod:`.pacing`), with the calling thread at that priority on that CPU and the memory locked
+        where permitted, all restored when the run returns (:mod:`.scheduling`); the result's
+        ``real_time`` then holds the achieved factor, the overruns and their causes, the wake-up
+        lateness, the step latencies and how the thread was run.
         """
-        pacer = None if real_time is None else Pacer(self.step_size, real_time, self.instances)
-        with interrupts.deferred() as deferral, _collector_frozen(pacer is not None):
+        pacer = None if real_time is None else Pacer(self.step_size, settings(real_time).factor, self.instances)
+        with interrupts.deferred() as deferral, _collector_frozen(pacer is not None), scheduled(real_time) as how:
             if pacer is not None:
-                pacer.deferral = deferral
+                pacer.deferral, pacer.scheduling = deferral, how
             return self._run(steps, start_time, progress, sink, deferral, pacer)
 
     def _run(self, steps, start_time, progress, sink, deferral, pacer):

@@ -8,6 +8,25 @@ after the end of its slot. A run that falls behind is not slowed further: the ne
 once, and the run catches up if later steps leave room. The last step's slot is waited out, so an
 on-time run takes ``steps P`` of wall-clock time.
 
+A step's **wake-up lateness** is how long after it could start it did start: from the later of
+its slot's start and the previous step's end (the moment the master is ready for it) to the first
+mark of the step; it is the oversleep of the wait plus the master's own time between steps, what a
+bench tunes with a real-time priority, a CPU of its own and locked memory (:mod:`.scheduling`).
+Step 0 has none (it sets the origin): the figures are over steps 1 .. n-1.
+
+Each overrun is put down to one cause. With ``S`` the slot's length, ``c`` how late the slot's
+start found the master (the previous step's lateness, 0 if it was on time), ``w`` the wake-up
+lateness and ``d`` the step's duration (first mark to last), the step ends ``c + w + d - S`` after
+its slot, and its **slack** is ``S - d``:
+
+* **long step**: ``d > S`` (negative slack), the step alone is longer than its slot; no wake-up
+  could have saved it;
+* **late wake-up**: ``0 <= S - d < w``, the step fits its slot but woke up too late for it;
+* **carried over**: ``w <= S - d``, the step would have fit its slot from an on-time start; it ends
+  late because it started behind, after an earlier overrun.
+
+The three counts add up to the overruns; each keeps its worst lateness.
+
 A virtual machine's step can be late for want of a CPU: the hypervisor may run other guests on
 it. The run reports that time too (``stolen_time``, from the ``steal`` column of /proc/stat), so
 that an overrun can be told from a step that was too slow.
@@ -29,6 +48,8 @@ from ..errors import check_positive
 RATIO = 1.0025
 _BINS = int(math.log(1e12) / math.log(RATIO)) + 1  # up to 1000 s
 PERCENTILES = (("p50", 50.0), ("p99", 99.0), ("p99.9", 99.9))
+#: The causes an overrun is put down to (see the module's docstring).
+CAUSES = ("late_wake_up", "long_step", "carried_over")
 
 #: How long a wait sleeps at a time, so that a deferred SIGINT or SIGTERM is acted on promptly (s).
 WAIT_SLICE = 0.05
@@ -96,10 +117,15 @@ class Pacer:
         self.deferral, self.clock, self.stolen = deferral, clock, stolen
         self.stolen_at_origin = self.stolen_time = None
         self.latencies = {name: Latencies() for name in ["exchange", *self.names, "macro_step"]}
+        self.wake_up = Latencies()
         self.rows = []  # per step: the marks, in ns
+        self.wakes = []  # per step from 1: the wake-up lateness, in ns
         self.marks = None
+        self.wake_ns = 0
         self.overruns = 0
         self.worst_lateness_ns = 0
+        self.causes = {cause: [0, 0] for cause in CAUSES}  # count, worst lateness (ns)
+        self.scheduling = {}  # how the thread was run (:func:`.scheduling.scheduled`)
         self.steps = 0
         self.origin = None
         self.wall_time = None
@@ -119,20 +145,30 @@ class Pacer:
         if self.origin is None:
             self.origin = self.clock()
             self.stolen_at_origin = self.stolen()
-        else:
-            self._wait_until(self._deadline(k))
+            self.marks = [self.clock()]
+            self.wake_ns = 0
+            return
+        ready = max(self._deadline(k), self.marks[-1])  # the slot's start, or the previous step's end
+        self._wait_until(self._deadline(k))
         self.marks = [self.clock()]
+        self.wake_ns = self.marks[0] - ready
+        self.wakes.append(self.wake_ns)
 
     def mark(self):
         self.marks.append(self.clock())
 
     def finish(self, k):
-        """Step ``k`` is done: an overrun if it ended after its slot."""
+        """Step ``k`` is done: an overrun if it ended after its slot, put down to its cause."""
         end = self.marks[-1]
         late = end - self._deadline(k + 1)
         if late > 0:
             self.overruns += 1
             self.worst_lateness_ns = max(self.worst_lateness_ns, late)
+            slack = self._deadline(k + 1) - self._deadline(k) - (end - self.marks[0])
+            cause = self.causes["long_step" if slack < 0 else "late_wake_up" if self.wake_ns > slack
+                                else "carried_over"]
+            cause[0] += 1
+            cause[1] = max(cause[1], late)
         self.steps += 1
         self.rows.append(self.marks)
         if len(self.rows) == self.CHUNK:
@@ -154,6 +190,8 @@ class Pacer:
         return self.wall_time
 
     def _flush(self):
+        self.wake_up.add(self.wakes)
+        self.wakes = []
         if not self.rows:
             return
         marks = np.asarray(self.rows, dtype=np.int64)
@@ -175,8 +213,19 @@ class Pacer:
             "achieved_factor": simulated / wall_time if wall_time > 0 else None,
             "overruns": self.overruns,
             "worst_lateness": self.worst_lateness_ns * 1e-9,
+            "overrun_causes": {cause: {"count": n, "worst_lateness": worst * 1e-9}
+                               for cause, (n, worst) in self.causes.items()},
             "stolen_time": self.stolen_time,
+            "wake_up_lateness": self.wake_up.figures(self.step_size),
             "latency": {name: lat.figures(self.step_size) for name, lat in self.latencies.items()},
+            **self.scheduling,
+            "wake_up_lateness_note": "seconds from the later of a step's slot start and the previous step's end "
+                                     "to the step's start (the wait's oversleep and the master's time between "
+                                     "steps), over steps 1..n-1; percentiles as for the latencies",
+            "overrun_causes_note": "each overrun's cause, with S its slot, d its duration, w its wake-up lateness: "
+                                   "long_step if d > S; late_wake_up if w > S - d >= 0; carried_over otherwise "
+                                   "(it would have fit from an on-time start: it started behind, after an earlier "
+                                   "overrun); counts add up to overruns; worst_lateness in seconds",
             "stolen_time_note": "CPU time the hypervisor gave to other guests during the run, summed over the "
                                 "machine's CPUs (the steal column of /proc/stat; null where not reported): "
                                 "a virtual machine's steps can be late for want of a CPU",
