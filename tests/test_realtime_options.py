@@ -12,7 +12,7 @@ import pytest
 
 from suspension_preview import cli
 from suspension_preview.fmi import master as master_module
-from suspension_preview.fmi import pacing
+from suspension_preview.fmi import pacing, scheduling
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.pacing import CAUSES, Pacer
 from suspension_preview.fmi.scheduling import RealTime
@@ -23,7 +23,7 @@ from test_realtime import FakeClock
 
 FIFO_MIN, FIFO_MAX = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
 CPUS = sorted(os.sched_getaffinity(0))
-CPUS_TEXT = ", ".join(map(str, CPUS))
+CPUS_TEXT = scheduling._cpus_text(CPUS)  # tested below
 PRIORITY_RULE = f"--rt-priority must be an integer in {FIFO_MIN}..{FIFO_MAX} (SCHED_FIFO's priorities on this system)"
 CPU_RULE = f"--cpu must be one of the CPUs this process may run on ({CPUS_TEXT})"
 root = pytest.mark.skipif(os.geteuid() != 0, reason="SCHED_FIFO and mlockall need root (CAP_SYS_NICE, CAP_IPC_LOCK)")
@@ -100,6 +100,12 @@ def test_bad_scheduling_options_are_refused_in_one_line_before_any_work(options,
     captured = capsys.readouterr()
     assert captured.err == f"suspension-preview run: error: {message}\n"
     assert captured.out == "" and not out.exists()
+
+
+def test_the_allowed_cpus_are_named_in_ranges():
+    assert scheduling._cpus_text({1, 0}) == "0, 1"
+    assert scheduling._cpus_text(set(range(64))) == "0-63"
+    assert scheduling._cpus_text({0, 2, 4, 5, 6, 7, 9, 10}) == "0, 2, 4-7, 9, 10"
 
 
 def test_a_priority_the_system_does_not_permit_is_refused_naming_the_capability(monkeypatch, tmp_path, capsys):

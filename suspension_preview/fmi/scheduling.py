@@ -62,7 +62,14 @@ def parse_priority(text):
 
 
 def _cpus_text(cpus):
-    return ", ".join(str(c) for c in sorted(cpus))
+    """``0, 2, 4-7``: the CPUs, runs of three or more as ranges (a line stays short on a large machine)."""
+    runs = []
+    for c in sorted(cpus):
+        if runs and c == runs[-1][1] + 1:
+            runs[-1][1] = c
+        else:
+            runs.append([c, c])
+    return ", ".join(f"{a}-{b}" if b - a >= 2 else ", ".join(map(str, range(a, b + 1))) for a, b in runs)
 
 
 def parse_cpu(text):
