@@ -8,6 +8,12 @@ look-ahead channel (see :mod:`.augment`): the delay-aware LQG that has no previe
 :func:`design_lqg` is the computation, a pure function of the scenario; :func:`design` is the
 same with a cache on the inputs that matter. A design's arrays are read-only, so the cached
 design that many callers share cannot be changed by one of them.
+
+Two methods give the same design: ``method="structured"`` (the default) solves the car's 4 x 4
+DAREs and the recursions along the command and road chains (:mod:`.structured_design`, O(n) to
+O(l^3 + l^2 Np) instead of O(n^3)); ``method="dense"`` solves both n x n DAREs with scipy, the
+reference it is tested against (gains to 1e-9, J to 1e-10, relative). An augmented system that
+does not have :func:`~.augment.augment`'s layout (a hand-changed one) is solved dense either way.
 """
 
 import dataclasses
@@ -17,12 +23,16 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from . import structured_design
 from .augment import AugmentedSystem, augment
 from .discretize import Discretization, discretize
 from .errors import DesignError
 from .readonly import freeze_arrays, read_only
 from .road import road_rate_intensity
 from .scenario import ControllerSettings, NoiseSettings, RoadSettings, Scenario
+
+#: The design methods: the structured reduction (default) and the dense reference.
+METHODS = ("structured", "dense")
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,6 +49,7 @@ class Design:
     Pc, Pe : (n, n)               control and filter DARE solutions
     performance_index : float     J of eq. 51 (dimensionless, unit "1": see :func:`performance_index`)
     road_intensity : float        Rw (m^2/s)
+    method : str                  how the DAREs were solved: "structured" or "dense" (see :data:`METHODS`)
 
     The arrays are read-only (here and in ``disc`` and ``system``).
     """
@@ -52,6 +63,7 @@ class Design:
     Pe: np.ndarray
     performance_index: float
     road_intensity: float
+    method: str = "dense"
 
     def __post_init__(self):
         freeze_arrays(self)
@@ -73,11 +85,13 @@ class Design:
 
     def predictor_gain(self, channels=None):
         """The predictor gain for the measured ``channels`` only (default all: :attr:`Ke`); see
-        :func:`predictor_gain`."""
+        :func:`predictor_gain` (O(n) through the structure of ``Pe`` when the design is structured)."""
+        if self.method == "structured":
+            return structured_design.predictor_gain(self.system, self.Pe, channels)
         return predictor_gain(self.system, self.Pe, channels)
 
 
-def design(scenario=None):
+def design(scenario=None, method="structured"):
     """Design the delay-aware preview LQG for ``scenario`` (default: the paper's values), cached.
 
     The same as :func:`design_lqg`, cached on the inputs that matter to the design (vehicle,
@@ -88,17 +102,19 @@ def design(scenario=None):
     Parameters
     ----------
     scenario : Scenario, optional
+    method : {"structured", "dense"}
+        How the DAREs are solved (see the module's docstring); the designs agree to 1e-9.
 
     Returns
     -------
     Design
     """
     scenario = Scenario() if scenario is None else scenario
-    cached = _cached_design(_design_inputs(scenario))
+    cached = _cached_design(_design_inputs(scenario), _check_method(method))
     return cached if cached.scenario == scenario else dataclasses.replace(cached, scenario=scenario)
 
 
-def design_lqg(scenario=None):
+def design_lqg(scenario=None, method="structured"):
     """Design the delay-aware preview LQG for ``scenario`` (default: the paper's values), uncached.
 
     Discretization (eqs. 20-39), augmentation (eqs. 40-42), both DAREs and the gains (eqs.
@@ -107,6 +123,8 @@ def design_lqg(scenario=None):
     Parameters
     ----------
     scenario : Scenario, optional
+    method : {"structured", "dense"}
+        How the DAREs are solved (see :func:`lqg_gains`).
 
     Returns
     -------
@@ -116,10 +134,16 @@ def design_lqg(scenario=None):
     c, r = scenario.controller, scenario.road
     disc = discretize(scenario.vehicle, c.weights, c.sample_time)
     system = system_for(scenario, c.delay_steps, disc)
-    Kc, Ke, Pc, Pe = lqg_gains(system)
+    Kc, Ke, Pc, Pe, used = _gains(system, _check_method(method))
     return Design(scenario=scenario, disc=disc, system=system, Kc=Kc, Ke=Ke, Pc=Pc, Pe=Pe,
                   performance_index=performance_index(system, Kc, Pc, Pe),
-                  road_intensity=road_rate_intensity(r.roughness_value, r.speed))
+                  road_intensity=road_rate_intensity(r.roughness_value, r.speed), method=used)
+
+
+def _check_method(method):
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
+    return method
 
 
 def system_for(scenario, delay_steps, disc=None):
@@ -131,15 +155,42 @@ def system_for(scenario, delay_steps, disc=None):
                    n.preview, scenario.vehicle, lookahead=c.lookahead)
 
 
-def lqg_gains(system):
+def lqg_gains(system, method="structured"):
     """Solve both DAREs of an :class:`AugmentedSystem`: ``Kc, Ke, Pc, Pe``.
 
     Control (eqs. 44-45, with the cross term ``Na`` when l = 0) and filter in one-step
-    predictor form (eqs. 47-48).
+    predictor form (eqs. 47-48). ``method="structured"``: the car's 4 x 4 DAREs and the chains'
+    recursions (:mod:`.structured_design`; a system without :func:`~.augment.augment`'s layout is
+    solved dense); ``"dense"``: both n x n DAREs by scipy.
 
     Raises :class:`DesignError` (one line) when either has no finite stabilizing solution, which
     only combinations of extreme parameters give.
     """
+    return _gains(system, _check_method(method))[:4]
+
+
+def _gains(system, method):
+    """``Kc, Ke, Pc, Pe`` and the method used."""
+    blocks = structured_design.structure_of(system) if method == "structured" else None
+    if blocks is not None:
+        try:
+            Kc, Pc = structured_design.control(system, blocks, _small_dare("control"))
+            Kc = _finite("control", Kc)
+            Pe = structured_design.filter_covariance(system, blocks, _small_dare("filter"))
+            Ke = _finite("filter", structured_design.predictor_gain(system, Pe))
+            return Kc, Ke, Pc, Pe, "structured"
+        except DesignError:
+            pass  # a 4 x 4 DARE that scipy cannot solve in floating point: the dense one may still be solvable
+    return (*_dense_gains(system), "dense")
+
+
+def _small_dare(which):
+    """A DARE solver with scipy's signature ``(a, b, q, r, s)`` whose failure is a :class:`DesignError`."""
+    return lambda a, b, q, r, s: _dare(which, lambda: scipy.linalg.solve_discrete_are(a, b, q, r, s=s))
+
+
+def _dense_gains(system):
+    """Both n x n DAREs by scipy: ``Kc, Ke, Pc, Pe``."""
     Fa, Ga, Ca = system.Fa, system.Ga[:, None], system.Ca
     cross = system.Na[:, None] if system.delay_steps == 0 else None
     Pc = _dare("control", lambda: scipy.linalg.solve_discrete_are(Fa, Ga, system.Qa, np.array([[system.Ra]]),
@@ -215,8 +266,8 @@ def _design_inputs(scenario):
 
 
 @functools.lru_cache(maxsize=32)
-def _cached_design(inputs):
-    """:func:`design_lqg` of the scenario made of ``inputs`` alone (the defaults elsewhere)."""
+def _cached_design(inputs, method="structured"):
+    """:func:`design_lqg` of the scenario made of ``inputs`` alone (the defaults elsewhere), by ``method``."""
     car, weights, ts, l, np_steps, lookahead, roughness, speed, rv1, rv2, reta = inputs
     return design_lqg(Scenario(
         vehicle=car,
@@ -224,4 +275,4 @@ def _cached_design(inputs):
         controller=ControllerSettings(sample_time=ts, delay=l * ts, preview=np_steps * ts, lookahead=lookahead,
                                       weights=weights),
         noise=NoiseSettings(suspension_travel=rv1, body_acceleration=rv2, preview=reta),
-    ))
+    ), method)

@@ -139,19 +139,46 @@ def test_the_fastest_and_slowest_cars_at_either_sample_time_design_and_run_finit
                                 "controller.preview": steps[1] * ts})
 
 
-def test_a_corner_without_a_stabilizing_design_is_refused_in_one_line():
-    """Accepted values that together leave a DARE without a solution in floating point (the fastest car
-    with sensors of almost no noise at a long sample time) are refused with one line, not a scipy
-    traceback or NaN."""
+#: A light, stiff car whose body acceleration weighs 1e24 times its force: neither the car's 4 x 4 control
+#: DARE nor the dense one has a solution in floating point.
+NO_DESIGN = {"vehicle.sprung_mass": 10.0, "vehicle.suspension_stiffness": 1e7,
+             "controller.weights.body_acceleration": 1e12, "controller.weights.control_force": 1e-12,
+             "controller.delay": 0.02, "controller.preview": 0.03}
+
+
+@pytest.mark.parametrize("method", ["structured", "dense"])
+def test_a_corner_without_a_stabilizing_design_is_refused_in_one_line(method):
+    """Accepted values that together leave a DARE without a solution in floating point are refused with
+    one line, not a scipy traceback or NaN, by either design method."""
     from suspension_preview.errors import DesignError
 
     with pytest.raises(DesignError) as info:
-        design(Scenario().replace({**FASTEST, "noise.suspension_travel": 1e-12, "noise.body_acceleration": 1e-12,
-                                   "noise.preview": 1e-12, "controller.sample_time": 0.1, "controller.delay": 0.2,
-                                   "controller.preview": 0.3, "simulation.duration": 1.0}))
+        design(Scenario().replace(NO_DESIGN), method=method)
     text = str(info.value)
-    assert text.startswith("no design for these parameters: the filter Riccati equation has no stabilizing "
+    assert text.startswith("no design for these parameters: the control Riccati equation has no stabilizing "
                            "solution in floating point (scipy: ") and "\n" not in text
+
+
+def test_a_corner_the_dense_design_refused_is_designed():
+    """The fastest car with sensors of almost no noise at a long sample time: the dense filter DARE
+    (n = 10) fails in floating point, the car's 4 x 4 one does not; the design it gives solves the
+    dense DAREs to 1e-14 and its J of eq. 51 is the closed loop's (1e-9)."""
+    from suspension_preview.analysis import analyze
+    from suspension_preview.errors import DesignError
+
+    corner = Scenario().replace({**FASTEST, "noise.suspension_travel": 1e-12, "noise.body_acceleration": 1e-12,
+                                 "noise.preview": 1e-12, "controller.sample_time": 0.1, "controller.delay": 0.2,
+                                 "controller.preview": 0.3, "simulation.duration": 1.0})
+    with pytest.raises(DesignError, match="the filter Riccati equation has no stabilizing solution"):
+        design(corner, method="dense")
+    d = design(corner)
+    assert d.method == "structured"
+    s, Pe = d.system, d.Pe
+    gain = s.Fa @ Pe @ s.Ca.T
+    residual = s.Fa @ Pe @ s.Fa.T + s.process_noise - gain @ np.linalg.solve(s.Ca @ Pe @ s.Ca.T + s.Va, gain.T) - Pe
+    assert np.abs(residual).max() <= 1e-14 * np.abs(Pe).max()
+    loop = analyze(d)
+    assert loop.stable and abs(loop.performance_index / d.performance_index - 1.0) <= 1e-9
 
 
 # --- the command line ------------------------------------------------------------------------------
@@ -165,10 +192,9 @@ CLI_CASES = [
      "s.toml: vehicle.sprung_mass must be <= 10000 kg, got 10000.000000000002 kg"),
     ("[controller]\nweights = { body_acceleration = 1e13 }\n",
      "s.toml: controller.weights.body_acceleration must be <= 1000000000000 s4/m2, got 10000000000000 s4/m2"),
-    ("[vehicle]\nsuspension_stiffness = 1e7\nsuspension_damping = 1e6\nsprung_mass = 10.0\nunsprung_mass = 1.0\n"
-     "tire_stiffness = 1e7\n[noise]\nsuspension_travel = 1e-12\nbody_acceleration = 1e-12\npreview = 1e-12\n"
-     "[controller]\nsample_time = 0.1\ndelay = 0.2\npreview = 0.3\n",
-     "no design for these parameters: the filter Riccati equation has no stabilizing solution in floating point"),
+    ("[vehicle]\nsprung_mass = 10.0\nsuspension_stiffness = 1e7\n"
+     "[controller]\ndelay = 0.02\npreview = 0.03\nweights = { body_acceleration = 1e12, control_force = 1e-12 }\n",
+     "no design for these parameters: the control Riccati equation has no stabilizing solution in floating point"),
 ]
 
 
