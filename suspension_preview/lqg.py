@@ -10,10 +10,12 @@ same with a cache on the inputs that matter. A design's arrays are read-only, so
 design that many callers share cannot be changed by one of them.
 
 Two methods give the same design: ``method="structured"`` (the default) solves the car's 4 x 4
-DAREs and the recursions along the command and road chains (:mod:`.structured_design`, O(n) to
-O(l^3 + l^2 Np) instead of O(n^3)); ``method="dense"`` solves both n x n DAREs with scipy, the
-reference it is tested against (gains to 1e-9, J to 1e-10, relative). An augmented system that
-does not have :func:`~.augment.augment`'s layout (a hand-changed one) is solved dense either way.
+DAREs and the recursions along the command and road chains (:mod:`.structured_design`,
+O((4 + l)^2 (l + Np)) plus O(n^2) to write out ``Pc, Pe``, instead of O(n^3)); ``method="dense"``
+solves both n x n DAREs with scipy, the reference it is tested against (gains to 1e-9, J to 1e-10,
+relative). An augmented system that does not have :func:`~.augment.augment`'s layout (a hand-changed
+one) is solved dense either way, and so is one whose 4 x 4 DARE scipy cannot solve; ``Design.method``
+says which was used.
 """
 
 import dataclasses

@@ -3,9 +3,11 @@
 The dense design (:func:`~.lqg.lqg_gains` with ``method="dense"``) solves the control and the filter
 DARE of eqs. 44-48 on the whole augmented state, ``n = 4 + l + Np + 1``, in O(n^3). Both reduce to
 4 x 4 DAREs of the sampled car, plus recursions along the command chain (length l) and the road
-chain (length Np + 1); this module solves them that way, in O(l^2 (l + Np)) for the control side
-and O(n) for the filter side, and assembles the same ``Kc, Ke, Pc, Pe`` (the dense ``Pc`` and ``Pe``
-are O(n^2) to write out; nothing else is).
+chain (length Np + 1); this module solves them that way, in O(m^2 (l + Np)) (m = 4 + l) for the
+control side and O(n) for the filter side, and assembles the same ``Kc, Ke, Pc, Pe`` (writing out the
+dense ``Pc`` and ``Pe`` is O(n^2); nothing is O(n^3)). J of eq. 51 is then
+:func:`~.lqg.performance_index` on them: it reads ``Pc``'s last diagonal element, ``Ga' Pc Ga`` and
+``Kc Pe Kc'``.
 
 Notation: ``xa = [s; w]`` with ``s = [x; u(k-l) .. u(k-1)]`` (m = 4 + l) and ``w = [w1(k) .. w1(k+Np)]``
 (p = Np + 1), ``Fa = [[Fss, h e0'], [0, S]]`` with ``h = [H; 0]`` and ``S`` the shift ``(S w)_i = w_{i+1}``,
@@ -47,7 +49,11 @@ Filter (departs from eqs. 47-48, which solve the n x n DARE)
 
 :func:`structure_of` says whether an :class:`~.augment.AugmentedSystem` has the layout all this
 assumes (every one :func:`~.augment.augment` builds has; a hand-changed one may not, and is then
-solved dense). Agreement with the dense design is tested to 1e-9 (gains) and 1e-10 (J).
+solved dense). When scipy cannot solve one of the 4 x 4 DAREs in floating point (extreme corners of
+the parameter box), :func:`~.lqg.lqg_gains` tries the dense ones before it gives up; the converse
+happens too (a corner whose dense filter DARE fails is designed here). Agreement with the dense
+design is tested to 1e-9 (gains, Pc, Pe, the controller's step matrix, every subset's predictor
+gain) and 1e-10 (J) over 44 designs.
 """
 
 from dataclasses import dataclass
@@ -100,11 +106,13 @@ def structure_of(system):
                     Veta=float(s.Va[k, k]) if s.lookahead else None)
     Fa, Ga, Qa, Na = np.zeros((n, n)), np.zeros(n), np.zeros((n, n)), np.zeros(n)
     Fa[:_PLANT, :_PLANT], Fa[:_PLANT, iw] = F, H
-    Fa[iw:n - 1, iw + 1:n] = np.eye(n - 1 - iw)
+    road = np.arange(iw, n - 1)
+    Fa[road, road + 1] = 1.0  # the road chain's shift
     Qa[:_PLANT, :_PLANT] = Q1
     if l:
         Fa[:_PLANT, iu] = G
-        Fa[iu:iw - 1, iu + 1:iw] = np.eye(l - 1)
+        chain = np.arange(iu, iw - 1)
+        Fa[chain, chain + 1] = 1.0  # the command chain's shift
         Ga[iw - 1] = 1.0
         Qa[:_PLANT, iu], Qa[iu, :_PLANT], Qa[iu, iu] = Q12, Q12, s.Qa[iu, iu]
     else:
@@ -151,8 +159,9 @@ def control(system, blocks, solve_dare):
     Pss = T.T @ P0 @ T
     if l:
         first = X[:l]  # the first l steps, decided by s alone
-        Pss += np.einsum("jam,ab,jbq->mq", first, b.Q1, first)
-        cross = np.einsum("jam,a->mj", first, b.Q12)  # column j: Xj' Q12, in the column of u(k-l+j)
+        stacked = first.reshape(l * _PLANT, m)
+        Pss += stacked.T @ np.matmul(b.Q1, first).reshape(l * _PLANT, m)  # sum_j Xj' Q1 Xj
+        cross = (b.Q12 @ first).T  # column j: Xj' Q12, in the column of u(k-l+j)
         Pss[:, _PLANT:] += cross
         Pss[_PLANT:, :] += cross.T
         Pss[np.arange(_PLANT, m), np.arange(_PLANT, m)] += float(system.Qa[_PLANT, _PLANT])
@@ -167,18 +176,17 @@ def control(system, blocks, solve_dare):
         V[j + 1] = Acl_T @ V[j]
     Kc_w = V[:p] @ Gs / r
     a = V[:p, :_PLANT] @ b.H  # h' v(j)
-    Pww = np.empty((p, p))
-    Pww[0] = a - r * Kc_w[0] * Kc_w
-    for i in range(1, p):
-        Pww[i, i:] = Pww[i - 1, i - 1:p - 1] - r * Kc_w[i] * Kc_w[i:]
-    upper = np.triu(Pww)
-    Pww = upper + np.triu(upper, 1).T
     n = system.dimension
     Pc = np.empty((n, n))
     Pc[:m, :m] = Pss
     Pc[:m, m:] = V[1:].T
     Pc[m:, :m] = V[1:]
-    Pc[m:, m:] = Pww
+    Pww = Pc[m:, m:]  # filled row by row, the lower triangle by symmetry
+    Pww[0] = a - r * Kc_w[0] * Kc_w
+    Pww[1:, 0] = Pww[0, 1:]
+    for i in range(1, p):
+        Pww[i, i:] = Pww[i - 1, i - 1:p - 1] - r * Kc_w[i] * Kc_w[i:]
+        Pww[i + 1:, i] = Pww[i, i + 1:]
     return np.concatenate([Kc_s, Kc_w]), Pc
 
 
