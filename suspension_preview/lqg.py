@@ -28,7 +28,7 @@ import scipy.linalg
 from . import structured_design
 from .augment import AugmentedSystem, augment
 from .discretize import Discretization, discretize
-from .errors import DesignError
+from .errors import DesignError, ParameterError
 from .readonly import freeze_arrays, read_only
 from .road import road_rate_intensity
 from .scenario import ControllerSettings, NoiseSettings, RoadSettings, Scenario
@@ -144,7 +144,7 @@ def design_lqg(scenario=None, method="structured"):
 
 def _check_method(method):
     if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
+        raise ParameterError(f"method must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
     return method
 
 
@@ -177,8 +177,8 @@ def _gains(system, method):
     if blocks is not None:
         try:
             Kc, Pc = structured_design.control(system, blocks, _small_dare("control"))
-            Kc = _finite("control", Kc)
-            Pe = structured_design.filter_covariance(system, blocks, _small_dare("filter"))
+            Kc, Pc = _finite("control", Kc), _finite("control", Pc)
+            Pe = _finite("filter", structured_design.filter_covariance(system, blocks, _small_dare("filter")))
             Ke = _finite("filter", structured_design.predictor_gain(system, Pe))
             return Kc, Ke, Pc, Pe, "structured"
         except DesignError:
