@@ -72,15 +72,12 @@ def analyze(lqg, plant_delay=None):
     ts = lqg.sample_time
     plant_delay = sc.true_delay if plant_delay is None else plant_delay
     lt = steps_of("plant.delay", plant_delay, ts)
-    truth = lqg.system if lt == lqg.delay_steps else system_for(sc, lt, lqg.disc)
+    truth = _truth(lqg, lt)
     ctrl = lqg.system
     Kc, Ke = lqg.Kc, lqg.Ke
     nt = truth.dimension
 
-    Aq = np.block([
-        [truth.Fa, -np.outer(truth.Ga, Kc)],
-        [Ke @ truth.Ca, ctrl.Fa - np.outer(ctrl.Ga, Kc) - Ke @ (ctrl.Ca + np.outer(truth.Dy - ctrl.Dy, Kc))],
-    ])
+    Aq = _stacked(lqg, truth)
     Wq = np.zeros_like(Aq)
     Wq[truth.lookahead_index, truth.lookahead_index] = truth.Wa
     Wq[nt:, nt:] = Ke @ ctrl.Va @ Ke.T
@@ -111,6 +108,22 @@ def analyze(lqg, plant_delay=None):
     Puu = float(command @ P @ command)
     cost = (np.sum(truth.Qa * Pxx) + 2.0 * truth.Na @ Pxu + truth.Ra * Puu) / ts
     return ClosedLoop(True, radius, rms, float(cost), lqg.delay_steps, lt, P)
+
+
+def _truth(lqg, plant_delay_steps):
+    """The augmented model of the plant with ``plant_delay_steps`` (the design's own when they agree)."""
+    if plant_delay_steps == lqg.delay_steps:
+        return lqg.system
+    return system_for(lqg.scenario, plant_delay_steps, lqg.disc)
+
+
+def _stacked(lqg, truth):
+    """``Aq`` of eq. 52: the plant's augmented model ``truth`` and the design's predictor, stacked."""
+    ctrl, Kc, Ke = lqg.system, lqg.Kc, lqg.Ke
+    return np.block([
+        [truth.Fa, -np.outer(truth.Ga, Kc)],
+        [Ke @ truth.Ca, ctrl.Fa - np.outer(ctrl.Ga, Kc) - Ke @ (ctrl.Ca + np.outer(truth.Dy - ctrl.Dy, Kc))],
+    ])
 
 
 def passive(scenario=None):

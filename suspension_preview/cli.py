@@ -363,7 +363,7 @@ def _warnings(summary):
 
 def _design(args):
     from .memory import check_design
-    from .summary import design_summary
+    from .summary import delay_margin_summary, design_summary
 
     chosen = _load(args)
     scenario = chosen.scenario
@@ -377,11 +377,12 @@ def _design(args):
     scenario = scenario.replace(changes) if changes else scenario
     check_design(scenario)
     result = design_summary(scenario)
+    margin = delay_margin_summary(scenario)
     if args.json:
         from .results import json_ready
 
-        json.dump(json_ready({"scenario": {"name": scenario.name, "source": chosen.source}, **result}), sys.stdout,
-                  indent=2)
+        json.dump(json_ready({"scenario": {"name": scenario.name, "source": chosen.source}, **result,
+                              "delay_margin": margin}), sys.stdout, indent=2)
         print()
         return 0
     print(chosen.line)
@@ -399,7 +400,28 @@ def _design(args):
         ref_text = f"{ref:.5g}" if ref is not None else "-"
         print(f"{label(name):<26}{active:>12.5g}{ref_text:>12}{reduction:>11}")
     print(REDUCTION_NOTE.replace("controlled", "active"))
+    for line in margin_lines(margin):
+        print(line)
     return 0
+
+
+def margin_lines(margin):
+    """``design``'s account of a :func:`~.summary.delay_margin_summary`: the searched range, then the
+    interval of plant delays that stays stable and the one that beats the passive car."""
+    searched = margin["searched"]
+    lines = [f"delay margin: plant delays from 0 to {searched['to']:g} s ({searched['to_samples']} samples) searched "
+             f"in whole samples outward from the design's {margin['design_delay']:g} s, on each side up to the "
+             f"first that fails (steady state on the design's random road)"]
+    for key, what in (("stable", "stable"), ("better_than_passive", "better than passive (RMS body acceleration)")):
+        i = margin[key]
+        if i is None:
+            lines.append(f"  {what}: not even at the design's delay")
+            continue
+        beyond = ", up to the search limit (perhaps farther)" if i["to_is_search_limit"] else ""
+        lines.append(f"  {what}: {i['from']:g} to {i['to']:g} s ({i['from_samples']} to {i['to_samples']} "
+                     f"samples){beyond}: a drift of {margin['design_delay'] - i['from']:g} s down and "
+                     f"{i['to'] - margin['design_delay']:g} s up")
+    return lines
 
 
 def _reproduce(args):

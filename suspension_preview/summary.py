@@ -39,3 +39,47 @@ def design_summary(scenario):
         "rms": loop.rms,
         "passive_rms": passive(scenario),
     }
+
+
+def delay_margin_summary(scenario):
+    """The delay margin of the design of ``scenario`` (:func:`~.margin.delay_margin`) as plain data.
+
+    Returns
+    -------
+    dict
+        ``unit`` ("s": every time below is in s, each with its count of samples beside it),
+        ``sample_time``, ``design_delay`` and ``design_delay_samples``, ``searched`` (``from`` 0 s
+        ``to`` the search limit, and the same in samples), and ``stable`` and ``better_than_passive``:
+        each the contiguous closed interval of whole-sample plant delays around the design delay
+        (``from``, ``to``, ``from_samples``, ``to_samples``, ``to_is_search_limit``), or None when the
+        design fails at its own delay. ``criterion`` says what "better" means; ``passive_rms_body_acceleration``
+        is the passive car's RMS (m/s^2).
+    """
+    from .margin import delay_margin
+
+    m = delay_margin(design(scenario))
+    ts = m.sample_time
+
+    def interval(i):
+        if i is None:
+            return None
+        return {"from": _time(i.lower_steps, ts), "to": _time(i.upper_steps, ts), "from_samples": i.lower_steps,
+                "to_samples": i.upper_steps, "to_is_search_limit": i.upper_is_search_limit}
+
+    return {
+        "unit": "s",
+        "sample_time": ts,
+        "design_delay": _time(m.design_delay_steps, ts),
+        "design_delay_samples": m.design_delay_steps,
+        "searched": {"from": 0.0, "to": _time(m.search_limit_steps, ts), "from_samples": 0,
+                     "to_samples": m.search_limit_steps},
+        "stable": interval(m.stable),
+        "better_than_passive": interval(m.better),
+        "criterion": "stable and steady-state RMS body acceleration below the passive car's",
+        "passive_rms_body_acceleration": m.passive_body_acceleration,
+    }
+
+
+def _time(steps, sample_time):
+    """``steps`` samples in s, rounded to 12 digits (7 x 0.01 s is 0.07 s, not 0.07000000000000001)."""
+    return round(steps * sample_time, 12)
