@@ -32,7 +32,7 @@ from .scenario import flatten
 from .sweep_cells import columns, compute_task
 
 #: Largest task by mode (cells): small enough that an interruption loses little.
-MAX_TASK = {"analytic": 64, "montecarlo": 8, "cosim": 1}
+MAX_TASK = {"analytic": 64, "montecarlo": 8, "cosim": 1, "margin": 8}
 TASKS_PER_WORKER = 4  # at least this many tasks per worker, for balance
 CELLS = "cells"
 NO_WORKERS = 120.0  # s without any worker: the sweep stops, keeping its finished cells

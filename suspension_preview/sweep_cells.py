@@ -8,6 +8,9 @@
   numbers); the median and the 5-95 % band of each run's peak and RMS, controlled and passive.
 * ``cosim``: the FMUs through the master, controlled and passive, as ``run`` does; the ride
   metrics of ``run``'s ``summary.json``.
+* ``margin``: the design's delay margin (:func:`~.margin.delay_margin`, as ``design`` prints it): the
+  contiguous intervals of whole-sample plant delays around the design delay on which the loop stays
+  stable and beats the passive car (``plant.delay`` is what it varies, so a value of it is not used).
 
 :func:`compute_task` is a pure function of its inputs, run on a worker for a group of cells. It
 designs through :func:`~.lqg.design` (cached on the design's inputs), so cells that share a design
@@ -23,7 +26,7 @@ import numpy as np
 from .lqg import _cached_design, design  # the cache's misses count the designs solved
 from .signals import PASSIVE, PERFORMANCE, SIGNALS
 from .simulate import draw, simulate
-from .summary import design_summary
+from .summary import delay_margin_summary, design_summary
 from .sweep_file import cell_scenario
 
 BAND = (5.0, 95.0)  # percentiles of the montecarlo bands
@@ -86,6 +89,18 @@ COLUMNS = {
         *(Column(f"passive_{c.name}", c.type, c.unit, f"passive car: {c.description}")
           for c in _RIDE if c.name not in ("peak_control_force", "rms_control_force")),
     ),
+    "margin": (
+        Column("searched_to", float, "s", "largest plant delay searched (from 0 s)"),
+        *(column for key, what in (("stable", "the loop is stable"),
+                                   ("better", "the loop is stable and its RMS body acceleration is below the "
+                                              "passive car's"))
+          for column in (
+              Column(f"{key}_from", float, "s", f"smallest plant delay of the run around the design delay on which "
+                                                f"{what} (NaN: not even at the design delay)"),
+              Column(f"{key}_to", float, "s", f"largest plant delay of that run"),
+              Column(f"{key}_to_is_search_limit", bool, "", f"that run reaches searched_to (it may go on)"))),
+        Column("passive_rms_body_acceleration", float, "m/s2", "passive car: steady-state RMS body acceleration"),
+    ),
 }
 
 
@@ -129,6 +144,8 @@ def compute_task(base, mode, seeds, cells, fmu_dir=None):
             figures = _analytic(scenario)
         elif mode == "montecarlo":
             figures = _montecarlo(scenario, seeds, drawn, passive_runs)
+        elif mode == "margin":
+            figures = _margin(scenario)
         else:
             figures = _cosim(scenario, fmu_dir)
         rows.append((cell.index, figures, time.perf_counter() - t0))
@@ -141,6 +158,17 @@ def _analytic(scenario):
                               "augmented_state_dimension")}
     out.update({f"rms_{s}": ds["rms"][s] for s in PERFORMANCE})
     out.update({f"passive_rms_{s}": ds["passive_rms"][s] for s in PASSIVE})
+    return out
+
+
+def _margin(scenario):
+    m = delay_margin_summary(scenario)
+    out = {"searched_to": m["searched"]["to"], "passive_rms_body_acceleration": m["passive_rms_body_acceleration"]}
+    for key, name in (("stable", "stable"), ("better", "better_than_passive")):
+        interval = m[name]
+        out[f"{key}_from"] = None if interval is None else interval["from"]
+        out[f"{key}_to"] = None if interval is None else interval["to"]
+        out[f"{key}_to_is_search_limit"] = None if interval is None else interval["to_is_search_limit"]
     return out
 
 

@@ -2,7 +2,7 @@
 
 A sweep file is TOML::
 
-    mode = "analytic"                  # analytic | montecarlo | cosim
+    mode = "analytic"                  # analytic | montecarlo | cosim | margin
     base = "../paper_table1.toml"      # a scenario file (relative to this file), or [base] tables inline
     seeds = 200                        # montecarlo only: runs per cell
     [axes]                             # the Cartesian product of these ...
@@ -35,7 +35,7 @@ from pathlib import Path
 from .errors import MAX_SEED, SEED_RULE, ParameterError, ScenarioError, shown, shown_name
 from .scenario import PARAMETERS, Scenario, check_kind, flatten, load_scenario, scenario_from_dict
 
-MODES = ("analytic", "montecarlo", "cosim")
+MODES = ("analytic", "montecarlo", "cosim", "margin")
 MAX_CELLS = 1_000_000   # larger sweeps need --yes
 MAX_SEEDS = 100_000     # montecarlo runs per cell
 MAX_RANGE = 10_000_000  # values of one range axis

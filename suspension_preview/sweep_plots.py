@@ -35,6 +35,8 @@ _FIGURES = {
 def plot(out_dir, sweep, table):
     """Draw the figures of ``table`` (a :func:`~.sweep.result_table`) into ``out_dir``; the file names."""
     written = []
+    if sweep.mode not in _FIGURES:  # margin: a few intervals per cell, read from results.csv
+        return written
     parts = table.get("part", (str, [""] * len(table["cell"][1])))[1]
     for part in sweep.parts:
         rows = [i for i, p in enumerate(parts) if p == part.name]
