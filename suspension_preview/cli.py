@@ -442,6 +442,10 @@ def _reproduce(args):
         print(f"{reading['label']} (rho4 = {reading['control_force_weight']:g}):")
         for claim in reading["claims"]:
             print(f"  {'confirmed' if claim['holds'] else 'NOT confirmed'}: {claim['claim']}")
+        for m in reading["delay_ignoring_stability"] or ():
+            where = (f"unstable from a plant delay of {m['first_unstable']:g} s" if m["first_unstable"] is not None
+                     else f"stable on every plant delay from 0 to {m['searched_to']:g} s")
+            print(f"  ignoring the delay (designed for 0 s, Tp = {m['preview']:g} s): {where}")
     return 0
 
 

@@ -64,7 +64,8 @@ def in_band_counts(reading, passive=None):
 
     Returns ``{table: {signal: {"inside": k, "total": n}, "all": {...}}}`` for the peaks inside the
     90 % band and, for Tables 1-2, ``performance_index_percent``: ``{"within": k, "total": n,
-    "tolerance": points, "largest_offset": points}``; ``passive`` (the shared row) when given.
+    "tolerance": points, "largest_offset": points, "excludes": "Tp = 0"}`` over the cells with Tp > 0
+    (a Tp = 0 cell is the reference, 100 % by construction); ``passive`` (the shared row) when given.
     """
     out = {}
     entries = {table: reading[table] for table in TITLES}
@@ -78,12 +79,13 @@ def in_band_counts(reading, passive=None):
                 counts[signal] = {"inside": sum(marks), "total": len(marks)}
         counts["all"] = {"inside": sum(c["inside"] for c in counts.values()),
                          "total": sum(c["total"] for c in counts.values())}
+        # A Tp = 0 cell is its own reference, 100 % by construction in the paper and here: not counted.
         offsets = [abs(r["performance_index_percent"] - r["paper"]["performance_index_percent"])
-                   for r in rows if "performance_index_percent" in r]
+                   for r in rows if "performance_index_percent" in r and r["preview"] > 0]
         if offsets:
             counts["performance_index_percent"] = {"within": sum(o <= INDEX_TOLERANCE for o in offsets),
                                                    "total": len(offsets), "tolerance": INDEX_TOLERANCE,
-                                                   "largest_offset": max(offsets)}
+                                                   "largest_offset": max(offsets), "excludes": "Tp = 0"}
         out[table] = counts
     return out
 
@@ -116,7 +118,8 @@ def claims(tables):
             gain_short, gain_cover = 100.0 - s["performance_index_percent"], 100.0 - c["performance_index_percent"]
             # The step: going from the last preview short of the delay to one that covers it gains
             # more than all the shorter previews did together.
-            out.append({"claim": f"the preview pays once Tp >= delay ({table}, delay {delay:g} s)",
+            out.append({"claim": f"the preview pays once Tp >= delay ({table}, delay {delay:g} s; a reading of "
+                                 f"the paper's tables, not a conclusion its text states)",
                         "holds": gain_cover - gain_short > gain_short,
                         "evidence": f"Tp = {s['preview']:g} s lowers the index by {gain_short:.1f} points, "
                                     f"Tp = {c['preview']:g} s by {gain_cover:.1f}"})
@@ -162,9 +165,11 @@ def _header(signals):
     return " | ".join(f"{_DISPLAY[s][0]} ({_unit(s)})" for s in signals)
 
 
-def _band_cell(entry, signal):
-    """``median [lo, hi]`` of one reading's cell, with the paper value's verdict."""
+def _band_cell(entry, signal, extra_digits=0):
+    """``median [lo, hi]`` of one reading's cell (or Figure 2's peaks over the seeds), with the paper value's
+    verdict."""
     _, scale, digits = _DISPLAY[signal]
+    digits += extra_digits
     lo, hi = (scale * v for v in entry["peak_band"][signal])
     mark = "in" if entry["inside_band"][signal] else "**out**"
     return f"{scale * entry['peak_median'][signal]:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}] {mark}"
@@ -180,7 +185,11 @@ def _readings_intro(t):
         zero = ("keeps the look-ahead sensor (which then reads w1(k) itself)" if r["lookahead_at_zero_preview"]
                 else "is the delay-aware LQG without a look-ahead sensor (two measured outputs, the road rate as "
                      "process noise)")
-        lines.append(f"- **{r['label']}**: rho4 = {r['control_force_weight']:g} 1/N²; a Tp = 0 row {zero}.")
+        fitted = ("" if r["lookahead_at_zero_preview"] else
+                  " This rho4 is not the paper's (it prints 1e-4): it was fitted to the relative performance index "
+                  "of Tables 1 and 2, so those index cells are not a test of this reading; the quantities that were "
+                  "not fitted (the peaks, Figure 2) are.")
+        lines.append(f"- **{r['label']}**: rho4 = {r['control_force_weight']:g} 1/N²; a Tp = 0 row {zero}.{fitted}")
     return lines + ["", "A peak cell reads: median of the 10 s peak over "
                     f"{t['seeds']} seeds [{t['band_percentiles'][0]:g} %, {t['band_percentiles'][1]:g} % band], and "
                     "whether the paper's value lies inside (in) or outside (**out**) that band. Peaks at the "
@@ -200,7 +209,8 @@ def _closeness(t):
             c = r["in_band"][table].get("performance_index_percent")
             cells.append(f"{c['within']} of {c['total']} within {c['tolerance']:g} points, largest offset "
                          f"{c['largest_offset']:.1f}" if c else "–")
-        lines.append(f"| {TITLES[table].split(':')[0]}: relative index | " + " | ".join(cells) + " |")
+        lines.append(f"| {TITLES[table].split(':')[0]}: relative index (cells with Tp > 0) | " + " | ".join(cells)
+                     + " |")
     for table in TITLES:
         cells = []
         for r in readings:
@@ -214,8 +224,12 @@ def _closeness(t):
     lines.append(f"| Tables 1-2: force peaks in band | " + " | ".join(f"{k} of {total}" for k in force) + " |")
     if t["figure2"] is not None and all(r["figure2"] for r in readings):
         k = "body_acceleration"
+        banded = "peak_band" in readings[0]["figure2"]
         lines.append(f"| Figure 2: controlled z̈s peak (paper {t['figure2']['paper']['controlled_peak'][k]:.3f} "
-                     f"{_unit(k)}) | " + " | ".join(f"{r['figure2']['controlled_peak'][k]:.3f}" for r in readings) + " |")
+                     f"{_unit(k)})" + (f"; one run, and median [band] over {t['figure2']['seeds']} seeds" if banded
+                                       else "") + " | "
+                     + " | ".join(f"{r['figure2']['controlled_peak'][k]:.3f}"
+                                  + (f"; {_band_cell(r['figure2'], k, 1)}" if banded else "") for r in readings) + " |")
     return lines + [""]
 
 
@@ -288,10 +302,29 @@ def _figure2(t):
                      + " | ".join(f"{scale * r['figure2']['controlled_peak'][k]:.{digits + 1}f}" for r in readings) + " |")
         lines.append(f"| reduction of {symbol} | {f['paper']['reduction_percent'][k]:.0f} % | "
                      + " | ".join(f"{r['figure2']['reduction_percent'][k]:.1f} %" for r in readings) + " |")
+        if "peak_band" in readings[0]["figure2"]:
+            lines.append(f"| controlled {symbol}: median [band] over {f['seeds']} seeds, the paper's value | "
+                         f"{scale * f['paper']['controlled_peak'][k]:.{digits + 1}f} | "
+                         + " | ".join(_band_cell(r["figure2"], k, 1) for r in readings) + " |")
     k = "control_force"
     lines.append(f"| controlled {_DISPLAY[k][0]} ({_unit(k)}) | not given in the text | "
                  + " | ".join(f"{r['figure2']['controlled_peak'][k]:.0f}" for r in readings) + " |")
-    return lines + ["", "The paper's text gives no force peak for Figure 2, so ours are shown and not judged.", ""]
+    lines += ["", "The paper's text gives no force peak for Figure 2, so ours are shown and not judged."]
+    if "peak_band" in readings[0]["figure2"]:
+        lines += ["", f"The bump is the same in every run; only the sensor and look-ahead noise differ. So the "
+                  f"passive peaks are exact, and the controlled ones are judged against their "
+                  f"{t['band_percentiles'][0]:g}-{t['band_percentiles'][1]:g} % band over {f['seeds']} noise seeds, "
+                  f"not against the one co-simulated run above: "
+                  + "; ".join(_figure2_percentiles(r) for r in readings) + "."]
+    return lines + [""]
+
+
+def _figure2_percentiles(r):
+    """Where the paper's value and the co-simulated run sit among a reading's Figure 2 peaks over the seeds."""
+    f = r["figure2"]
+    parts = [f"{_DISPLAY[k][0]}: the paper's value at percentile {f['paper_percentile'][k]:.1f}, our run's at "
+             f"{f['run_percentile'][k]:.1f}" for k in FIGURE2]
+    return f"{r['label']}, " + ", ".join(parts)
 
 
 def markdown(t):
@@ -332,7 +365,8 @@ FIGURE2 = ("body_acceleration", "tire_deflection")
 def _discussion(t):
     names = list(t["readings"])
     readings = [t["readings"][n] for n in names]
-    lines = ["## Discussion", "", "### The paper's conclusions, checked on our numbers", ""]
+    lines = ["## Discussion", "", "### The paper's conclusions, and readings of its tables, checked on our numbers",
+             ""]
     by_claim = {}
     for r in readings:
         for c in r["claims"]:
@@ -343,11 +377,25 @@ def _discussion(t):
         lines.append(f"- {claim[0].upper() + claim[1:]}. {text}.")
     lines += ["", "### Where the numbers differ, and why", "",
               "- **Peaks are single realizations.** The paper's peaks come from one 10 s road and noise sample; ours "
-              "from another. The band shows how far a 10 s peak moves between realizations; a paper value outside it "
-              "points at a difference of model or convention rather than of luck."]
+              "from another. The band shows how far a 10 s peak moves between realizations. A 90 % band leaves out "
+              f"{100 - (t['band_percentiles'][1] - t['band_percentiles'][0]):g} % of the realizations of the same "
+              "model by construction, so about one paper value in ten falls outside by luck alone; a count of "
+              "misses is judged against that (" + "; ".join(_misses(t, name) for name in names) + "), and only "
+              "misses well above it point at a difference of model or convention. The paper's cells of one table "
+              "share one road, so their misses are not independent."]
     lines += _gap_account(t)
     lines += [_stability_sentence(t, name) for name in names] + [""]
     return lines
+
+
+def _misses(t, name):
+    """``label: k of n paper peaks outside the band (about m expected by luck)``."""
+    r = t["readings"][name]
+    counts = [r["in_band"][table]["all"] for table in ("passive",) + tuple(TITLES) if table in r["in_band"]]
+    total = sum(c["total"] for c in counts)
+    outside = total - sum(c["inside"] for c in counts)
+    share = (100.0 - (t["band_percentiles"][1] - t["band_percentiles"][0])) / 100.0  # 0.1 for a 90 % band
+    return f"{r['label']}: {outside} of {total} paper peaks outside, about {share * total:.0f} expected by luck"
 
 
 def _gap_account(t):
@@ -378,15 +426,16 @@ def _gap_account(t):
             b = calibrated["in_band"][table].get("performance_index_percent")
             if a and b:
                 parts.append(f"{TITLES[table].split(':')[0]} from {a['largest_offset']:.1f} to "
-                             f"{b['largest_offset']:.1f} points ({b['within']} of {b['total']} cells within "
-                             f"{b['tolerance']:g})")
+                             f"{b['largest_offset']:.1f} points ({b['within']} of {b['total']} cells with Tp > 0 "
+                             f"within {b['tolerance']:g}, by the fit)")
         force = [sum(r["in_band"][tb].get("control_force", {"inside": 0})["inside"] for tb in ("table1", "table2"))
                  for r in (printed, calibrated)]
         total = sum(printed["in_band"][tb].get("control_force", {"total": 0})["total"] for tb in ("table1", "table2"))
         table3 = [r["in_band"]["table3"].get("control_force") for r in (printed, calibrated)]
         ratio = calibrated["control_force_weight"] / printed["control_force_weight"]
         text = (f"- **The calibrated reading** makes two changes together: the Tp = 0 reference is the LQG without a "
-                f"look-ahead sensor, and rho4 = {calibrated['control_force_weight']:g} 1/N². The largest offset of the "
+                f"look-ahead sensor, and rho4 = {calibrated['control_force_weight']:g} 1/N², fitted to the relative "
+                f"index of Tables 1-2. The largest offset of the "
                 f"relative index moves " + "; ".join(parts) + ". Quantities that were not fitted move too: "
                 f"the force peaks of Tables 1-2 inside the band go from {force[0]} to {force[1]} of {total}")
         if all(table3):
@@ -394,9 +443,18 @@ def _gap_account(t):
         fig = t["figure2"]
         if fig and printed["figure2"] and calibrated["figure2"]:
             k = "body_acceleration"
-            text += (f", and the bump test's controlled acceleration peak from {printed['figure2']['controlled_peak'][k]:.3f} "
-                     f"to {calibrated['figure2']['controlled_peak'][k]:.3f} {_unit(k)} (paper "
-                     f"{fig['paper']['controlled_peak'][k]:.3f})")
+            if "peak_band" in calibrated["figure2"]:
+                a, b = printed["figure2"], calibrated["figure2"]
+                text += (f", and the bump test's controlled acceleration peak (median over {fig['seeds']} noise "
+                         f"seeds) from {a['peak_median'][k]:.3f} to {b['peak_median'][k]:.3f} {_unit(k)}, the "
+                         f"paper's {fig['paper']['controlled_peak'][k]:.3f} "
+                         + ("inside" if b["inside_band"][k] else "outside") + " the calibrated band"
+                         + (", as printed inside" if a["inside_band"][k] else ", as printed outside"))
+            else:
+                text += (f", and the bump test's controlled acceleration peak from "
+                         f"{printed['figure2']['controlled_peak'][k]:.3f} to "
+                         f"{calibrated['figure2']['controlled_peak'][k]:.3f} {_unit(k)} (paper "
+                         f"{fig['paper']['controlled_peak'][k]:.3f}, one run each)")
         out.append(text + ".")
         worse = [f"{_DISPLAY[signal][0]} in {TITLES[table].split(':')[0]} ({a[signal]['inside']} to "
                  f"{b[signal]['inside']} of {b[signal]['total']})"
@@ -422,8 +480,26 @@ def _stability_sentence(t, name):
     rows = [e for table in TITLES for e in r[table]]
     unstable = [e for e in rows if not e["stable"]]
     if not unstable:
-        return (f"- **Stability ({r['label']})**: the paper warns that a design ignoring a large delay may go "
-                f"unstable; all {len(rows)} closed loops here are stable (spectral radius below 1), and those "
-                "ignoring a large delay degrade past the passive car instead.")
-    where = ", ".join(f"{e['design']} delay {e['delay']:g} s, Tp {e['preview']:g} s" for e in unstable)
-    return f"- **Stability ({r['label']})**: {len(unstable)} of {len(rows)} closed loops are unstable: {where}."
+        text = (f"- **Stability ({r['label']})**: the paper warns that a design ignoring a large delay may go "
+                f"unstable; all {len(rows)} closed loops of the tables here are stable (spectral radius below 1), "
+                "and those ignoring a large delay degrade past the passive car instead.")
+    else:
+        where = ", ".join(f"{e['design']} delay {e['delay']:g} s, Tp {e['preview']:g} s" for e in unstable)
+        text = f"- **Stability ({r['label']})**: {len(unstable)} of {len(rows)} closed loops are unstable: {where}."
+    return text + _ignoring_sentence(r.get("delay_ignoring_stability"))
+
+
+def _ignoring_sentence(margins):
+    """Where the delay-ignoring designs of Tables 3-4 (l_d = 0) go unstable, from their delay margins."""
+    if not margins:
+        return ""
+    found = [m for m in margins if m["first_unstable"] is not None]
+    searched = max(m["searched_to"] for m in margins)
+    if not found:
+        return (f" Searched on every whole-sample plant delay from 0 to {searched:g} s, the delay-ignoring designs "
+                f"(l_d = 0, Tp = " + " and ".join(f"{m['preview']:g}" for m in margins) + " s) never go unstable: "
+                "in this model ignoring the delay costs performance, not stability, within that range.")
+    return " The delay-ignoring designs (l_d = 0) go unstable from a plant delay of " + ", ".join(
+        f"{m['first_unstable']:g} s ({m['first_unstable_samples']} samples) at Tp = {m['preview']:g} s"
+        if m["first_unstable"] is not None else f"beyond {m['searched_to']:g} s at Tp = {m['preview']:g} s"
+        for m in margins) + " (whole-sample search from 0)."

@@ -5,6 +5,14 @@ number for number. For every cell this gives: the peak of one co-simulated 10 s 
 the median and the 90 % band of the 10 s peak over many seeds (the core's batched simulator, which the
 co-simulation equals to rounding), and the steady-state RMS; each paper value is marked as inside or
 outside the band. Every row of a given seed shares its road and noise samples (common random numbers).
+A 90 % band leaves out 10 % of the realizations by construction: about one paper value in ten is outside
+by luck alone, and the report sets its count of misses beside that.
+
+Figure 2's bump is the same in every run, so its passive peaks are exact; its controlled peaks are
+judged against their band over ``min(FIGURE2_SEEDS, seeds)`` noise seeds, with the percentiles at which
+the paper's value and the co-simulated run sit. The delay-ignoring designs of Tables 3-4 (designed for
+0 s, Tp in :data:`IGNORING_PREVIEWS`) are searched for the smallest whole-sample plant delay that makes
+them unstable (:func:`~.margin.delay_margin`, 0 to 1 s).
 
 Two readings of the paper (:class:`Reading`) are computed side by side:
 
@@ -32,6 +40,7 @@ from . import interrupts, plots, report, resultset
 from .analysis import passive
 from .errors import CosimInterrupted, Interrupted, ParameterError, WorkerError
 from .lqg import design
+from .margin import delay_margin
 from .fmi.master import CosimError
 from .fmi.parameters import start_values
 from .fmi.system import Loop, cosimulate, ensure_family
@@ -93,6 +102,13 @@ class Reading:
         design_delay = row["delay"] if row["design"] == "delay-aware" else 0.0
         return Scenario().replace({"controller.delay": design_delay, "controller.preview": preview,
                                    "plant.delay": row["delay"], "controller.lookahead": self._lookahead(preview),
+                                   "controller.weights.control_force": self.control_force_weight})
+
+    def ignoring(self, preview):
+        """The delay-ignoring design of Tables 3-4 (designed for no delay) at ``preview`` (s), on its own
+        delay: the plant's delay is what :func:`~.margin.delay_margin` varies."""
+        return Scenario().replace({"controller.delay": 0.0, "controller.preview": preview,
+                                   "controller.lookahead": self._lookahead(preview),
                                    "controller.weights.control_force": self.control_force_weight})
 
     def bump(self):
@@ -194,6 +210,36 @@ def _passive(shared, sc):
 def _bump(shared, sc, passive):
     """One co-simulated bump test of Figure 2."""
     return shared.cosimulate(sc, passive=passive)
+
+
+#: Noise seeds of Figure 2's band (at most the ``seeds`` of the tables): the bump is the same in every run,
+#: only the sensor and look-ahead noise differ.
+FIGURE2_SEEDS = 200
+#: The previews of Tables 3-4, whose delay-ignoring (l_d = 0) designs :func:`_ignoring_margin` searches.
+IGNORING_PREVIEWS = (0.1, 0.3)
+
+
+def _bump_seeds(shared, sc):
+    """The bump test of ``sc`` over ``min(FIGURE2_SEEDS, seeds)`` noise seeds (the batched simulator): the
+    controlled peak of each run, per signal."""
+    with shared.exact():
+        lqg = design(sc)
+    n = min(FIGURE2_SEEDS, len(shared.noise_seeds))
+    runs = simulate(lqg, road_seeds=shared.road_seeds[:n], noise_seeds=shared.noise_seeds[:n])
+    return {s: runs.peak(s).tolist() for s in PERFORMANCE}
+
+
+def _ignoring_margin(shared, sc):
+    """Where the delay-ignoring design of ``sc`` (l_d = 0) goes unstable: the first whole-sample plant delay
+    past the stable run from 0 (:func:`~.margin.delay_margin`), or None within the searched range."""
+    with shared.exact():
+        lqg = design(sc)
+        m = delay_margin(lqg)
+    ts, stable = m.sample_time, m.stable
+    first = None if stable.upper_is_search_limit else stable.upper_steps + 1
+    return {"preview": sc.controller.preview, "searched_to": round(m.search_limit_steps * ts, 12),
+            "searched_to_samples": m.search_limit_steps,
+            "first_unstable": None if first is None else round(first * ts, 12), "first_unstable_samples": first}
 
 
 def _cell_key(sc):
@@ -315,8 +361,11 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
 
     Returns
     -------
-    dict, the content of ``tables.json``: ``passive`` (shared by both readings) and, under
-    ``readings``, per reading its tables, ``figure2``, ``in_band`` counts and ``claims``.
+    dict, the content of ``tables.json``: ``passive`` (shared by both readings), ``figure2`` (the paper's
+    values, ``seeds``) and, under ``readings``, per reading its tables, ``figure2`` (peaks of the
+    co-simulated run, ``peak_median``, ``peak_band``, ``inside_band``, ``paper_percentile`` and
+    ``run_percentile`` in %), ``delay_ignoring_stability`` (per preview: ``searched_to`` and
+    ``first_unstable`` in s, null when none, and the same in samples), ``in_band`` counts and ``claims``.
     """
     out_dir = Path(out_dir)
     jobs = check_jobs(jobs)
@@ -334,7 +383,8 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
               "figure2": None,
               "readings": {r.name: {"label": r.label, "control_force_weight": r.control_force_weight,
                                     "lookahead_at_zero_preview": r.lookahead_at_zero_preview,
-                                    **{t: [] for t in TABLES}, "figure2": None} for r in chosen_readings}}
+                                    **{t: [] for t in TABLES}, "figure2": None, "delay_ignoring_stability": None}
+                           for r in chosen_readings}}
     stopped_by = None  # the signal that stopped a worker's co-simulation
     with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
         bar = progress_bar(len(work) + 2, "reproduce") if progress else None
@@ -363,7 +413,8 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
     return json.loads((out_dir / "tables.json").read_text())
 
 
-_PASSIVE, _BUMP = "passive", "bump"  # keys of the cells that are not a controller on a plant
+_PASSIVE, _BUMP, _BUMP_SEEDS, _MARGIN = "passive", "bump", "bump_seeds", "margin"  # keys of the cells that are not
+# a controller on a plant
 
 
 def _tasks(work, paper, chosen_readings):
@@ -379,6 +430,9 @@ def _tasks(work, paper, chosen_readings):
     tasks[_BUMP, None] = (_bump, paper_bump(), True)
     for r in chosen_readings:
         tasks[_BUMP, r.name] = (_bump, r.bump(), False)
+        tasks[_BUMP_SEEDS, r.name] = (_bump_seeds, r.bump())
+        for preview in IGNORING_PREVIEWS:
+            tasks[_MARGIN, r.name, preview] = (_ignoring_margin, r.ignoring(preview))
     return tasks
 
 
@@ -407,8 +461,16 @@ def _compute(tables, work, paper, cells, out_dir, chosen_readings, bar):
         if bar is not None:
             bar.update(1)
     _figure2(tables, paper["figure2"], chosen_readings, out_dir, cells)
+    for reading in chosen_readings:
+        tables["readings"][reading.name]["delay_ignoring_stability"] = [
+            _take(cells, (_MARGIN, reading.name, preview)) for preview in IGNORING_PREVIEWS]
     if bar is not None:
         bar.update(2)
+
+
+def _percentile_of(samples, value):
+    """The share of ``samples`` at or below ``value`` (%): where ``value`` sits in their distribution."""
+    return 100.0 * float(np.mean(samples <= value))
 
 
 def _take(cells, key):
@@ -440,9 +502,16 @@ def _figure2(tables, paper, chosen_readings, out_dir, cells):
                          "paper": {k: paper[k] for k in ("passive_peak", "controlled_peak", "reduction_percent")}}
     for reading in chosen_readings:
         peak = {k: float(np.max(np.abs(runs[reading.name][k]))) for k in PERFORMANCE}
+        seeds = {k: np.array(v) for k, v in _take(cells, (_BUMP_SEEDS, reading.name)).items()}
+        median, band = _peaks_band(seeds)
+        tables["figure2"]["seeds"] = len(seeds["body_acceleration"])
         tables["readings"][reading.name]["figure2"] = {
             "controlled_peak": peak,
             "reduction_percent": {k: 100.0 * (1.0 - peak[k] / passive_peak[k]) for k in FIGURE2_SIGNALS},
+            "peak_median": median, "peak_band": band,
+            "inside_band": {k: band[k][0] <= paper["controlled_peak"][k] <= band[k][1] for k in FIGURE2_SIGNALS},
+            "paper_percentile": {k: _percentile_of(seeds[k], paper["controlled_peak"][k]) for k in FIGURE2_SIGNALS},
+            "run_percentile": {k: _percentile_of(seeds[k], peak[k]) for k in FIGURE2_SIGNALS},
         }
     plots.result_histories(out_dir / "figure2.png",
                          {f"{r.label} (rho4 = {r.control_force_weight:g})": runs[r.name] for r in chosen_readings},

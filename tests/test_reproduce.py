@@ -93,7 +93,8 @@ def test_claims_hold_on_our_numbers(reduced, reading):
     claims = {c["claim"]: c["holds"] for c in r["claims"]}
     assert claims["ignoring a 0.4 s delay makes the active car worse than the passive one (Tp = 0.3 s)"] is True
     assert claims["a longer preview does not rescue a design that ignores a 0.4 s delay"] is True
-    assert claims["the preview pays once Tp >= delay (table2, delay 0.3 s)"] is True
+    assert claims["the preview pays once Tp >= delay (table2, delay 0.3 s; a reading of the paper's tables, not a "
+                  "conclusion its text states)"] is True
     ignoring = next(e for e in r["table4"] if e["design"] == "delay-ignoring")
     assert ignoring["rms"]["body_acceleration"] > tables["passive"]["rms"]["body_acceleration"]
 
