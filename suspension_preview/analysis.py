@@ -110,6 +110,12 @@ def analyze(lqg, plant_delay=None):
     return ClosedLoop(True, radius, rms, float(cost), lqg.delay_steps, lt, P)
 
 
+def closed_loop_matrix(lqg, plant_delay_steps):
+    """``Aq`` of eq. 52 for the design ``lqg`` on a plant delayed by ``plant_delay_steps`` samples (the
+    matrix whose :func:`spectral_radius_bound` is :func:`analyze`'s stability verdict)."""
+    return _stacked(lqg, _truth(lqg, plant_delay_steps))
+
+
 def _truth(lqg, plant_delay_steps):
     """The augmented model of the plant with ``plant_delay_steps`` (the design's own when they agree)."""
     if plant_delay_steps == lqg.delay_steps:

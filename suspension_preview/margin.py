@@ -18,6 +18,11 @@ set is then not an interval) is not part of the answer. The search limit is
 whichever is larger, and never so long that the plant's augmented state would exceed
 :data:`~.scenario.MAX_AUGMENTED_DIMENSION`. An interval that reaches the limit says so
 (``upper_is_search_limit``): the property may hold farther up.
+
+Cost: one closed loop per plant delay visited (the covariance only for the "better" question), each
+growing as the cube of ``2 (5 + l_t + Np)``; BLAS runs on one thread meanwhile. The default scenario
+(l_d = 5, Np = 10, stable on all 101 delays) takes about 0.4 s of CPU; Table 2's longest preview
+(l_d = 30, Np = 100) about 6 s.
 """
 
 import math
@@ -25,7 +30,7 @@ from dataclasses import dataclass
 
 from threadpoolctl import ThreadpoolController
 
-from .analysis import _stacked, _truth, analyze, passive, spectral_radius_bound
+from .analysis import analyze, closed_loop_matrix, passive, spectral_radius_bound
 from .errors import ParameterError
 from .scenario import MAX_AUGMENTED_DIMENSION
 
@@ -91,7 +96,7 @@ def _largest(lqg):
 def stable_at(lqg, plant_delay_steps):
     """Whether the loop of ``lqg`` on a plant delayed by ``plant_delay_steps`` samples is stable (the
     spectral-radius bound of :func:`~.analysis.analyze`, without its covariance)."""
-    return spectral_radius_bound(_stacked(lqg, _truth(lqg, plant_delay_steps))) < 1.0
+    return spectral_radius_bound(closed_loop_matrix(lqg, plant_delay_steps)) < 1.0
 
 
 def delay_margin(lqg, limit_steps=None):
