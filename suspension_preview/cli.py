@@ -408,6 +408,8 @@ def _design(args):
 def margin_lines(margin):
     """``design``'s account of a :func:`~.summary.delay_margin_summary`: the searched range, then the
     interval of plant delays that stays stable and the one that beats the passive car."""
+    if margin["not_searched"]:
+        return [f"delay margin: not searched: {margin['not_searched']}"]
     searched = margin["searched"]
     lines = [f"delay margin: plant delays from 0 to {searched['to']:g} s ({searched['to_samples']} samples) searched "
              f"in whole samples outward from the design's {margin['design_delay']:g} s, on each side up to the "

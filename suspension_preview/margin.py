@@ -38,6 +38,9 @@ from .scenario import MAX_AUGMENTED_DIMENSION
 EXTRA_STEPS = 50
 #: Plant delays searched up to this time (s), at least.
 MIN_SEARCH = 1.0
+#: Largest augmented state of the plant (5 + l_t + Np) at the search limit that the search takes on: its
+#: cost grows as the cube (about 20 s of CPU at 300), so a longer design's margin is not searched.
+MAX_SEARCH_DIMENSION = 300
 
 
 @dataclass(frozen=True)
@@ -91,6 +94,18 @@ def search_limit(lqg):
 def _largest(lqg):
     """The longest plant delay (samples) whose augmented state stays within the limit."""
     return max(lqg.delay_steps, MAX_AUGMENTED_DIMENSION - 5 - lqg.preview_steps)
+
+
+def not_searched(lqg):
+    """Why :func:`delay_margin`'s default search is not run for ``lqg`` (None: it is): its plant's augmented
+    state at the search limit would exceed :data:`MAX_SEARCH_DIMENSION`."""
+    limit = search_limit(lqg)
+    n = 5 + limit + lqg.preview_steps
+    if n <= MAX_SEARCH_DIMENSION:
+        return None
+    return (f"the plant's augmented state would reach {n} (5 + {limit} + {lqg.preview_steps} samples of delay and "
+            f"preview) at the search limit, over the {MAX_SEARCH_DIMENSION} the search takes on (its cost grows as "
+            f"the cube)")
 
 
 def stable_at(lqg, plant_delay_steps):

@@ -41,6 +41,10 @@ def design_summary(scenario):
     }
 
 
+#: What "better than passive" means in a delay margin.
+CRITERION = "stable and steady-state RMS body acceleration below the passive car's"
+
+
 def delay_margin_summary(scenario):
     """The delay margin of the design of ``scenario`` (:func:`~.margin.delay_margin`) as plain data.
 
@@ -52,13 +56,22 @@ def delay_margin_summary(scenario):
         ``to`` the search limit, and the same in samples), and ``stable`` and ``better_than_passive``:
         each the contiguous closed interval of whole-sample plant delays around the design delay
         (``from``, ``to``, ``from_samples``, ``to_samples``, ``to_is_search_limit``), or None when the
-        design fails at its own delay. ``criterion`` says what "better" means; ``passive_rms_body_acceleration``
+        design fails at its own delay. ``not_searched``: why the search was not run (a design too long
+        for it, :data:`~.margin.MAX_SEARCH_DIMENSION`; ``searched`` and the intervals are then None), else
+        None. ``criterion`` says what "better" means; ``passive_rms_body_acceleration``
         is the passive car's RMS (m/s^2).
     """
-    from .margin import delay_margin
+    from .margin import delay_margin, not_searched
 
-    m = delay_margin(design(scenario))
-    ts = m.sample_time
+    lqg = design(scenario)
+    ts = lqg.sample_time
+    reason = not_searched(lqg)
+    if reason is not None:
+        return {"unit": "s", "sample_time": ts, "design_delay": _time(lqg.delay_steps, ts),
+                "design_delay_samples": lqg.delay_steps, "not_searched": reason, "searched": None, "stable": None,
+                "better_than_passive": None, "criterion": CRITERION,
+                "passive_rms_body_acceleration": passive(scenario)["body_acceleration"]}
+    m = delay_margin(lqg)
 
     def interval(i):
         if i is None:
@@ -71,11 +84,12 @@ def delay_margin_summary(scenario):
         "sample_time": ts,
         "design_delay": _time(m.design_delay_steps, ts),
         "design_delay_samples": m.design_delay_steps,
+        "not_searched": None,
         "searched": {"from": 0.0, "to": _time(m.search_limit_steps, ts), "from_samples": 0,
                      "to_samples": m.search_limit_steps},
         "stable": interval(m.stable),
         "better_than_passive": interval(m.better),
-        "criterion": "stable and steady-state RMS body acceleration below the passive car's",
+        "criterion": CRITERION,
         "passive_rms_body_acceleration": m.passive_body_acceleration,
     }
 

@@ -163,7 +163,9 @@ def _analytic(scenario):
 
 def _margin(scenario):
     m = delay_margin_summary(scenario)
-    out = {"searched_to": m["searched"]["to"], "passive_rms_body_acceleration": m["passive_rms_body_acceleration"]}
+    searched = m["searched"]  # None: a design too long for the search (MAX_SEARCH_DIMENSION)
+    out = {"searched_to": None if searched is None else searched["to"],
+           "passive_rms_body_acceleration": m["passive_rms_body_acceleration"]}
     for key, name in (("stable", "stable"), ("better", "better_than_passive")):
         interval = m[name]
         out[f"{key}_from"] = None if interval is None else interval["from"]

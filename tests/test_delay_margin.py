@@ -141,3 +141,21 @@ def test_design_json_has_the_margins_with_units(capsys):
                                 "to_is_search_limit": True}
     assert margin["better_than_passive"] == {"from": 0.04, "to": 0.08, "from_samples": 4, "to_samples": 8,
                                              "to_is_search_limit": False}
+
+
+def test_a_design_too_long_for_the_search_says_so(capsys):
+    """Tp = 2 s: 5 + 100 + 200 = 305 > MAX_SEARCH_DIMENSION at the search limit; design prints why, the JSON
+    has null intervals and the reason, and the rest of the output is there."""
+    from suspension_preview.margin import MAX_SEARCH_DIMENSION, not_searched
+
+    assert MAX_SEARCH_DIMENSION == 300
+    assert not_searched(design(Scenario().replace({"controller.preview": 1.9}))) is None  # 5 + 100 + 190
+    assert main(["design", "paper_table1", "--preview", "2", "--json"]) == 0
+    margin = json.loads(capsys.readouterr().out)["delay_margin"]
+    assert (margin["searched"], margin["stable"], margin["better_than_passive"]) == (None, None, None)
+    assert margin["not_searched"] == ("the plant's augmented state would reach 305 (5 + 100 + 200 samples of delay "
+                                      "and preview) at the search limit, over the 300 the search takes on (its cost "
+                                      "grows as the cube)")
+    assert main(["design", "paper_table1", "--preview", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "steady-state RMS" in out and f"delay margin: not searched: {margin['not_searched']}\n" in out
