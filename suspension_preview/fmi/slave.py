@@ -22,6 +22,7 @@ cost is judged against an empty pythonfmu FMU.
 """
 
 import ctypes
+import os
 import sys
 import traceback
 
@@ -31,9 +32,21 @@ from pythonfmu.enums import Fmi2Status
 from ..errors import FmuError, SuspensionPreviewError
 from . import exit_guard
 
-exit_guard.install_in_python_host()  # pythonfmu 0.7.0's exit-time use-after-free: see exit_guard
-
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
+
+
+def _leave_sys_path(resources):
+    """Take out the entry for ``resources`` that pythonfmu 0.7.0 put first in ``sys.path`` for this instance.
+
+    pythonfmu inserts the resources folder at every instantiation, only to import the FMU's module,
+    which is imported by the time the instance is built; the FMU's packages import their own
+    modules relative to themselves. Left in, ``sys.path`` would grow by one entry per instance
+    for the life of the host. Only an unpacked FMU's folder (it holds pythonfmu's
+    ``slavemodule.txt``) is taken out: when the FMU is built, ``resources`` is the script's folder,
+    which pythonfmu's builder takes out itself.
+    """
+    if resources and resources in sys.path and os.path.isfile(os.path.join(resources, "slavemodule.txt")):
+        sys.path.remove(resources)
 
 
 class ProjectSlave(Fmi2Slave):
@@ -62,6 +75,8 @@ class ProjectSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        exit_guard.install_for_this_host()  # pythonfmu 0.7.0's exit-time use-after-free: see exit_guard
+        _leave_sys_path(self.resources)
         self.values = {}
         self.units = {}
         self.descriptions = {}
