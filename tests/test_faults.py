@@ -237,5 +237,5 @@ def test_wrong_step_reaches_the_user_of_fmpy_simulate(fmu_dir, tmp_path):
                               capture_output=True, text=True, timeout=120, cwd=str(tmp_path))
         lines = [line for line in proc.stderr.splitlines() if "communication step" in line]
         assert lines == [f"[ERROR] SuspensionPreview{kind.title()} 'SuspensionPreview{kind.title()}': do_step(t=0.0 "
-                         f"s): communication step must equal sample_time=0.01 s, got 0.02 s (fmi2Discard)"], \
+                         f"s): communication step must equal sample_time=0.01 s, got 0.02 s (fmi2Fatal)"], \
             proc.stderr[-2000:]

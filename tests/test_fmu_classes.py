@@ -87,9 +87,10 @@ def test_parameters_are_fixed_after_initialization():
         ctrl.set_real([refs["controller.delay"]], [0.1])
 
 
-def test_do_step_failure_is_discard_and_sticks():
+def test_wrong_step_size_raises_and_later_steps_are_refused():
     ctrl, refs = start("controller", {})
-    assert ctrl.do_step(0.0, 0.005) is False
+    with pytest.raises(FmuError, match="communication step must equal"):  # fmi2Fatal through pythonfmu
+        ctrl.do_step(0.0, 0.005)
     assert ctrl.do_step(0.0, 0.01) is False  # refused until reset
     assert any("communication step must equal" in m.msg for m in ctrl.log_queue)
 

@@ -300,7 +300,7 @@ def test_wrong_communication_step_is_refused(fmu_dir):
 
     inst = _controller(fmu_dir)
     try:
-        with pytest.raises(FMICallException, match="status 2"):
+        with pytest.raises(FMICallException, match="status 4"):  # the host's error: pythonfmu 0.7 has no fmi2Error
             inst.slave.doStep(0.0, 0.02)
         assert "communication step must equal sample_time=0.01 s, got 0.02 s" in inst.log_text()
     finally:

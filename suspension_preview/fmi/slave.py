@@ -13,7 +13,12 @@ pythonfmu 0.7.0 hazards this class designs around (each verified on this project
 * The default FMU-state hooks save registered variables only: subclasses save their whole
   state (estimates, buffers, generator states) through ``capture``/``restore``.
 * The FMU's log reaches the host only when the host has turned debug logging on (fmpy's default
-  is off), whatever its status: a refused ``do_step`` is therefore also written to stderr, once.
+  is off), whatever its status: the first refusal of an instance (a bad parameter at
+  initialization, a step size other than the sample time, a step before initialization, a bad
+  value reference) is therefore also written to stderr, as
+  ``[ERROR] <model> '<instance>': <where>: <reason> (<status>)``.
+* A communication step other than the sample time is the host's error: fmi2Fatal (pythonfmu 0.7
+  cannot return fmi2Error), so that a host stops with an error instead of a quiet one-row result.
 * Parameters are validated when the model is built (on leaving initialization mode, or at the
   first output read in it), not in ``__init__``, which also runs at build time.
 
@@ -100,7 +105,7 @@ class ProjectSlave(Fmi2Slave):
             self._declare_computed(Real, name, unit, description, Fmi2Causality.calculatedParameter,
                                    Fmi2Variability.fixed)
         self.sample_time = self.values.get("controller.sample_time", 0.0)
-        self._step_refusal_shown = False
+        self._refusal_shown = False
 
     def _declare_computed(self, kind, name, unit, description, causality, variability):
         self.units[name] = unit
@@ -187,6 +192,7 @@ class ProjectSlave(Fmi2Slave):
 
     def _fatal(self, where, exc):
         text = self._report(where, exc)
+        self._tell_host(text, "fmi2Fatal")
         # pythonfmu 0.7.0 releases these three once on the exception path and again later.
         for obj in (self, type(self), self.log_queue):
             ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
@@ -218,24 +224,28 @@ class ProjectSlave(Fmi2Slave):
                      f"reset it", Fmi2Status.error, "logStatusError")
         elif self._mode != "stepping":
             self._refuse(f"do_step(t={current_time!r} s)", FmuError("do_step before exitInitializationMode"))
-        else:
-            self._refuse(f"do_step(t={current_time!r} s)",
-                         FmuError(f"communication step must equal sample_time={ts!r} s, got {step_size!r} s"))
+        else:  # an error of the host's, not a failure of the model: fmi2Fatal, so that no host goes on quietly
+            self._fatal(f"do_step(t={current_time!r} s)",
+                        FmuError(f"communication step must equal sample_time={ts!r} s, got {step_size!r} s"))
         return False
 
     def _refuse(self, where, exc):
-        """Log a call the host should not have made, and write it to the host's stderr once per instance.
+        """Log a call the host should not have made (fmi2Discard), and write it to the host's stderr."""
+        self._tell_host(self._report(where, exc), "fmi2Discard")
+
+    def _tell_host(self, text, status):
+        """Write the first line of ``text`` to the host's stderr, once per instance, with the status it gets.
 
         pythonfmu 0.7 hands the FMU's log to the host only when the host has turned debug logging on,
-        which ``fmpy simulate`` does not by default: without this line such a refusal (fmi2Discard,
-        after which fmpy stops quietly) would reach nobody.
+        which ``fmpy simulate`` does not by default: without this line a refused initialization (a bare
+        "status 4 (fatal)") or a refused step (fmi2Discard, after which fmpy stops quietly) would
+        reach nobody.
         """
-        text = self._report(where, exc)
-        if self._step_refusal_shown or sys.stderr is None:
+        if self._refusal_shown or sys.stderr is None:
             return
-        self._step_refusal_shown = True
+        self._refusal_shown = True
         try:
-            sys.stderr.write(f"[ERROR] {self.modelName} {self.instance_name!r}: {text} (fmi2Discard)\n")
+            sys.stderr.write(f"[ERROR] {self.modelName} {self.instance_name!r}: {text.splitlines()[0]} ({status})\n")
             sys.stderr.flush()
         except (OSError, ValueError):  # a closed or broken stderr must not turn a refusal into a crash
             pass
