@@ -11,7 +11,8 @@ parameter schema this module writes, per FMU:
   order of the parameter checks, as the Python scenario applies them;
 * ``modelDescription.xml``, with every C file listed in ``<SourceFiles>``;
 
-and builds the FMU: ``sources/`` (every .c/.h), ``binaries/linux64`` (gcc) and, when
+and builds the FMU: ``sources/`` (every .c/.h and a ``CMakeLists.txt`` that rebuilds the binary from any
+folder, :data:`CMAKE_LISTS`), ``binaries/linux64`` (gcc) and, when
 ``x86_64-w64-mingw32-gcc`` is installed (or required), ``binaries/win64``. Nothing in C names a
 parameter's start value or rule: they come from here.
 """
@@ -251,10 +252,58 @@ def _start_text(v):
 
 
 def source_files(fmu):
-    """The file names in ``sources/`` of the native FMU ``fmu`` (the .c files first, as listed)."""
+    """The file names in ``sources/`` of the native FMU ``fmu`` (the .c files first, as listed, then the .h
+    files and ``CMakeLists.txt``)."""
     core = sorted(p.name for p in CORE_DIR.glob("*.[ch]"))
     names = core + list(FRAMEWORK_FILES) + [MODELS[fmu], "fmu_variables.c", "fmu_config.h"] + list(FMI_HEADERS)
-    return sorted(n for n in names if n.endswith(".c")) + sorted(n for n in names if n.endswith(".h"))
+    return (sorted(n for n in names if n.endswith(".c")) + sorted(n for n in names if n.endswith(".h"))
+            + ["CMakeLists.txt"])
+
+
+#: ``sources/CMakeLists.txt`` of a native FMU; {model} is its model identifier.
+CMAKE_LISTS = """\
+# Builds binaries/<platform>/{model}.so|.dll|.dylib of this FMU from the C99 files beside this file,
+# from any folder, with the options of the shipped binaries (C99, -ffp-contract=off: the same rounding)
+# and libm linked (a host that has not loaded libm can load the binary):
+#
+#   unzip {model}.fmu -d {model}
+#   cmake -S {model}/sources -B build -DCMAKE_BUILD_TYPE=Release
+#   cmake --build build --config Release
+#   cmake --install build --config Release --prefix {model}    # into {model}/binaries/<platform>/
+#
+# For another target pass its toolchain (-DCMAKE_TOOLCHAIN_FILE=...) and, when the platform folder
+# is not <os><bits> (linux64, win64, darwin64, linux32, win32), -DFMI_PLATFORM=<folder>.
+cmake_minimum_required(VERSION 3.13)
+project({model} LANGUAGES C)
+
+if(WIN32)
+  set(_fmi_os win)
+elseif(APPLE)
+  set(_fmi_os darwin)
+else()
+  set(_fmi_os linux)
+endif()
+if(CMAKE_SIZEOF_VOID_P EQUAL 8)
+  set(_fmi_bits 64)
+else()
+  set(_fmi_bits 32)
+endif()
+set(FMI_PLATFORM "${{_fmi_os}}${{_fmi_bits}}" CACHE STRING "the folder under binaries/")
+
+file(GLOB _fmu_sources "${{CMAKE_CURRENT_SOURCE_DIR}}/*.c")
+add_library({model} SHARED ${{_fmu_sources}})
+set_target_properties({model} PROPERTIES PREFIX "" C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
+                      C_VISIBILITY_PRESET hidden)
+target_include_directories({model} PRIVATE "${{CMAKE_CURRENT_SOURCE_DIR}}")
+if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options({model} PRIVATE -ffp-contract=off)
+endif()
+if(UNIX)
+  target_link_libraries({model} PRIVATE m)  # log2, exp, sqrt, ...: the binary names libm itself
+endif()
+install(TARGETS {model} LIBRARY DESTINATION "binaries/${{FMI_PLATFORM}}"
+        RUNTIME DESTINATION "binaries/${{FMI_PLATFORM}}")
+"""
 
 
 def model_description(fmu, guid):
@@ -328,6 +377,7 @@ def sources_digest():
     for fmu in MODELS:
         digest.update(config_header(fmu).encode())
         digest.update(variables_source(fmu, "").encode())
+    digest.update(CMAKE_LISTS.encode())
     return digest.hexdigest()
 
 
@@ -347,6 +397,7 @@ def write_sources(fmu, folder, guid):
     for name in FMI_HEADERS:
         shutil.copy2(FRAMEWORK_DIR / "fmi2" / name, folder / name)
     (folder / "fmu_config.h").write_text(config_header(fmu))
+    (folder / "CMakeLists.txt").write_text(CMAKE_LISTS.format(model=INTERFACES[fmu].model_name))
     (folder / "fmu_variables.c").write_text(variables_source(fmu, guid))
 
 
