@@ -16,7 +16,12 @@ pythonfmu 0.7.0 hazards this class designs around (each verified on this project
   instance to balance: here the FMU state is its serialized blob (:func:`encode_state`) and those
   two only pass bytes along, never raising; the blob is checked when it is set.
 * The FMU's log reaches the host only when the host has turned debug logging on (fmpy's default
-  is off), whatever its status: a refused ``do_step`` is therefore also written to stderr, once.
+  is off), whatever its status: the first refusal of an instance (a bad parameter at
+  initialization, a step size other than the sample time, a step before initialization, a bad
+  value reference) is therefore also written to stderr, as
+  ``[ERROR] <model> '<instance>': <where>: <reason> (<status>)``.
+* A communication step other than the sample time is the host's error: fmi2Fatal (pythonfmu 0.7
+  cannot return fmi2Error), so that a host stops with an error instead of a quiet one-row result.
 * Parameters are validated when the model is built (on leaving initialization mode, or at the
   first output read in it), not in ``__init__``, which also runs at build time.
 
@@ -26,6 +31,7 @@ cost is judged against an empty pythonfmu FMU.
 
 import ctypes
 import json
+import os
 import re
 import struct
 import sys
@@ -38,8 +44,6 @@ from pythonfmu.enums import Fmi2Status
 
 from ..errors import FmuError, SuspensionPreviewError
 from . import exit_guard
-
-exit_guard.install_in_python_host()  # pythonfmu 0.7.0's exit-time use-after-free: see exit_guard
 
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
 
@@ -89,6 +93,20 @@ def decode_state(blob, guid):
         raise FmuError(f"the state's body is not JSON: {exc}") from None
 
 
+def _leave_sys_path(resources):
+    """Take out the entry for ``resources`` that pythonfmu 0.7.0 put first in ``sys.path`` for this instance.
+
+    pythonfmu inserts the resources folder at every instantiation, only to import the FMU's module,
+    which is imported by the time the instance is built; the FMU's packages import their own
+    modules relative to themselves. Left in, ``sys.path`` would grow by one entry per instance
+    for the life of the host. Only an unpacked FMU's folder (it holds pythonfmu's
+    ``slavemodule.txt``) is taken out: when the FMU is built, ``resources`` is the script's folder,
+    which pythonfmu's builder takes out itself.
+    """
+    if resources and resources in sys.path and os.path.isfile(os.path.join(resources, "slavemodule.txt")):
+        sys.path.remove(resources)
+
+
 class ProjectSlave(Fmi2Slave):
     """Base of the project's FMUs.
 
@@ -115,6 +133,8 @@ class ProjectSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        exit_guard.install_for_this_host()  # pythonfmu 0.7.0's exit-time use-after-free: see exit_guard
+        _leave_sys_path(self.resources)
         self.values = {}
         self.units = {}
         self.descriptions = {}
@@ -138,7 +158,7 @@ class ProjectSlave(Fmi2Slave):
             self._declare_computed(Real, name, unit, description, Fmi2Causality.calculatedParameter,
                                    Fmi2Variability.fixed)
         self.sample_time = self.values.get("controller.sample_time", 0.0)
-        self._step_refusal_shown = False
+        self._refusal_shown = False
 
     def _declare_computed(self, kind, name, unit, description, causality, variability):
         self.units[name] = unit
@@ -224,13 +244,14 @@ class ProjectSlave(Fmi2Slave):
         self.log(text, Fmi2Status.warning, "logStatusWarning")
 
     def _fatal(self, where, exc, record=True):
-        """Log, then raise through the wrapper (fmi2Fatal) with the instance kept alive; ``record``:
-        the instance is failed from now on (later steps refused)."""
+        """Log, tell the host, then raise through the wrapper (fmi2Fatal) with the instance kept alive;
+        ``record``: the instance is failed from now on (later steps refused)."""
         if record:
             text = self._report(where, exc)
         else:
             text = f"{where}: {exc}"
             self.log(text, Fmi2Status.error, "logStatusError")
+        self._tell_host(text, "fmi2Fatal")
         # pythonfmu 0.7.0 releases these three once on the exception path and again later.
         for obj in (self, type(self), self.log_queue):
             ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
@@ -262,24 +283,28 @@ class ProjectSlave(Fmi2Slave):
                      f"reset it", Fmi2Status.error, "logStatusError")
         elif self._mode != "stepping":
             self._refuse(f"do_step(t={current_time!r} s)", FmuError("do_step before exitInitializationMode"))
-        else:
-            self._refuse(f"do_step(t={current_time!r} s)",
-                         FmuError(f"communication step must equal sample_time={ts!r} s, got {step_size!r} s"))
+        else:  # an error of the host's, not a failure of the model: fmi2Fatal, so that no host goes on quietly
+            self._fatal(f"do_step(t={current_time!r} s)",
+                        FmuError(f"communication step must equal sample_time={ts!r} s, got {step_size!r} s"))
         return False
 
     def _refuse(self, where, exc):
-        """Log a call the host should not have made, and write it to the host's stderr once per instance.
+        """Log a call the host should not have made (fmi2Discard), and write it to the host's stderr."""
+        self._tell_host(self._report(where, exc), "fmi2Discard")
+
+    def _tell_host(self, text, status):
+        """Write the first line of ``text`` to the host's stderr, once per instance, with the status it gets.
 
         pythonfmu 0.7 hands the FMU's log to the host only when the host has turned debug logging on,
-        which ``fmpy simulate`` does not by default: without this line such a refusal (fmi2Discard,
-        after which fmpy stops quietly) would reach nobody.
+        which ``fmpy simulate`` does not by default: without this line a refused initialization (a bare
+        "status 4 (fatal)") or a refused step (fmi2Discard, after which fmpy stops quietly) would
+        reach nobody.
         """
-        text = self._report(where, exc)
-        if self._step_refusal_shown or sys.stderr is None:
+        if self._refusal_shown or sys.stderr is None:
             return
-        self._step_refusal_shown = True
+        self._refusal_shown = True
         try:
-            sys.stderr.write(f"[ERROR] {self.modelName} {self.instance_name!r}: {text} (fmi2Discard)\n")
+            sys.stderr.write(f"[ERROR] {self.modelName} {self.instance_name!r}: {text.splitlines()[0]} ({status})\n")
             sys.stderr.flush()
         except (OSError, ValueError):  # a closed or broken stderr must not turn a refusal into a crash
             pass
