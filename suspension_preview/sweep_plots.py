@@ -9,7 +9,9 @@ Per part (the whole sweep when it has none), over the axes with more than one va
 * more axes: ``curves.png`` against the first axis, one curve per combination of the others (up to
   :data:`MAX_CURVES`).
 
-The passive level is drawn in every curve plot (dashed). Montecarlo curves show the median with
+Axes and colour bars name their quantity and unit; a figure's title names the mode and the part, then
+every headline setting the part holds fixed (:data:`HEADLINE`, and each axis of a single value), with
+its unit. The passive level is drawn in every curve plot (dashed). Montecarlo curves show the median with
 the 5-95 % band shaded. Numeric axes of distinct values are drawn to scale; others (a class, a
 zip group whose first key repeats) at equal spacing, labelled.
 """
@@ -19,10 +21,16 @@ import math
 
 import numpy as np
 
+from .errors import with_unit
 from .plots import DPI, _axis_label, _figure
+from .scenario import PARAMETERS, flatten
 from .signals import PERFORMANCE
 
 MAX_CURVES = 12
+
+#: The settings that say which loop a figure shows: its title names those the part does not vary.
+HEADLINE = ("controller.delay", "plant.delay", "controller.preview", "controller.lookahead", "road.speed",
+            "road.profile", "road.iso_class")
 
 #: mode -> (controlled column, passive column, band columns) of each signal.
 _FIGURES = {
@@ -45,7 +53,7 @@ def plot(out_dir, sweep, table):
             continue
         prefix = f"{part.name}_" if sweep.named_parts else ""
         where = _positions(table, rows, axes)
-        title = f"{sweep.mode}: {part.name}" if part.name else sweep.mode
+        title = figure_title(sweep, part)
         if len(axes) == 2:
             written.append(_heatmap(out_dir / f"{prefix}heatmap.png", sweep.mode, table, rows, axes, where, title))
         families = math.prod(len(a.values) for a in axes[1:])
@@ -79,8 +87,50 @@ def _tick_labels(axis):
     return [", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in p) for p in axis.values]
 
 
+def key_label(key):
+    """``controller.delay (s)``: a scenario key and its unit (none for a dimensionless or text one)."""
+    unit = PARAMETERS[key].unit if key in PARAMETERS else None
+    return f"{key} ({unit})" if unit not in (None, "", "1") else key
+
+
 def _label(axis):
-    return " + ".join(axis.keys)
+    return " + ".join(key_label(k) for k in axis.keys)
+
+
+def _setting(key, value):
+    if isinstance(value, bool):
+        value = "true" if value else "false"
+    elif isinstance(value, (int, float)):
+        value = with_unit(value, PARAMETERS[key].unit if key in PARAMETERS else None)
+    return f"{key} = {value}"
+
+
+def figure_title(sweep, part):
+    """The mode and the part, then what the part holds fixed: each axis of one value, and each setting of
+    :data:`HEADLINE` that no axis varies, as ``key = value unit`` (``plant.delay`` only when it is set,
+    ``controller.lookahead`` only when false, ``road.iso_class`` only for a random road)."""
+    head = f"{sweep.mode}: {part.name}" if part.name else sweep.mode
+    varied = {k for a in part.axes if len(a.values) > 1 for k in a.keys}
+    held = {k: v for a in part.axes if len(a.values) == 1 for k, v in zip(a.keys, a.values[0])}
+    base = flatten(sweep.base)
+    for key in HEADLINE:
+        if key in varied or key in held or key not in base:
+            continue
+        value = base[key]
+        if value is None or value is True or (key == "road.iso_class" and base.get("road.profile") != "random"):
+            continue  # unset, the default look-ahead sensor, or a class that no random road uses
+        held[key] = value
+    if not held:
+        return head
+    settings = [_setting(k, v) for k, v in held.items()]
+    lines, line = [], head + " |"
+    for text in settings:  # wrapped so that a long list stays inside the figure
+        if len(line) + len(text) > 95:
+            lines.append(line)
+            line = ""
+        line = f"{line} {text}," if line else f"{text},"
+    lines.append(line.rstrip(","))
+    return "\n".join(lines)
 
 
 def _values(table, name, rows):
@@ -101,7 +151,7 @@ def _curves(path, mode, table, rows, axes, where, title):
             if not mine:
                 continue
             xs = x[[where[r][0] for r in mine]]
-            name = ", ".join(f"{k} = {v}" for a, i in zip(others, family) for k, v in zip(a.keys, a.values[i]))
+            name = ", ".join(_setting(k, v) for a, i in zip(others, family) for k, v in zip(a.keys, a.values[i]))
             color = f"C{n % 10}"
             ax.plot(xs, _values(table, column, mine), "-o", ms=3, color=color, label=name or None)
             if band is not None:
@@ -122,8 +172,8 @@ def _curves(path, mode, table, rows, axes, where, title):
         ax.set_xlabel(_label(x_axis))
     if panels[0, 0].get_legend_handles_labels()[0]:
         panels[0, 0].legend(fontsize=7, loc="best")
-    fig.suptitle(title)
-    _save(fig, path)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path, top=0.92 - 0.03 * title.count("\n"))
     return path
 
 
@@ -160,6 +210,6 @@ def _heatmap(path, mode, table, rows, axes, where, title):
             setter(positions, ticks[::step], fontsize=7)
         ax.set_xlabel(_label(xa))
         ax.set_ylabel(_label(ya))
-    fig.suptitle(title)
-    _save(fig, path, wspace=0.35, hspace=0.3)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path, wspace=0.35, hspace=0.3, top=0.92 - 0.03 * title.count("\n"))
     return path
