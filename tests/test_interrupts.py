@@ -48,8 +48,9 @@ def _run(args, prelude="", timeout=300, **popen):
 
 # --- start-up ---------------------------------------------------------------------------------------
 
-#: A design that takes seconds (a preview of 1 s in steps of 5 ms): every moment below falls inside the command.
-SLOW_DESIGN = "[controller]\npreview = 1.0\nsample_time = 0.005\n"
+#: A design that takes seconds (a preview of 3 s in steps of 5 ms: the analysis of eq. 52 is of size 1230, and
+#: takes about 5 s where the structured design takes milliseconds): every moment below falls inside the command.
+SLOW_DESIGN = "[controller]\npreview = 3.0\nsample_time = 0.005\n"
 
 #: The child prints this once the package is imported, just before the console script calls its function;
 #: the moments count from it. Before, the interpreter starts and imports the package (a millisecond: its
