@@ -5,6 +5,9 @@ from threadpoolctl import threadpool_limits
 
 from suspension_preview.scenario import Scenario
 
+# The plain functions live in helpers.py; these names stay importable from conftest as well.
+from helpers import assert_metrics_agree, signal_in_exchange, with_steps, without_lookahead  # noqa: F401
+
 
 @pytest.fixture(autouse=True, scope="session")
 def one_blas_thread():
@@ -39,36 +42,6 @@ def paper():
     return Scenario()
 
 
-def _leaves(d, prefix=""):
-    for k, v in d.items():
-        if isinstance(v, dict):
-            yield from _leaves(v, f"{prefix}{k}.")
-        else:
-            yield f"{prefix}{k}", v
-
-
-def assert_metrics_agree(streamed, batch, rel, where=""):
-    """Two nested dicts of metrics hold the same keys, floats within ``rel`` relative, the rest equal."""
-    streamed, batch = dict(_leaves(streamed)), dict(_leaves(batch))
-    assert streamed.keys() == batch.keys()
-    for key, value in batch.items():
-        if isinstance(value, float):
-            assert streamed[key] == pytest.approx(value, rel=rel), f"{where}{key}"
-        else:
-            assert streamed[key] == value, f"{where}{key}"
-
-
-def with_steps(scenario, delay_steps, preview_steps):
-    """The scenario with the design's delay and preview given in samples."""
-    ts = scenario.controller.sample_time
-    return scenario.replace({"controller.delay": delay_steps * ts, "controller.preview": preview_steps * ts})
-
-
-def without_lookahead(scenario, delay_steps):
-    """The scenario's controller without a look-ahead sensor (preview 0), its delay in samples."""
-    return with_steps(scenario, delay_steps, 0).replace({"controller.lookahead": False})
-
-
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """The three FMUs, built once per test session (and validated by the build)."""
@@ -91,18 +64,53 @@ def native_dir(tmp_path_factory):
     return out
 
 
-def signal_in_exchange(monkeypatch, signum, at):
-    """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way)."""
+@pytest.fixture(scope="session")
+def unzipped(native_dir, tmp_path_factory):
+    """FMU name -> (folder of the extracted native FMU, model description)."""
+    import zipfile
+
+    from fmpy import read_model_description
+
+    from suspension_preview.fmi import native
+
+    out = {}
+    for name, path in native.native_paths(native_dir).items():
+        folder = tmp_path_factory.mktemp(f"unzipped_{name}")
+        with zipfile.ZipFile(path) as z:
+            z.extractall(folder)
+        out[name] = (folder, read_model_description(str(path)))
+    return out
+
+
+@pytest.fixture(scope="session")
+def host(tmp_path_factory):
+    """The C host (tests/native_host/host.c) for Linux (gcc)."""
+    from helpers import compile_host
+
+    return compile_host("gcc", tmp_path_factory.mktemp("host") / "host", ("-ldl",))
+
+
+@pytest.fixture(scope="module")
+def ecos(tmp_path_factory):
+    """The ecos and proxyfmu programs of the ecospy wheel, made executable, and the environment they need."""
     import os
+    import shutil
+    import stat
+    import sys
+    import sysconfig
+    from importlib.util import find_spec
+    from pathlib import Path
 
-    import suspension_preview.fmi.master as master
-
-    real, calls = master.Master._exchange, []
-
-    def exchange(self):
-        calls.append(None)
-        if len(calls) == at + 1:  # call 0 is the initial exchange, call k that of step k
-            os.kill(os.getpid(), signum)
-        return real(self)
-
-    monkeypatch.setattr(master.Master, "_exchange", exchange)
+    if find_spec("ecospy") is None:
+        pytest.skip("ecospy is not installed")
+    binaries = Path(find_spec("ecospy").origin).parent / "binaries"
+    folder = tmp_path_factory.mktemp("ecos")
+    for program in ("ecos", "proxyfmu"):  # the wheel ships them without the executable bit
+        shutil.copy(binaries / program, folder / program)
+        (folder / program).chmod((folder / program).stat().st_mode | stat.S_IXUSR)
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+    tbb = Path(sys.prefix) / "lib"  # libtbb.so.12, from the tbb wheel
+    env = {**os.environ, "LD_PRELOAD": str(libpython),
+           "LD_LIBRARY_PATH": os.pathsep.join(filter(None, [str(tbb), os.environ.get("LD_LIBRARY_PATH")])),
+           "PYTHONPATH": sysconfig.get_paths()["purelib"]}  # numpy and scipy for the FMUs' Python
+    return folder / "ecos", env

@@ -23,8 +23,6 @@ from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.ssp import write_loop
 from suspension_preview.scenario import paper_bump
 
-from test_native_fmus import host  # noqa: F401  (the C host, a session fixture)
-from test_ssp import ecos  # noqa: F401  (the ecos program and its environment)
 
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
 STEPS = 50
@@ -51,7 +49,7 @@ def controller_plan(fmu_dir, tmp_path_factory):
             f"log controller {command.valueReference}", f"run {STEPS} 0.01", "free"]
 
 
-def _runs(host, plan, env, tmp_path, count):  # noqa: F811
+def _runs(host, plan, env, tmp_path, count):
     """Run the host ``count`` times on ``plan``: each run's (exit code, rows, status lines, stdout + stderr)."""
     path = tmp_path / "plan.txt"
     path.write_text("\n".join(plan) + "\n")
@@ -75,20 +73,21 @@ def _assert_clean(results):
         assert np.array_equal(rows, first)
 
 
-def test_c_host_exits_cleanly_after_unloading_a_pythonfmu_fmu(host, controller_plan, embedding_env, tmp_path):  # noqa: F811
+def test_c_host_exits_cleanly_after_unloading_a_pythonfmu_fmu(host, controller_plan, embedding_env, tmp_path):
     """Two runs of the pythonfmu controller in the C host (instantiate, 50 steps, free, dlclose, exit) exit 0
     with the same rows."""
     _assert_clean(_runs(host, controller_plan, embedding_env, tmp_path, 2))
 
 
 @pytest.mark.stress
-def test_c_host_exits_cleanly_20_of_20_runs(host, controller_plan, embedding_env, tmp_path):  # noqa: F811
+def test_c_host_exits_cleanly_20_of_20_runs(host, controller_plan, embedding_env, tmp_path):
     """20 of 20 runs exit 0 with identical rows and no heap-corruption message."""
     _assert_clean(_runs(host, controller_plan, embedding_env, tmp_path, 20))
 
 
 @pytest.mark.stress
-def test_ecos_in_process_exits_cleanly_20_times(fmu_dir, ecos, tmp_path):  # noqa: F811
+@pytest.mark.external
+def test_ecos_in_process_exits_cleanly_20_times(fmu_dir, ecos, tmp_path):
     """ecos (a C++ host) runs the SSP with the three pythonfmu FMUs in its own process 20 times: 20 exits 0
     (before the guard, about 1 in 5 aborted after writing its CSV)."""
     program, env = ecos

@@ -11,7 +11,7 @@ from suspension_preview.plant import QuarterCarPlant
 from suspension_preview.road import MeasuredRoad, ProfileEndError, RoadWithLookahead
 from suspension_preview.simulate import SIGNALS, simulate
 
-from conftest import with_steps, without_lookahead
+from helpers import with_steps, without_lookahead
 
 
 def step_components(scenario, steps, plant_delay=None):

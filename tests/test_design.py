@@ -10,7 +10,7 @@ import control
 from suspension_preview.analysis import analyze
 from suspension_preview.lqg import design, design_lqg
 
-from conftest import with_steps, without_lookahead
+from helpers import with_steps, without_lookahead
 
 
 def test_l0_np0_gains_match_python_control(paper):

@@ -14,22 +14,12 @@ from fmpy.fmi1 import FMICallException
 from suspension_preview import Scenario, design
 from suspension_preview.controller import CHANNELS, PreviewController, predict_step
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.fmi.master import FmuInstance
 
-from test_fmu_classes import start
+from helpers import initialized, start
 
 TS = 0.01
 LIMITS = Scenario().controller.measurement_range.limits  # the defaults, in the order of CHANNELS
 BIGGEST = sys.float_info.max
-
-
-def _initialized(fmu_dir, kind, name, params=None):
-    inst = FmuInstance(fmu_paths(fmu_dir)[kind], name)
-    inst.slave.setupExperiment(startTime=0.0)
-    inst.slave.enterInitializationMode()
-    inst.set(params or {})
-    inst.slave.exitInitializationMode()
-    return inst
 
 
 def _garbage(rng, channel):
@@ -76,7 +66,7 @@ def test_fuzzed_controller_fmu_stays_finite_and_recovers(fmu_dir):
     bad = ~(np.abs(readings) <= LIMITS)
     assert bad.sum() > 20_000 and np.isnan(readings).any() and np.isinf(readings).any()
 
-    inst = _initialized(fmu_dir, "controller", "fuzzed")
+    inst = initialized(fmu_paths(fmu_dir)["controller"], name="fuzzed")
     twin = PreviewController(design(Scenario()))
     try:
         assert inst.slave.getReal([inst.vr("performance_index")])[0] == twin.design.performance_index
@@ -157,8 +147,8 @@ def test_a_diverged_estimate_is_discard_until_reset(request, family):
     """A range as wide as floating point lets 1.7e308 in: the estimate overflows, doStep says Discard with the
     reason, the command shown stays finite, and only fmi2Reset brings the instance back (both families)."""
     wide = {"controller.measurement_range.suspension_travel": 1.7e308}
-    inst = _initialized(request.getfixturevalue("fmu_dir" if family == "python" else "native_dir"), "controller",
-                        "wide", wide)
+    folder = request.getfixturevalue("fmu_dir" if family == "python" else "native_dir")
+    inst = initialized(fmu_paths(folder)["controller"], wide, "wide")
     try:
         travel, out = inst.vr("measured_suspension_travel"), [inst.vr("control_command")]
         statuses = []
@@ -188,7 +178,7 @@ def test_a_diverged_estimate_is_discard_until_reset(request, family):
 
 def test_performance_index_is_the_designs_after_initialization(fmu_dir):
     params = {"controller.delay": 0.1, "controller.preview": 0.2}
-    inst = _initialized(fmu_dir, "controller", "j", params)
+    inst = initialized(fmu_paths(fmu_dir)["controller"], params, "j")
     try:
         variable = inst.variables["performance_index"]
         assert (variable.causality, variable.variability, variable.unit) == ("calculatedParameter", "fixed", "1")

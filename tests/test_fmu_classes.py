@@ -1,38 +1,16 @@
 """The FMU classes instantiated directly in Python (no FMI binary), against the core components."""
 
-import importlib.util
 import math
 
 import numpy as np
 import pytest
 
 from suspension_preview import design
-from suspension_preview.fmi.build import FMUS, source_dir
 from suspension_preview.fmi.slave import FmuError
 from suspension_preview.fmi.parameters import start_values
 from suspension_preview.simulate import SIGNALS, simulate
 
-from conftest import with_steps
-
-
-def load(name):
-    script, cls = FMUS[name]
-    spec = importlib.util.spec_from_file_location(f"direct_{name}", source_dir() / script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return getattr(module, cls)
-
-
-def start(name, values, instance="t"):
-    slave = load(name)(instance_name=instance)
-    refs = {v.name: vr for vr, v in slave.vars.items()}
-    slave.enter_initialization_mode()
-    for key, value in values.items():
-        setter = {float: slave.set_real, int: slave.set_integer, str: slave.set_string,
-                  bool: slave.set_boolean}[type(value)]
-        setter([refs[key]], [value])
-    slave.exit_initialization_mode()
-    return slave, refs
+from helpers import load, start, with_steps
 
 
 def test_direct_classes_equal_the_simulator(paper):

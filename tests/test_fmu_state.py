@@ -23,7 +23,7 @@ from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.slave import STATE_MAGIC, decode_state, encode_state
 from suspension_preview.noise import check_generator_state, generator
 
-from test_fmu_classes import start
+from helpers import start
 
 
 def edited(blob, edit):
@@ -103,14 +103,14 @@ _HOST = textwrap.dedent("""
     from fmpy.fmi1 import FMICallException
     sys.path.insert(0, sys.argv[2])
     from test_fmu_state import CASES, edited
-    from test_native_fmus import _initialized as up, _outputs
+    from helpers import initialized as up, outputs
 
     def step(inst, k, rng):
         names = [v.name for v in inst.md.modelVariables if v.causality == "input"]
         if names:
             inst.slave.setReal([inst.vr(n) for n in names], list(rng.standard_normal(len(names))))
         inst.slave.doStep(k * 0.01, 0.01)
-        return _outputs(inst)
+        return outputs(inst)
 
     paths = json.loads(sys.argv[1])
     out = []

@@ -22,7 +22,7 @@ from suspension_preview.fmi.parameters import start_values
 from suspension_preview.fmi.system import cosimulate
 from suspension_preview.simulate import SIGNALS
 
-from conftest import with_steps
+from helpers import BAD_PARAMETERS, BAD_PARAMETERS_HOST, initialized, with_steps
 
 
 @pytest.mark.parametrize("name", ["controller", "plant", "road"])
@@ -90,58 +90,14 @@ def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
 
 # --- bad parameters: in a subprocess, whose exit code shows that the host survived --------------
 
-BAD = [
-    ("plant", {"vehicle.sprung_mass": -250.0}, "vehicle.sprung_mass must be >= 10 kg, got -250 kg"),
-    ("plant", {"plant.delay": 0.055}, "plant.delay must be a whole number of samples of sample_time=0.01 s"),
-    ("plant", {"noise.body_acceleration": 0.0}, "noise.body_acceleration must be >= 1e-12 m2/s3, got 0 m2/s3"),
-    ("controller", {"controller.delay": 0.033}, "controller.delay must be a whole number of samples"),
-    ("controller", {"controller.weights.control_force": 0.0}, "controller.weights.control_force must be >= 1e-12 1/N2, got 0 1/N2"),
-    ("controller", {"vehicle.tire_stiffness": -1.0}, "vehicle.tire_stiffness must be >= 10000 N/m, got -1 N/m"),
-    ("road", {"road.iso_class": "Q"}, "road.iso_class must be one of A-H, got 'Q'"),
-    ("road", {"road.profile": "file", "road.path": "/no/such/profile.csv"}, "road.path must name an existing file"),
-    ("road", {"controller.preview": -0.1}, "controller.preview must be >= 0 s, got -0.1 s"),
-    ("road", {"road.profile": "bump", "road.bump_height": 1e300}, "road.bump_height must be <= 1 m, got 1e+300 m"),
-    ("controller", {"controller.measurement_range.preview": 0.0},
-     "controller.measurement_range.preview must be > 0 m/s, got 0 m/s"),
-    ("controller", {"controller.lookahead": False},
-     "controller.preview must be 0 when controller.lookahead = false (no look-ahead sensor), got 0.3 s"),
-]
-
-_HOST = textwrap.dedent("""
-    import json, sys
-    from fmpy.fmi1 import FMICallException
-    from suspension_preview.fmi.master import FmuInstance
-    cases = json.loads(sys.argv[1])
-    out = []
-    for path, values in cases:
-        inst = FmuInstance(path, "bad")
-        inst.slave.setupExperiment(startTime=0.0)
-        inst.slave.enterInitializationMode()
-        inst.set(values)
-        try:
-            inst.slave.exitInitializationMode()
-            status = "OK"
-        except FMICallException as exc:
-            status = exc.status
-        try:
-            inst.slave.doStep(0.0, 0.01)  # a later call on the failed instance must not crash
-            later = "OK"
-        except FMICallException as exc:
-            later = exc.status
-        out.append([status, later, inst.log_text()])
-        inst.free()
-    print(json.dumps(out))
-""")
-
-
 def test_bad_parameters_fail_initialization_and_the_host_survives(fmu_dir):
     paths = fmu_paths(fmu_dir)
-    cases = [[str(paths[name]), values] for name, values, _ in BAD]
-    proc = subprocess.run([sys.executable, "-c", _HOST, json.dumps(cases)], capture_output=True, text=True,
+    cases = [[str(paths[name]), values] for name, values, _ in BAD_PARAMETERS]
+    proc = subprocess.run([sys.executable, "-c", BAD_PARAMETERS_HOST, json.dumps(cases)], capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     results = json.loads(proc.stdout.strip().splitlines()[-1])
-    for (name, values, message), (status, later, log) in zip(BAD, results):
+    for (name, values, message), (status, later, log) in zip(BAD_PARAMETERS, results):
         assert status == 4, (name, values)  # fmi2Fatal: pythonfmu 0.7 cannot return fmi2Error
         assert later == 2, (name, values)   # a later doStep is refused with fmi2Discard
         assert message in log, (name, values, log)
@@ -149,17 +105,8 @@ def test_bad_parameters_fail_initialization_and_the_host_survives(fmu_dir):
 
 # --- runtime behaviour through fmpy ----------------------------------------------------------------
 
-def _initialized(fmu_dir, kind, name, params):
-    inst = FmuInstance(fmu_paths(fmu_dir)[kind], name)
-    inst.slave.setupExperiment(startTime=0.0)
-    inst.slave.enterInitializationMode()
-    inst.set(params)
-    inst.slave.exitInitializationMode()
-    return inst
-
-
 def _controller(fmu_dir, name="c", params=None):
-    return _initialized(fmu_dir, "controller", name, params or {})
+    return initialized(fmu_paths(fmu_dir)["controller"], params, name)
 
 
 def _drive(inst, inputs):
@@ -244,7 +191,7 @@ def test_state_save_step_restore_step_is_bit_identical(fmu_dir):
 def test_plant_and_road_state_round_trip(paper, fmu_dir):
     params = start_values(paper)
     for name in ("plant", "road"):
-        inst = _initialized(fmu_dir, name, name, params[name])
+        inst = initialized(fmu_paths(fmu_dir)[name], params[name], name)
         try:
             outs = [inst.vr(v.name) for v in inst.md.modelVariables if v.causality == "output"]
 
@@ -343,15 +290,15 @@ def test_plant_and_road_instances_are_independent(paper, fmu_dir, kind, other):
         return inst.slave.getReal([inst.vr(v.name) for v in inst.md.modelVariables
                                    if v.causality == "output" and v.type == "Real"])
 
-    a = _initialized(fmu_dir, kind, "a", params)
-    b = _initialized(fmu_dir, kind, "b", {**params, **other})
+    a = initialized(fmu_paths(fmu_dir)[kind], params, "a")
+    b = initialized(fmu_paths(fmu_dir)[kind], {**params, **other}, "b")
     try:
         together = [(outputs(a, k), outputs(b, k)) for k in range(20)]
     finally:
         a.free()
         b.free()
     for which, values in ((0, params), (1, {**params, **other})):
-        alone = _initialized(fmu_dir, kind, "alone", values)
+        alone = initialized(fmu_paths(fmu_dir)[kind], values, "alone")
         try:
             assert [outputs(alone, k) for k in range(20)] == [pair[which] for pair in together]
         finally:

@@ -22,6 +22,8 @@ import pytest
 
 from suspension_preview.resultset import check
 
+from helpers import wait_for
+
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = sys.executable
 
@@ -201,13 +203,6 @@ def _spawn(*args):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def _wait_for(condition, what, timeout=120.0):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)
-
-
 def test_a_lost_scheduler_ends_the_sweep_in_one_line_exit_1(tmp_path):
     """The scheduler killed once the first task is stored: exit 1 (incomplete), one line naming the lost
     scheduler, the finished cells kept and named in sweep.json."""
@@ -215,13 +210,13 @@ def test_a_lost_scheduler_ends_the_sweep_in_one_line_exit_1(tmp_path):
     processes = [_spawn("distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                         "--scheduler-file", str(scheduler_file))]
     try:
-        _wait_for(scheduler_file.exists, "the scheduler")
+        wait_for(scheduler_file.exists, "the scheduler")
         address = json.loads(scheduler_file.read_text())["address"]
         processes.append(_spawn("distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny",
                                 "--no-dashboard", "--host", "127.0.0.1", "--death-timeout", "10"))
         path, out = _sweep_file(tmp_path, cells=12), tmp_path / "out"
         sweep = _start(["sweep", path, "--out", out, "--scheduler", address, "--no-plots"])
-        _wait_for(lambda: list((out / "cells").glob("*.json")) or sweep.poll() is not None, "the first task")
+        wait_for(lambda: list((out / "cells").glob("*.json")) or sweep.poll() is not None, "the first task")
         processes[0].kill()
         _, err = sweep.communicate(timeout=300)
     finally:

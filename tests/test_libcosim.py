@@ -16,64 +16,10 @@ from suspension_preview import design, simulate
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.parameters import start_values
 
-from conftest import with_steps
+from helpers import LIBCOSIM_SIGNALS, run_libcosim, with_steps
 
+pytestmark = pytest.mark.external
 libcosim = pytest.importorskip("libcosimpy.CosimExecution")
-
-SIGNALS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force", "control_command",
-           "measured_body_acceleration", "preview_measurement", "road_rate")
-
-
-def run_libcosim(paths, parameters, steps, step_ns=10_000_000):
-    from fmpy import read_model_description
-    from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    log_output_level(CosimLogLevel.WARNING)
-    execution = CosimExecution.from_step_size(step_size=step_ns)
-    index, variables = {}, {}
-    for name, path in paths.items():
-        index[name] = execution.add_local_slave(CosimLocalSlave(fmu_path=str(path), instance_name=name))
-        assert index[name] >= 0
-        variables[name] = {v.name: v for v in read_model_description(str(path)).modelVariables}
-    # Connections by equal names: every input from the output of the same name.
-    owner = {v: n for n, vs in variables.items() for v, var in vs.items() if var.causality == "output"}
-    for name, vs in variables.items():
-        for var in vs.values():
-            if var.causality == "input":
-                src = owner[var.name]
-                assert execution.connect_real_variables(index[src], variables[src][var.name].valueReference,
-                                                        index[name], var.valueReference) == 0
-    for name, values in parameters.items():
-        for key, value in values.items():
-            vr = variables[name][key].valueReference
-            if isinstance(value, str):
-                ok = execution.string_initial_value(index[name], vr, value)
-            elif isinstance(value, bool):
-                ok = execution.boolean_initial_value(index[name], vr, value)
-            elif isinstance(value, int):
-                ok = execution.integer_initial_value(index[name], vr, value)
-            else:
-                ok = execution.real_initial_value(index[name], vr, float(value))
-            assert ok, (name, key)
-    series = CosimObserver.create_time_series()
-    execution.add_observer(series)
-    for signal in SIGNALS:
-        src = owner[signal]
-        assert series.start_time_series(index[src], variables[src][signal].valueReference, CosimVariableType.REAL)
-    assert execution.step(steps)
-    out = {}
-    for signal in SIGNALS:
-        src = owner[signal]
-        # libcosimpy 0.0.6 drops the last sample of a read that starts at step 0: read from step 1.
-        _, step_numbers, values = series.time_series_real_samples(index[src], variables[src][signal].valueReference,
-                                                                  from_step=1, sample_count=steps)
-        out[signal] = (np.asarray(step_numbers), np.asarray(values))
-    return out
-
 
 @pytest.mark.parametrize("l, Np, lookahead", [(5, 30, True), (30, 10, True), (5, 0, False)])
 def test_libcosim_equals_the_core(paper, fmu_dir, l, Np, lookahead):
@@ -82,7 +28,7 @@ def test_libcosim_equals_the_core(paper, fmu_dir, l, Np, lookahead):
     params["road"].pop("road.path")  # an empty string: the start value already
     out = run_libcosim(fmu_paths(fmu_dir), params, sc.steps)
     ref = simulate(design(sc), steps=sc.steps + 1)
-    for signal in SIGNALS:
+    for signal in LIBCOSIM_SIGNALS:
         steps, values = out[signal]
         assert steps.size >= sc.steps - 1
         expected = ref[signal][0][steps]  # sample of step s is the value at t_s

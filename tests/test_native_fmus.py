@@ -31,116 +31,11 @@ from suspension_preview.lqg import design
 from suspension_preview.road import MeasuredRoad
 from suspension_preview.scenario import Scenario, paper_bump
 
-from test_fmus import BAD
+from helpers import (BAD_PARAMETERS, IN_CI, LIBCOSIM_SIGNALS, LOGGED, compile_host, initialized, loop_plan,
+                     need, outputs, plan_text, run_host, run_libcosim, scenario_10s)
 
 ROOT = Path(__file__).resolve().parents[1]
-HOST_SOURCE = Path(__file__).resolve().parent / "native_host" / "host.c"
 CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
-IN_CI = os.environ.get("CI") == "1"
-
-
-def need(*tools):
-    """Skip (or, under CI, fail) unless every tool is on PATH."""
-    missing = [t for t in tools if shutil.which(t) is None]
-    if missing:
-        reason = f"needs {', '.join(missing)} (Debian: gcc-mingw-w64-x86-64, wine64, valgrind, cmake)"
-        if IN_CI:
-            pytest.fail(f"CI: {reason}")
-        pytest.skip(reason)
-
-
-# --- session fixtures ---------------------------------------------------------------------------------
-
-@pytest.fixture(scope="session")
-def unzipped(native_dir, tmp_path_factory):
-    """FMU name -> (folder of the extracted FMU, model description)."""
-    out = {}
-    for name, path in native.native_paths(native_dir).items():
-        folder = tmp_path_factory.mktemp(f"unzipped_{name}")
-        with zipfile.ZipFile(path) as z:
-            z.extractall(folder)
-        out[name] = (folder, read_model_description(str(path)))
-    return out
-
-
-def _compile_host(compiler, out, extra=()):
-    cmd = [compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-D_POSIX_C_SOURCE=200809L",
-           "-I", str(ROOT / "native" / "fmi" / "fmi2"), str(HOST_SOURCE), "-o", str(out), *extra]
-    result = subprocess.run(cmd, capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
-    return out
-
-
-@pytest.fixture(scope="session")
-def host(tmp_path_factory):
-    """The C host for Linux (gcc)."""
-    return _compile_host("gcc", tmp_path_factory.mktemp("host") / "host", ("-ldl",))
-
-
-# --- plans for the C host -------------------------------------------------------------------------------
-
-def _literal(value):
-    if isinstance(value, bool):
-        return "B", str(int(value))
-    if isinstance(value, int):
-        return "I", str(value)
-    if isinstance(value, str):
-        return "S", value
-    return "R", repr(float(value))
-
-
-def plan_text(unzipped, parameters, log, platform="linux64", windows_paths=False, names=("road", "controller",
-                                                                                          "plant")):
-    """A plan that loads ``names``, sets ``parameters`` ({fmu: {key: value}}), wires equal names in
-    the order road -> controller -> plant -> controller, and logs ``log`` ([(fmu, variable)])."""
-    lines = []
-    variables = {n: {v.name: v for v in unzipped[n][1].modelVariables} for n in names}
-    for name in names:
-        folder, md = unzipped[name]
-        suffix = native.PLATFORMS[platform][2]
-        binary = folder / "binaries" / platform / (md.coSimulation.modelIdentifier + suffix)
-        resources = (folder / "resources").as_uri()
-        if windows_paths:
-            binary = "Z:" + str(binary).replace("/", "\\")
-            resources = "file:///Z:" + (folder / "resources").as_posix()
-        lines.append(f"fmu {name} {binary} {md.guid} {resources}")
-    for name in names:
-        for key, value in parameters.get(name, {}).items():
-            kind, text = _literal(value)
-            lines.append(f"param {name} {kind} {variables[name][key].valueReference} {text}")
-    lines.append("init")
-    order = [("road", "controller"), ("road", "plant"), ("controller", "plant"), ("plant", "controller")]
-    for source, target in order:
-        if source in names and target in names:
-            for v in variables[target].values():
-                out = variables[source].get(v.name)
-                if v.causality == "input" and out is not None and out.causality == "output":
-                    lines.append(f"connect {source} {out.valueReference} {target} {v.valueReference}")
-    for name, key in log:
-        lines.append(f"log {name} {variables[name][key].valueReference}")
-    return lines
-
-
-def run_host(command, plan_lines, tmp_path, timeout=300):
-    """Run a host on a plan; returns (exit code, rows array, status lines, log lines, stdout)."""
-    plan = tmp_path / f"plan_{abs(hash(tuple(plan_lines)))}.txt"
-    plan.write_text("\n".join(plan_lines) + "\n")
-    proc = subprocess.run([*command, str(plan)], capture_output=True, text=True, timeout=timeout)
-    lines = proc.stdout.splitlines()
-    rows = np.array([[float(x) for x in line.split()[1:]] for line in lines if line.startswith("row ")])
-    statuses = [line.split()[1:] for line in lines if line.startswith("status ")]
-    logs = [line for line in lines if line.startswith("log ")]
-    return proc.returncode, rows, statuses, logs, proc.stdout + proc.stderr
-
-
-LOGGED = [("controller", "control_command"), ("plant", "body_acceleration"), ("plant", "suspension_travel"),
-          ("plant", "measured_body_acceleration"), ("road", "road_height"), ("road", "preview_measurement")]
-
-
-def loop_plan(unzipped, scenario, steps, **kwargs):
-    params = start_values(scenario)
-    return plan_text(unzipped, params, LOGGED, **kwargs) + [f"run {steps} {scenario.controller.sample_time!r}",
-                                                            "free"]
 
 
 # --- interface --------------------------------------------------------------------------------------------
@@ -302,15 +197,11 @@ def test_measured_road_from_resources_equals_the_python_profile(unzipped, host, 
 
 # --- a Python-free loop ------------------------------------------------------------------------------------
 
-def _scenario_10s():
-    return Scenario().replace({"controller.delay": 0.05, "controller.preview": 0.3, "simulation.duration": 10.0})
-
-
 def test_c_host_runs_the_loop_without_python_20_times(unzipped, host, native_dir, tmp_path):
     """20 runs of 10 s in a C host exit 0 with identical rows and no libpython mapped; stepping
     neither allocates nor logs; the rows equal the project's fmpy master on the same native FMUs
     to 1e-12."""
-    scenario = _scenario_10s()
+    scenario = scenario_10s()
     lines = loop_plan(unzipped, scenario, scenario.steps)
     first = None
     for _ in range(20):
@@ -333,11 +224,12 @@ def test_c_host_runs_the_loop_without_python_20_times(unzipped, host, native_dir
     assert np.std(first[:, 1]) > 10.0
 
 
+@pytest.mark.external
 def test_c_host_under_valgrind_is_clean(unzipped, host, tmp_path):
     """A 10 s loop, a bad parameter set and a fresh good instance under valgrind: no invalid read
     or write, nothing definitely lost."""
     need("valgrind")
-    scenario = _scenario_10s()
+    scenario = scenario_10s()
     bad = plan_text(unzipped, {"plant": {"vehicle.sprung_mass": -250.0}}, [], names=("plant",)) + ["free"]
     lines = bad + loop_plan(unzipped, scenario, scenario.steps)
     code, rows, statuses, logs, out = run_host(
@@ -348,12 +240,13 @@ def test_c_host_under_valgrind_is_clean(unzipped, host, tmp_path):
     assert ["exit", "plant", "3"] in statuses and ["run", "all", "0"] in statuses
 
 
+@pytest.mark.external
 def test_win64_under_wine_equals_linux64(unzipped, host, tmp_path):
     """The win64 binaries in the same host built for win64, under wine: exit 0 and rows equal to
     linux64's to 1e-12."""
     need("x86_64-w64-mingw32-gcc", "wine")
-    exe = _compile_host("x86_64-w64-mingw32-gcc", tmp_path / "host.exe", ("-static",))
-    scenario = _scenario_10s()
+    exe = compile_host("x86_64-w64-mingw32-gcc", tmp_path / "host.exe", ("-static",))
+    scenario = scenario_10s()
     code, linux, _, _, out = run_host([str(host)], loop_plan(unzipped, scenario, scenario.steps), tmp_path)
     assert code == 0, out
     env = {**os.environ, "WINEDEBUG": "-all"}
@@ -385,6 +278,7 @@ def test_fmpy_validate_and_fmutool_check_find_no_problem(native_dir):
         assert "ERROR" not in out and "WARNING" not in out, out
 
 
+@pytest.mark.external
 def test_fmpy_compiles_sources_into_a_binary_that_runs_the_loop(unzipped, native_dir, tmp_path):
     """fmpy.build.build_platform_binary on the controller's sources/ (CMake, the C99 files of
     <SourceFiles>) gives a binary that runs the 10 s loop under the fmpy master with the prebuilt
@@ -407,7 +301,7 @@ def test_fmpy_compiles_sources_into_a_binary_that_runs_the_loop(unzipped, native
 
     # The controller (the whole design in C); the plant and road list the same core and framework.
     rebuilt = {**native.native_paths(native_dir), "controller": rebuild("controller")}
-    scenario = _scenario_10s()
+    scenario = scenario_10s()
     with Master(rebuilt, 0.01, start_values(scenario)) as master:
         ours = master.run(scenario.steps)
     with Master(native.native_paths(native_dir), 0.01, start_values(scenario)) as master:
@@ -417,18 +311,18 @@ def test_fmpy_compiles_sources_into_a_binary_that_runs_the_loop(unzipped, native
         np.testing.assert_allclose(ours[name], reference[name], rtol=0, atol=1e-12 * scale, err_msg=name)
 
 
+@pytest.mark.external
 def test_libcosim_runs_the_native_loop(native_dir):
     """libcosim (a Jacobi master) on the native FMUs at l = 5 equals our master to 1e-12."""
-    from test_libcosim import SIGNALS, run_libcosim
-
-    scenario = _scenario_10s().replace({"simulation.duration": 2.0})
+    pytest.importorskip("libcosimpy.CosimExecution")
+    scenario = scenario_10s().replace({"simulation.duration": 2.0})
     params = start_values(scenario)
     params["road"].pop("road.path")
     paths = native.native_paths(native_dir)
     out = run_libcosim(paths, params, scenario.steps)
     with Master(paths, 0.01, params) as master:
         reference = master.run(scenario.steps + 1)
-    for signal in SIGNALS:
+    for signal in LIBCOSIM_SIGNALS:
         steps, values = out[signal]
         assert steps.size >= scenario.steps - 1
         expected = reference[signal][steps]
@@ -443,30 +337,21 @@ def test_bad_parameters_in_a_c_host(unzipped, host, tmp_path):
     fmi2ExitInitializationMode with the message logged (logging off), then a good instance of the
     same FMU initializes and steps in the same process."""
     lines = []
-    for name, values, _ in BAD:
+    for name, values, _ in BAD_PARAMETERS:
         lines += plan_text(unzipped, {name: values}, [], names=(name,)) + ["free"]
         lines += plan_text(unzipped, {}, [], names=(name,)) + ["step %s 0.01" % name, "free"]
     code, _, statuses, logs, out = run_host([str(host)], lines, tmp_path)
     assert code == 0, out
     exits = [s for s in statuses if s[0] == "exit"]
     steps = [s for s in statuses if s[0] == "step"]
-    assert [s[2] for s in exits] == ["3", "0"] * len(BAD)
-    assert all(s[2] == "0" for s in steps) and len(steps) == len(BAD)
+    assert [s[2] for s in exits] == ["3", "0"] * len(BAD_PARAMETERS)
+    assert all(s[2] == "0" for s in steps) and len(steps) == len(BAD_PARAMETERS)
     errors = [line for line in logs if " 3 logStatusError " in line]
-    for (name, values, message), line in zip(BAD, errors):
+    for (name, values, message), line in zip(BAD_PARAMETERS, errors):
         assert message in line, (name, values, line)
 
 
-def _initialized(path, params=None, name="n", logging_on=True):
-    inst = FmuInstance(path, name, logging_on=logging_on)
-    inst.slave.setupExperiment(startTime=0.0)
-    inst.slave.enterInitializationMode()
-    inst.set(params or {})
-    inst.slave.exitInitializationMode()
-    return inst
-
-
-@pytest.mark.parametrize("name, values, message", BAD, ids=[f"{n}-{next(iter(v))}" for n, v, _ in BAD])
+@pytest.mark.parametrize("name, values, message", BAD_PARAMETERS, ids=[f"{n}-{next(iter(v))}" for n, v, _ in BAD_PARAMETERS])
 def test_bad_parameters_in_fmpy(native_dir, name, values, message):
     """The same table under fmpy, in process: fmi2Error, the message, then a good instance runs."""
     path = native.native_paths(native_dir)[name]
@@ -481,7 +366,7 @@ def test_bad_parameters_in_fmpy(native_dir, name, values, message):
         assert message in inst.log_text()
     finally:
         inst.free()
-    good = _initialized(path)
+    good = initialized(path)
     try:
         good.slave.doStep(0.0, 0.01)
     finally:
@@ -493,7 +378,7 @@ def test_recoverable_errors_are_fmi2error_and_the_instance_goes_on(native_dir):
     sample_time each give fmi2Error with a message at logStatusError (debug logging off); the
     instance then steps normally."""
     path = native.native_paths(native_dir)["controller"]
-    inst = _initialized(path, logging_on=False)
+    inst = initialized(path, logging_on=False)
     try:
         calls = [(lambda: inst.slave.setReal([inst.vr("controller.delay")], [0.1]),
                   "parameter controller.delay is fixed: it can be set only before exitInitializationMode"),
@@ -519,7 +404,7 @@ def test_recoverable_errors_are_fmi2error_and_the_instance_goes_on(native_dir):
 
 def test_nan_is_a_dropout_counted_and_warned_once(native_dir):
     path = native.native_paths(native_dir)["controller"]
-    inst = _initialized(path)
+    inst = initialized(path)
     try:
         vrs = [inst.vr(n) for n in CHANNELS]
         for k in range(6):
@@ -535,11 +420,6 @@ def test_nan_is_a_dropout_counted_and_warned_once(native_dir):
 
 # --- state and reset -------------------------------------------------------------------------------------
 
-def _outputs(inst):
-    names = [v.name for v in inst.md.modelVariables if v.causality == "output" and v.type == "Real"]
-    return inst.slave.getReal([inst.vr(n) for n in names])
-
-
 def _steps(inst, k0, count, rng):
     inputs = [v.name for v in inst.md.modelVariables if v.causality == "input"]
     rows = []
@@ -547,7 +427,7 @@ def _steps(inst, k0, count, rng):
         if inputs:
             inst.slave.setReal([inst.vr(n) for n in inputs], list(rng.standard_normal(len(inputs))))
         inst.slave.doStep(k * 0.01, 0.01)
-        rows.append(_outputs(inst))
+        rows.append(outputs(inst))
     return rows
 
 
@@ -558,8 +438,8 @@ def test_state_get_set_serialize_and_reset(native_dir, name):
     path = native.native_paths(native_dir)[name]
     params = {"controller.delay": 0.03, "controller.preview": 0.05}
     params = {k: v for k, v in params.items() if k in {p[0] for p in native.INTERFACES[name].parameters}}
-    inst = _initialized(path, params)
-    other = _initialized(path, {})
+    inst = initialized(path, params)
+    other = initialized(path, {})
     try:
         start = _steps(inst, 0, 5, np.random.default_rng(1))
         state = inst.slave.getFMUstate()
@@ -633,7 +513,7 @@ def test_fuzz_10000_calls_never_crash(native_dir):
                     statuses.add(exc.status)
                 calls += 1
                 if initialized:
-                    _outputs(inst)
+                    outputs(inst)
                     calls += 1
         finally:
             inst.free()

@@ -14,7 +14,7 @@ import pytest
 
 from suspension_preview.fmi import native
 
-from test_native_fmus import LOGGED, _scenario_10s, host, loop_plan, need, run_host, unzipped  # noqa: F401
+from helpers import LOGGED, loop_plan, need, run_host, scenario_10s
 
 
 def _needed(binary):
@@ -24,7 +24,7 @@ def _needed(binary):
 
 
 @pytest.mark.external
-def test_cmake_rebuild_of_sources_runs_in_a_host_without_libm(unzipped, host, native_dir, tmp_path):  # noqa: F811
+def test_cmake_rebuild_of_sources_runs_in_a_host_without_libm(unzipped, host, native_dir, tmp_path):
     """The controller rebuilt from its sources/ with cmake (relative paths, cwd elsewhere) names libm, and the
     10 s loop in the C host (which does not link libm) gives the shipped binary's rows, bit for bit."""
     need("cmake", "readelf")
@@ -43,7 +43,7 @@ def test_cmake_rebuild_of_sources_runs_in_a_host_without_libm(unzipped, host, na
     assert shipped.is_file()
     assert "libm.so.6" in _needed(shipped)
 
-    scenario = _scenario_10s()
+    scenario = scenario_10s()
     reference = loop_plan(unzipped, scenario, scenario.steps)
     rebuilt_unzipped = {**unzipped, "controller": (folder, unzipped["controller"][1])}
     rebuilt = loop_plan(rebuilt_unzipped, scenario, scenario.steps)

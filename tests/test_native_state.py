@@ -22,7 +22,7 @@ from fmpy.fmi1 import FMICallException
 
 from suspension_preview.fmi import native
 
-from test_native_fmus import _initialized, _outputs, need
+from helpers import initialized, need, outputs
 
 FUZZ_SOURCE = Path(__file__).resolve().parent / "native_fuzz" / "fuzz_fmi.c"
 SANITIZERS = ("-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
@@ -95,7 +95,7 @@ def test_fuzz_sanitized_stress(fuzzers, fmu):
 # --- the blob's header -----------------------------------------------------------------------------------
 
 def _instance(native_dir, fmu, params, name="n"):
-    return _initialized(native.native_paths(native_dir)[fmu], params, name)
+    return initialized(native.native_paths(native_dir)[fmu], params, name)
 
 
 def _blob(inst):
@@ -231,7 +231,7 @@ def test_out_of_range_field_is_refused_and_the_instance_unchanged(native_dir, fm
         for k in range(3, 10):
             _step(victim, k, rng_v)
             _step(twin, k, rng_t)
-            assert _outputs(victim) == _outputs(twin)
+            assert outputs(victim) == outputs(twin)
     finally:
         for inst in (source, victim, twin):
             inst.free()
@@ -262,7 +262,7 @@ def test_truncated_blob_with_a_valid_header_is_refused(native_dir, cut):
         for k in range(5):
             _step(inst, k, rng_a)
             _step(twin, k, rng_b)
-            assert _outputs(inst) == _outputs(twin)
+            assert outputs(inst) == outputs(twin)
     finally:
         inst.free()
         twin.free()

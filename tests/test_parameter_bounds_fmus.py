@@ -16,7 +16,7 @@ from suspension_preview.schema import Number, Seed, check
 
 from fmpy.fmi1 import FMICallException
 
-from test_fmus import _HOST  # sets each case's values in a subprocess: [status, a later doStep's, log]
+from helpers import BAD_PARAMETERS_HOST
 
 
 def _boundary_values(p):
@@ -114,7 +114,7 @@ def test_python_fmus_agree_with_the_schema_on_every_bound(fmu_dir):
     """In a subprocess, whose exit code shows that the host survived every refusal."""
     paths = fmu_paths(fmu_dir)
     cases = [[str(paths[fmu]), _values(fmu, key, value)] for fmu, key, value in CASES]
-    proc = subprocess.run([sys.executable, "-c", _HOST, json.dumps(cases)], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-c", BAD_PARAMETERS_HOST, json.dumps(cases)], capture_output=True, text=True,
                           timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     for (fmu, key, value), (status, _, log) in zip(CASES, json.loads(proc.stdout.strip().splitlines()[-1])):

@@ -11,25 +11,12 @@ import time
 import numpy as np
 import pytest
 
-from conftest import signal_in_exchange
+from helpers import FakeClock, signal_in_exchange
 from suspension_preview import cli
 from suspension_preview.fmi import pacing
 from suspension_preview.fmi.pacing import Latencies, Pacer
 from suspension_preview.run import run_scenario
 from suspension_preview.scenario import paper_bump
-
-
-class FakeClock:
-    """A nanosecond clock that moves only when told to, or when the pacer sleeps."""
-
-    def __init__(self):
-        self.now = 1_000_000
-
-    def __call__(self):
-        return self.now
-
-    def sleep(self, seconds):
-        self.now += round(seconds * 1e9)
 
 
 def paced(monkeypatch, durations_ns, period_s=0.01, names=("road", "plant")):

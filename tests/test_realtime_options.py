@@ -19,7 +19,7 @@ from suspension_preview.fmi.scheduling import RealTime
 from suspension_preview.fmi.ssp import write_loop
 from suspension_preview.run import run_scenario
 from suspension_preview.scenario import paper_bump
-from test_realtime import FakeClock
+from helpers import FakeClock
 
 FIFO_MIN, FIFO_MAX = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
 CPUS = sorted(os.sched_getaffinity(0))

@@ -228,7 +228,7 @@ def test_an_interrupt_in_figure_2_keeps_the_rows_done(monkeypatch, tmp_path, fmu
     from suspension_preview.errors import Interrupted
     from suspension_preview.resultset import check
 
-    from conftest import signal_in_exchange
+    from helpers import signal_in_exchange
 
     real = rep._figure2
 

@@ -21,7 +21,7 @@ from suspension_preview.metrics import ride_metrics
 from suspension_preview.results import COLUMNS
 from suspension_preview.scenario import flatten, paper_bump
 
-from conftest import assert_metrics_agree, signal_in_exchange
+from helpers import assert_metrics_agree, signal_in_exchange
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 

@@ -9,7 +9,7 @@ from suspension_preview.running import Moments, Trace, WelchPSD
 from suspension_preview.scenario import Scenario
 from suspension_preview.signals import PERFORMANCE
 
-from conftest import assert_metrics_agree
+from helpers import assert_metrics_agree
 
 
 def _chunks(x, seed, count=30):

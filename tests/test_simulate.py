@@ -9,7 +9,7 @@ from suspension_preview.noise import SENSOR_STREAM, generator
 from suspension_preview.errors import ParameterError
 from suspension_preview.simulate import draw, simulate
 
-from conftest import with_steps, without_lookahead
+from helpers import with_steps, without_lookahead
 
 SIGNALS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force")
 

@@ -9,15 +9,11 @@ t_s, which ``run`` writes in row s of result.csv.
 """
 
 import json
-import os
 import re
 import shutil
-import stat
 import subprocess
 import sys
-import sysconfig
 import zipfile
-from importlib.util import find_spec
 from pathlib import Path
 
 import numpy as np
@@ -148,6 +144,7 @@ def test_the_build_writes_the_loop_with_the_papers_values(fmu_dir, tmp_path, mon
 
 # --- other masters, from the file alone ----------------------------------------------------------
 
+@pytest.mark.external
 def test_libcosim_from_the_ssp_alone_equals_run(bump_ssp, bump_run):
     """libcosim reads the components, connections, parameter sets and step size from the SSP."""
     pytest.importorskip("libcosimpy.CosimExecution")
@@ -183,24 +180,7 @@ def test_libcosim_from_the_ssp_alone_equals_run(bump_ssp, bump_run):
         np.testing.assert_allclose(values, expected[numbers], rtol=0, atol=1e-9 * scale, err_msg=name)
 
 
-@pytest.fixture(scope="module")
-def ecos(tmp_path_factory):
-    """The ecos and proxyfmu programs of the ecospy wheel, made executable, and the environment they need."""
-    if find_spec("ecospy") is None:
-        pytest.skip("ecospy is not installed")
-    binaries = Path(find_spec("ecospy").origin).parent / "binaries"
-    folder = tmp_path_factory.mktemp("ecos")
-    for program in ("ecos", "proxyfmu"):  # the wheel ships them without the executable bit
-        shutil.copy(binaries / program, folder / program)
-        (folder / program).chmod((folder / program).stat().st_mode | stat.S_IXUSR)
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
-    tbb = Path(sys.prefix) / "lib"  # libtbb.so.12, from the tbb wheel
-    env = {**os.environ, "LD_PRELOAD": str(libpython),
-           "LD_LIBRARY_PATH": os.pathsep.join(filter(None, [str(tbb), os.environ.get("LD_LIBRARY_PATH")])),
-           "PYTHONPATH": sysconfig.get_paths()["purelib"]}  # numpy and scipy for the FMUs' Python
-    return folder / "ecos", env
-
-
+@pytest.mark.external
 @pytest.mark.parametrize("proxyfmu", [False, True], ids=["in-process", "proxyfmu"])
 def test_ecos_runs_the_ssp(fmu_dir, bump_run, ecos, tmp_path, proxyfmu):
     """ecos's command line runs the SSP, each FMU in its own proxyfmu process or all in its own, exits 0,

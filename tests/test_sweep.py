@@ -10,7 +10,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,8 @@ from suspension_preview.summary import design_summary
 from suspension_preview.sweep import run_sweep
 from suspension_preview.sweep_cells import montecarlo_seeds, ride_figures
 from suspension_preview.sweep_file import load_sweep, sweep_from_dict
+
+from helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "scenarios" / "sweeps"
@@ -205,14 +206,6 @@ def _spawn(*args):
                             stderr=subprocess.DEVNULL)
 
 
-def _wait_for(condition, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)
-
-
 def _workers(address, count):
     from distributed import Client
 
@@ -242,7 +235,7 @@ def test_a_real_cluster_gives_the_local_results_and_survives_a_worker_and_the_sc
     processes = [_spawn("dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                         "--scheduler-file", str(scheduler_file))]
     try:
-        _wait_for(scheduler_file.exists, 60, "the scheduler")
+        wait_for(scheduler_file.exists, "the scheduler", 60)
         address = json.loads(scheduler_file.read_text())["address"]
         worker = ("dask", "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard", "--host",
                   "127.0.0.1", "--death-timeout", "10")
@@ -264,7 +257,7 @@ def test_a_real_cluster_gives_the_local_results_and_survives_a_worker_and_the_sc
 
         # 2. A worker killed mid-sweep: its tasks go to the other one; the full, identical result.
         run = sweep(tmp_path / "worker_killed")
-        _wait_for(started(tmp_path / "worker_killed"), 120, "the first finished task")
+        wait_for(started(tmp_path / "worker_killed"), "the first finished task", 120)
         workers[0].kill()
         assert run.wait(timeout=120) == 0
         summary = json.loads((tmp_path / "worker_killed" / "sweep.json").read_text())
@@ -274,7 +267,7 @@ def test_a_real_cluster_gives_the_local_results_and_survives_a_worker_and_the_sc
         # 3. The scheduler killed mid-sweep: the finished cells are kept and the rest named missing.
         out = tmp_path / "scheduler_killed"
         run = sweep(out)
-        _wait_for(started(out), 120, "the first finished task")
+        wait_for(started(out), "the first finished task", 120)
         processes[0].kill()
         assert run.wait(timeout=120) == 1
         summary = json.loads((out / "sweep.json").read_text())
