@@ -1,4 +1,4 @@
-"""The built FMUs: model descriptions, fmpy runs against the core, faults, state, instances."""
+"""The built pythonfmu FMUs: model descriptions, fmpy runs against the core, faults, state, instances."""
 
 import json
 import os
