@@ -124,6 +124,16 @@ def outputs(inst):
     return inst.slave.getReal([inst.vr(n) for n in names])
 
 
+def random_step(inst, k, rng):
+    """Step ``k`` (0.01 s from t = 0.01 k s) of ``inst``, every input first set to a draw of ``rng``'s
+    standard normal; returns the outputs after it."""
+    names = [v.name for v in inst.md.modelVariables if v.causality == "input"]
+    if names:
+        inst.slave.setReal([inst.vr(n) for n in names], list(rng.standard_normal(len(names))))
+    inst.slave.doStep(k * 0.01, 0.01)
+    return outputs(inst)
+
+
 # Bad parameters either family refuses at fmi2ExitInitializationMode: (FMU, values, message).
 BAD_PARAMETERS = [
     ("plant", {"vehicle.sprung_mass": -250.0}, "vehicle.sprung_mass must be >= 10 kg, got -250 kg"),

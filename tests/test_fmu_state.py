@@ -103,14 +103,7 @@ _HOST = textwrap.dedent("""
     from fmpy.fmi1 import FMICallException
     sys.path.insert(0, sys.argv[2])
     from test_fmu_state import CASES, edited
-    from helpers import initialized as up, outputs
-
-    def step(inst, k, rng):
-        names = [v.name for v in inst.md.modelVariables if v.causality == "input"]
-        if names:
-            inst.slave.setReal([inst.vr(n) for n in names], list(rng.standard_normal(len(names))))
-        inst.slave.doStep(k * 0.01, 0.01)
-        return outputs(inst)
+    from helpers import initialized as up, random_step as step
 
     paths = json.loads(sys.argv[1])
     out = []

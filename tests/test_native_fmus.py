@@ -32,7 +32,7 @@ from suspension_preview.road import MeasuredRoad
 from suspension_preview.scenario import Scenario, paper_bump
 
 from helpers import (BAD_PARAMETERS, IN_CI, LIBCOSIM_SIGNALS, LOGGED, compile_host, initialized, loop_plan,
-                     need, outputs, plan_text, run_host, run_libcosim, scenario_10s)
+                     need, outputs, plan_text, random_step, run_host, run_libcosim, scenario_10s)
 
 ROOT = Path(__file__).resolve().parents[1]
 CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
@@ -421,14 +421,7 @@ def test_nan_is_a_dropout_counted_and_warned_once(native_dir):
 # --- state and reset -------------------------------------------------------------------------------------
 
 def _steps(inst, k0, count, rng):
-    inputs = [v.name for v in inst.md.modelVariables if v.causality == "input"]
-    rows = []
-    for k in range(k0, k0 + count):
-        if inputs:
-            inst.slave.setReal([inst.vr(n) for n in inputs], list(rng.standard_normal(len(inputs))))
-        inst.slave.doStep(k * 0.01, 0.01)
-        rows.append(outputs(inst))
-    return rows
+    return [random_step(inst, k, rng) for k in range(k0, k0 + count)]
 
 
 @pytest.mark.parametrize("name", ["controller", "plant", "road"])

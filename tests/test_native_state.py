@@ -22,7 +22,7 @@ from fmpy.fmi1 import FMICallException
 
 from suspension_preview.fmi import native
 
-from helpers import initialized, need, outputs
+from helpers import initialized, need, outputs, random_step
 
 FUZZ_SOURCE = Path(__file__).resolve().parent / "native_fuzz" / "fuzz_fmi.c"
 SANITIZERS = ("-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer")
@@ -123,17 +123,6 @@ def test_state_header_carries_version_length_checksum_and_guid(native_dir):
 
 # --- targeted: each restored field out of range is refused ------------------------------------------------
 
-def _inputs(inst, rng):
-    names = [v.name for v in inst.md.modelVariables if v.causality == "input"]
-    if names:
-        inst.slave.setReal([inst.vr(n) for n in names], list(rng.standard_normal(len(names))))
-
-
-def _step(inst, k, rng):
-    _inputs(inst, rng)
-    inst.slave.doStep(k * 0.01, 0.01)
-
-
 def _blobs_over_steps(inst, first, last):
     """The serialized state at each k in first..last (the instance stepped with seeded inputs)."""
     rng = np.random.default_rng(5)
@@ -141,7 +130,7 @@ def _blobs_over_steps(inst, first, last):
     for k in range(last + 1):
         if k >= first:
             blobs[k] = _blob(inst)
-        _step(inst, k, rng)
+        random_step(inst, k, rng)
     return blobs
 
 
@@ -223,14 +212,14 @@ def test_out_of_range_field_is_refused_and_the_instance_unchanged(native_dir, fm
         offset, width = offsets[which]
         rng_v, rng_t = np.random.default_rng(9), np.random.default_rng(9)
         for k in range(3):
-            _step(victim, k, rng_v)
-            _step(twin, k, rng_t)
+            random_step(victim, k, rng_v)
+            random_step(twin, k, rng_t)
         status, log = _refused(victim, _patched(blobs[8], offset, width, value))
         assert status == FMI2_ERROR and message in log, log
         assert "the instance is unchanged" in log
         for k in range(3, 10):
-            _step(victim, k, rng_v)
-            _step(twin, k, rng_t)
+            random_step(victim, k, rng_v)
+            random_step(twin, k, rng_t)
             assert outputs(victim) == outputs(twin)
     finally:
         for inst in (source, victim, twin):
@@ -260,8 +249,8 @@ def test_truncated_blob_with_a_valid_header_is_refused(native_dir, cut):
         assert status == FMI2_ERROR and "the blob ends" in log, log
         rng_a, rng_b = np.random.default_rng(3), np.random.default_rng(3)
         for k in range(5):
-            _step(inst, k, rng_a)
-            _step(twin, k, rng_b)
+            random_step(inst, k, rng_a)
+            random_step(twin, k, rng_b)
             assert outputs(inst) == outputs(twin)
     finally:
         inst.free()
