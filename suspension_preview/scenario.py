@@ -28,6 +28,15 @@ MAX_AUGMENTED_DIMENSION = 1000   # 5 + l + Np: the design's cost grows as its cu
 MAX_STEPS = 100_000_000          # simulation.duration / controller.sample_time
 MAX_DURATION = 1.0e6             # s, simulated time
 
+#: The communication-step rules of both FMU families (see ``docs/fmu_contract.md``). An FMU's time is
+#: ``t_k = startTime + k Ts`` after ``k`` samples, never a sum. A step within STEP_TOLERANCE of
+#: ``Ts`` (relative) is one sample, and the host's currentCommunicationPoint must be within
+#: STEP_TOLERANCE of ``max(|t_k|, Ts)`` of ``t_k`` (a host that adds ``Ts`` up drifts in proportion
+#: to ``t``). A step ``0 < h < REMAINDER_FRACTION Ts`` is the remainder such a host leaves before its
+#: stop time: accepted with no new sample; any other step is refused.
+STEP_TOLERANCE = 1e-9
+REMAINDER_FRACTION = 1e-6
+
 #: White-noise intensities of the sensors: from sensors far better than any real one (1e-12: 30 um RMS
 #: per sample of a travel sensor at 1 kHz, 3e-5 m/s2 of an accelerometer) to ones far worse (1e6), the
 #: paper's in between.

@@ -95,6 +95,8 @@ CASES = [
     ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, _model("warned", ["__import__"]),
      "controller FMU state warned must list channels"),
     ("plant", {}, _extra_value, "the state's values must name exactly this FMU's parameters and inputs"),
+    ("road", {}, lambda body: body.update(clock=[0.0, -1]), "the state's clock must be [a finite startTime in s"),
+    ("road", {}, lambda body: body.update(clock=[float("nan"), 4]), "the state's clock must be [a finite startTime"),
 ]
 
 _HOST = textwrap.dedent("""

@@ -162,12 +162,13 @@ def _controller(fmu_dir, name="c", params=None):
     return _initialized(fmu_dir, "controller", name, params or {})
 
 
-def _drive(inst, inputs):
-    """Set (travel, acceleration, preview) inputs, step, and return the command after each step."""
+def _drive(inst, inputs, first=0):
+    """Set (travel, acceleration, preview) inputs, step from sample ``first``, and return the command after
+    each step."""
     vrs = [inst.vr(n) for n in ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")]
     out_vr = [inst.vr("control_command")]
     commands = []
-    for k, row in enumerate(inputs):
+    for k, row in enumerate(inputs, first):
         inst.slave.setReal(vrs, list(row))
         inst.slave.doStep(k * 0.01, 0.01)
         commands.append(inst.slave.getReal(out_vr)[0])
@@ -225,9 +226,9 @@ def test_state_save_step_restore_step_is_bit_identical(fmu_dir):
         rows = _inputs(40)
         _drive(inst, rows[:20])
         state = inst.slave.getFMUstate()
-        first = _drive(inst, rows[20:])
+        first = _drive(inst, rows[20:], 20)
         inst.slave.setFMUstate(state)
-        again = _drive(inst, rows[20:])
+        again = _drive(inst, rows[20:], 20)
         blob = inst.slave.serializeFMUstate(state)
         inst.slave.freeFMUstate(state)
         assert first.tolist() == again.tolist()
@@ -236,7 +237,7 @@ def test_state_save_step_restore_step_is_bit_identical(fmu_dir):
     fresh = _controller(fmu_dir, "fresh")
     try:
         fresh.slave.setFMUstate(fresh.slave.deSerializeFMUstate(blob))
-        assert _drive(fresh, rows[20:]).tolist() == first.tolist()
+        assert _drive(fresh, rows[20:], 20).tolist() == first.tolist()
     finally:
         fresh.free()
 
@@ -248,18 +249,18 @@ def test_plant_and_road_state_round_trip(paper, fmu_dir):
         try:
             outs = [inst.vr(v.name) for v in inst.md.modelVariables if v.causality == "output"]
 
-            def run(n):
+            def run(k0, n):
                 values = []
-                for k in range(n):
+                for k in range(k0, k0 + n):
                     inst.slave.doStep(k * 0.01, 0.01)
                     values.append(inst.slave.getReal(outs))
                 return values
 
-            run(10)
+            run(0, 10)
             state = inst.slave.getFMUstate()
-            first = run(10)
+            first = run(10, 10)
             inst.slave.setFMUstate(state)
-            assert run(10) == first
+            assert run(10, 10) == first
         finally:
             inst.free()
 

@@ -3,8 +3,8 @@
  * The state machine follows FMI 2.0 (instantiated -> initialization -> stepping -> terminated;
  * fmi2Reset goes back to instantiated with the start values). Errors never end the host:
  * recoverable ones (a bad value reference, a parameter set after initialization, a parameter
- * that breaks its rule, a step size other than the sample time) return fmi2Error and leave the
- * instance as it was; a step the model cannot complete (a measured profile that ends) returns
+ * that breaks its rule, a step size other than the sample time or a currentCommunicationPoint
+ * other than the FMU's time) return fmi2Error and leave the instance as it was; a step the model cannot complete (a measured profile that ends) returns
  * fmi2Discard and later steps are refused until fmi2Reset. fmi2Fatal is never returned: nothing
  * here leaves an instance unusable. Errors are logged at logStatusError whether or not debug
  * logging is on; warnings only when it is.
@@ -13,6 +13,15 @@
  * none), at instantiation, initialization and for FMU states; fmi2DoStep allocates nothing and
  * logs nothing on its normal path. There is no global mutable state: everything lives in the
  * instance.
+ *
+ * Time (the rules of the pythonfmu family; the description's step_tolerance and remainder_fraction
+ * are scenario.STEP_TOLERANCE and REMAINDER_FRACTION): the FMU's time is t_k = startTime + k Ts
+ * after k samples, never a sum. The host's currentCommunicationPoint must be within step_tolerance
+ * of max(|t_k|, Ts) of t_k; a step within step_tolerance of Ts (relative) is one sample. A step
+ * 0 < h < remainder_fraction Ts is the remainder a host that adds Ts up leaves before its stop time,
+ * whether or not it declared one: fmi2OK with no new sample (outputs and t_k unchanged), logged once
+ * per instance as a warning (seen with debug logging on). A later step must still start within the
+ * tolerance of t_k, so in practice it ends the run. Any other step is refused with fmi2Error.
  */
 #include <limits.h>
 #include <math.h>
@@ -47,6 +56,7 @@ typedef struct fmu_instance {
     int outputs_stale;
     double start_time;
     long steps;
+    int remainder_logged;     /* a remainder step was logged (once per instance) */
     char message_buffer[MESSAGE_SIZE];
     fmu_text message;
     char log_buffer[MESSAGE_SIZE + 256];
@@ -456,6 +466,7 @@ fmi2Status fmi2Reset(fmi2Component c)
     inst->failed = 0;
     inst->steps = 0;
     inst->start_time = 0.0;
+    inst->remainder_logged = 0;
     return fmi2OK;
 }
 
@@ -679,7 +690,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     fmu_instance *inst = (fmu_instance *)c;
-    double ts;
+    double ts, now;
     fmu_model_status result;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (inst == NULL) {
@@ -694,7 +705,39 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                  inst->failure);
         return fmi2Discard;
     }
-    if (!(fabs(communicationStepSize - ts) <= 1e-9 * ts)) {
+    now = inst->start_time + (double)inst->steps * ts;
+    if (!(fabs(currentCommunicationPoint - now) <= inst->d->step_tolerance * fmax(fabs(now), ts))) {
+        fmu_text *text = start_message(inst);
+        fmu_text_append(text, "currentCommunicationPoint must be this FMU's time startTime + k*sample_time = ");
+        fmu_text_append_real(text, now);
+        fmu_text_append(text, " s (k=");
+        fmu_text_append_integer(text, inst->steps);
+        fmu_text_append(text, ", within ");
+        fmu_text_append_real(text, inst->d->step_tolerance);
+        fmu_text_append(text, " of max(|t|, sample_time)), got ");
+        fmu_text_append_real(text, currentCommunicationPoint);
+        fmu_text_append(text, " s");
+        return fail(inst, "do_step", text->buffer);
+    }
+    if (communicationStepSize > 0.0 && communicationStepSize < inst->d->remainder_fraction * ts) {
+        if (!inst->remainder_logged) {
+            fmu_text *text = start_message(inst);
+            inst->remainder_logged = 1;
+            fmu_text_append(text, "a remainder step of ");
+            fmu_text_append_real(text, communicationStepSize);
+            fmu_text_append(text, " s (shorter than ");
+            fmu_text_append_real(text, inst->d->remainder_fraction);
+            fmu_text_append(text, " of sample_time=");
+            fmu_text_append_real(text, ts);
+            fmu_text_append(text, " s, at t=");
+            fmu_text_append_real(text, currentCommunicationPoint);
+            fmu_text_append(text, " s) is taken as the end of the run: no new sample, outputs unchanged "
+                                  "(not logged again)");
+            log_text(inst, fmi2Warning, "logStatusWarning", "do_step", text->buffer);
+        }
+        return fmi2OK;
+    }
+    if (!(fabs(communicationStepSize - ts) <= inst->d->step_tolerance * ts)) {
         fmu_text *text = start_message(inst);
         fmu_text_append(text, "communication step must equal sample_time=");
         fmu_text_append_real(text, ts);

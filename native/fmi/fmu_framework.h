@@ -154,6 +154,8 @@ typedef struct fmu_description {
     size_t check_count;
     unsigned sample_time_vr;
     long max_steps;                   /* scenario.MAX_STEPS: the longest run, in samples */
+    double step_tolerance;            /* scenario.STEP_TOLERANCE: a sample's step, the time's check */
+    double remainder_fraction;        /* scenario.REMAINDER_FRACTION: a remainder step, of Ts */
     const fmu_model *model;
 } fmu_description;
 

@@ -33,7 +33,8 @@ from xml.etree import ElementTree as ET
 from ..errors import FmuBuildError, ParameterError, unit_suffix
 from ..plant import ROAD_HEIGHT_TOLERANCE
 from ..road import MAX_PROFILE_BYTES, MAX_PROFILE_ROWS, MAX_ROAD_DISTANCE, MAX_ROAD_HEIGHT, PROFILE_FIELD_SHOWN
-from ..scenario import MAX_AUGMENTED_DIMENSION, MAX_STEPS, PARAMETERS, RoadSettings
+from ..scenario import (MAX_AUGMENTED_DIMENSION, MAX_STEPS, PARAMETERS, REMAINDER_FRACTION, STEP_TOLERANCE,
+                        RoadSettings)
 from ..schema import Choice, Flag, Number, Same, Seed, Text
 from .build import BASE_UNITS, announced, cache_dir
 from .interfaces import INTERFACES
@@ -206,7 +207,9 @@ def config_header(fmu):
               f"#define FMU_PROFILE_FIELD_SHOWN {PROFILE_FIELD_SHOWN}",
               f"#define FMU_ROAD_HEIGHT_TOLERANCE {_c_real(ROAD_HEIGHT_TOLERANCE)}",
               f"#define FMU_PATH_SIZE {PATH_SIZE}",
-              f"#define FMU_MAX_STEPS {MAX_STEPS}L", "", "#endif", ""]
+              f"#define FMU_MAX_STEPS {MAX_STEPS}L",
+              f"#define FMU_STEP_TOLERANCE {_c_real(STEP_TOLERANCE)}",
+              f"#define FMU_REMAINDER_FRACTION {_c_real(REMAINDER_FRACTION)}", "", "#endif", ""]
     return "\n".join(lines)
 
 
@@ -245,7 +248,8 @@ def variables_source(fmu, guid):
               "const fmu_description fmu_this = {",
               f"    {_c_string(INTERFACES[fmu].model_name)}, {_c_string(guid)}, {_c_string(fmu)},",
               "    VARIABLES, FMU_VARIABLE_COUNT, CHECKS, sizeof CHECKS / sizeof CHECKS[0],",
-              f"    {index['controller.sample_time']}, FMU_MAX_STEPS, &fmu_{fmu}_model,", "};", ""]
+              f"    {index['controller.sample_time']}, FMU_MAX_STEPS, FMU_STEP_TOLERANCE, FMU_REMAINDER_FRACTION,",
+              f"    &fmu_{fmu}_model,", "};", ""]
     return "\n".join(lines)
 
 

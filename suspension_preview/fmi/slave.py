@@ -20,8 +20,18 @@ pythonfmu 0.7.0 hazards this class designs around (each verified on this project
   initialization, a step size other than the sample time, a step before initialization, a bad
   value reference) is therefore also written to stderr, as
   ``[ERROR] <model> '<instance>': <where>: <reason> (<status>)``.
-* A communication step other than the sample time is the host's error: fmi2Fatal (pythonfmu 0.7
-  cannot return fmi2Error), so that a host stops with an error instead of a quiet one-row result.
+* The communication-step rules (:data:`~suspension_preview.scenario.STEP_TOLERANCE`,
+  :data:`~suspension_preview.scenario.REMAINDER_FRACTION`, the same in the native family): the
+  FMU's time is ``t_k = startTime + k Ts`` after ``k`` samples, never a sum. The host's
+  currentCommunicationPoint must be within STEP_TOLERANCE of ``max(|t_k|, Ts)`` of ``t_k``; a step
+  within STEP_TOLERANCE of ``Ts`` (relative) is one sample, whatever its rounding. A step
+  ``0 < h < REMAINDER_FRACTION Ts`` is the remainder a host that adds ``Ts`` up leaves before its
+  stop time (OMSimulator: ``1.7e-13 s`` at ``t = 9.99999999999983 s`` of a 10 s run at 0.01 s),
+  whether or not the host declared a stop time: it is accepted with no new sample (outputs
+  unchanged, ``t_k`` unchanged), logged once per instance as a warning. It ends the run in
+  practice: a later step must start within the tolerance of ``t_k``. Any other step, or a
+  currentCommunicationPoint off ``t_k``, is the host's error: fmi2Fatal (pythonfmu 0.7 cannot
+  return fmi2Error), so that a host stops with an error instead of a quiet one-row result.
 * Parameters are validated when the model is built (on leaving initialization mode, or at the
   first output read in it), not in ``__init__``, which also runs at build time.
 
@@ -31,6 +41,7 @@ cost is judged against an empty pythonfmu FMU.
 
 import ctypes
 import json
+import math
 import os
 import re
 import struct
@@ -43,6 +54,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 from ..errors import FmuError, SuspensionPreviewError
+from ..scenario import MAX_STEPS, REMAINDER_FRACTION, STEP_TOLERANCE
 from . import exit_guard
 
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
@@ -159,6 +171,9 @@ class ProjectSlave(Fmi2Slave):
                                    Fmi2Variability.fixed)
         self.sample_time = self.values.get("controller.sample_time", 0.0)
         self._refusal_shown = False
+        self._start_time = 0.0  # s, the host's startTime
+        self._steps = 0  # samples since exitInitializationMode: the FMU's time is start + steps * Ts
+        self._remainder_logged = False
 
     def _declare_computed(self, kind, name, unit, description, causality, variability):
         self.units[name] = unit
@@ -258,6 +273,9 @@ class ProjectSlave(Fmi2Slave):
         raise FmuError(text) from None
 
     # --- FMI callbacks ---------------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._start_time = float(start_time)
+
     def enter_initialization_mode(self):
         self._mode = "initialization"
 
@@ -266,23 +284,40 @@ class ProjectSlave(Fmi2Slave):
             if not self._started:
                 self._start()
             self._mode = "stepping"
+            self._steps = 0
         except Exception as exc:
             self._fatal("exit_initialization_mode", exc)
 
     def do_step(self, current_time, step_size):
         ts = self.sample_time
-        if self._error is None and self._mode == "stepping" and abs(step_size - ts) <= 1e-9 * ts:
-            try:
-                self.advance(current_time, step_size)
+        now = self._start_time + self._steps * ts
+        on_time = abs(current_time - now) <= STEP_TOLERANCE * max(abs(now), ts)
+        if self._error is None and self._mode == "stepping" and on_time:
+            if abs(step_size - ts) <= STEP_TOLERANCE * ts:
+                try:
+                    self.advance(current_time, step_size)
+                    self._steps += 1
+                    return True
+                except Exception as exc:
+                    self._report(f"do_step(t={current_time!r} s)", exc)
+                    return False
+            if 0.0 < step_size < REMAINDER_FRACTION * ts:
+                if not self._remainder_logged:
+                    self._remainder_logged = True
+                    self.warn(f"do_step(t={current_time!r} s): a remainder step of {step_size!r} s (shorter than "
+                              f"{REMAINDER_FRACTION!r} of sample_time={ts!r} s) is taken as the end of the run: "
+                              f"no new sample, outputs unchanged (not logged again)")
                 return True
-            except Exception as exc:
-                self._report(f"do_step(t={current_time!r} s)", exc)
-                return False
         if self._error is not None:
             self.log(f"do_step refused: the instance failed earlier ({self._error.splitlines()[0]}); "
                      f"reset it", Fmi2Status.error, "logStatusError")
         elif self._mode != "stepping":
             self._refuse(f"do_step(t={current_time!r} s)", FmuError("do_step before exitInitializationMode"))
+        elif not on_time:
+            self._fatal(f"do_step(t={current_time!r} s)",
+                        FmuError(f"currentCommunicationPoint must be this FMU's time startTime + k*sample_time = "
+                                 f"{now!r} s (k={self._steps}, within {STEP_TOLERANCE!r} of max(|t|, sample_time)), "
+                                 f"got {current_time!r} s"))
         else:  # an error of the host's, not a failure of the model: fmi2Fatal, so that no host goes on quietly
             self._fatal(f"do_step(t={current_time!r} s)",
                         FmuError(f"communication step must equal sample_time={ts!r} s, got {step_size!r} s"))
@@ -377,7 +412,7 @@ class ProjectSlave(Fmi2Slave):
         try:
             return encode_state(self._guid(), {
                 "values": dict(self.values), "error": self._error, "started": self._started, "mode": self._mode,
-                "model": self.capture() if self._started else None})
+                "clock": [self._start_time, self._steps], "model": self.capture() if self._started else None})
         except Exception as exc:
             self._fatal("get_fmu_state", exc)
 
@@ -417,8 +452,8 @@ class ProjectSlave(Fmi2Slave):
         saved, saved_values = dict(self.__dict__), dict(self.values)
         try:
             body = decode_state(state, self._guid())
-            if not isinstance(body, dict) or set(body) != {"values", "error", "started", "mode", "model"}:
-                raise FmuError("the state's body must hold exactly values, error, started, mode and model")
+            if not isinstance(body, dict) or set(body) != {"values", "error", "started", "mode", "clock", "model"}:
+                raise FmuError("the state's body must hold exactly values, error, started, mode, clock and model")
             values = self._checked_values(body["values"])
             error, started, mode = body["error"], body["started"], body["mode"]
             if not (error is None or isinstance(error, str)) or not isinstance(started, bool) or mode not in _MODES:
@@ -426,6 +461,12 @@ class ProjectSlave(Fmi2Slave):
                                f"{', '.join(_MODES)}) is not valid: {error!r:.60}, {started!r}, {mode!r:.20}")
             if (mode == "instantiated" and started) or (mode == "stepping" and not started):
                 raise FmuError(f"the state's model is {'built' if started else 'missing'} in mode {mode}")
+            clock = body["clock"]
+            if not (isinstance(clock, list) and len(clock) == 2 and isinstance(clock[0], (int, float))
+                    and not isinstance(clock[0], bool) and math.isfinite(clock[0]) and type(clock[1]) is int
+                    and 0 <= clock[1] <= MAX_STEPS and (mode == "stepping" or clock[1] == 0)):
+                raise FmuError(f"the state's clock must be [a finite startTime in s, a count of samples within "
+                               f"0..{MAX_STEPS}, 0 before stepping], got {clock!r:.60}")
             rebuild = any(self.values[name] != values[name] for name, *_ in self.PARAMETERS)
             self.values.update(values)
             if started:
@@ -435,6 +476,7 @@ class ProjectSlave(Fmi2Slave):
             self._started = started
             self._error = error
             self._mode = mode
+            self._start_time, self._steps = float(clock[0]), clock[1]
             self.inputs_changed = True
         except Exception as exc:
             self.__dict__.clear()

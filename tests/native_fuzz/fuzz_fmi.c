@@ -6,9 +6,9 @@
  *
  * Each sequence (seeded from SEED and its number) makes random FMI calls on up to three instances
  * of the FMU: instantiate (with a wrong GUID now and then), parameters good and bad, setup, enter
- * and exit initialization, doStep with good and bad step sizes, inputs with NaN, inf and 1e300,
- * get and set of every variable type (and of references that do not exist), get/set/free of FMU
- * states, serialize and deserialize with mutated blobs (bit flips, truncation, extension, the body
+ * and exit initialization, doStep with good, remainder and bad step sizes and times, inputs with
+ * NaN, inf and 1e300, get and set of every variable type (and of references that do not exist),
+ * get/set/free of FMU states, serialize and deserialize with mutated blobs (bit flips, truncation, extension, the body
  * changed with the length and checksum made valid again so that the field checks are what refuses
  * it, extreme values such as 1e8 and INT64_MAX written over 8-byte fields), reset, terminate and
  * freeInstance. It knows the FMU only through its variable table (fmu_this).
@@ -476,9 +476,14 @@ static void one_sequence(const char *resources)
             for (k = 0; k < n; ++k) {
                 const double ts = sample_time(s->c);
                 static const double BAD[] = {2.0, 0.0, -1.0, NAN, INFINITY, 1e300};
-                const double h = chance(0.95) ? ts : ts * BAD[below(6)];
+                static const double REMAINDER[] = {1e-13, 1e-7};
+                const double h = chance(0.95) ? ts : chance(0.5) ? ts * REMAINDER[below(2)] : ts * BAD[below(6)];
+                double t = (double)s->step * ts;
+                /* the FMU's own time (it differs from s->step after a restored state), now and then off */
+                (void)fmi2GetRealStatus(s->c, fmi2LastSuccessfulTime, &t);
+                t += chance(0.03) ? ts : 0.0;
                 set_inputs(s->c);
-                if (checked(fmi2DoStep(s->c, (double)s->step * ts, h, fmi2True), "fmi2DoStep") == fmi2OK) {
+                if (checked(fmi2DoStep(s->c, t, h, fmi2True), "fmi2DoStep") == fmi2OK) {
                     s->step += 1;
                     totals.steps += 1;
                 }
