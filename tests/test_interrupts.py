@@ -35,11 +35,20 @@ def _console_script():
     return f"import sys\nfrom {module} import {function}\nif __name__ == '__main__':\n    sys.exit({function}())\n"
 
 
+def _as_at_a_terminal():
+    """SIGINT at its default in the child, as in a command typed at a terminal. A shell without job control
+    starts its background commands with SIGINT ignored (POSIX), and a process that inherits that ignores
+    Ctrl-C on purpose (Python installs no handler, nor does the package): a test run started that way would
+    otherwise test nothing of what a user at a terminal meets."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args, prelude="", cwd=None, **popen):
     """``suspension-preview ARGS`` through the console script, after ``prelude`` (Python code); a Popen."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     return subprocess.Popen([PYTHON, "-c", prelude + "\n" + _console_script(), *map(str, args)], cwd=cwd or ROOT,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **popen)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_as_at_a_terminal, **popen)
 
 
 def _run(args, prelude="", timeout=300, **popen):
@@ -201,7 +210,7 @@ def test_a_burst_of_ctrl_c_during_a_sweep_ends_in_one_line_130(tmp_path):
 
 def _spawn(*args):
     return subprocess.Popen([PYTHON, "-m", *args], cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_as_at_a_terminal)
 
 
 def test_a_lost_scheduler_ends_the_sweep_in_one_line_exit_1(tmp_path):
