@@ -13,6 +13,11 @@ against the FMUs first). What is written to the output folder depends on the sys
   ``component.name``), and ``summary.json`` with the peak and RMS of each column and, under
   ``missing``, what is not written and why (no passive run, no ride metrics or design figures,
   no plots: they need the project's scenario).
+
+Either way the folder is one result set (:mod:`.resultset`), as ``run`` writes it: written under
+the lock ``<out>.lock``, sealed (``summary.json`` names the run id and the SHA-256 of every other
+file), swapped into place, so ``suspension-preview check`` accepts it; a run that fails part-way or
+is interrupted keeps its rows, marked ``"complete": false``.
 """
 
 import os
@@ -20,13 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from . import interrupts, resultset
 from .errors import AlgebraicLoopError, CosimError, SspError, WiringError, shown_name
 from .fmi.master import Master
 from .fmi.ssp import loop_of, read_system
-from .results import write_csv, write_json
-from .run import OUTPUTS, RunReport, run_scenario
-
-OTHER_OUTPUTS = ("result.csv", "summary.json")
+from .results import write_csv
+from .run import OUTPUTS, SUMMARY, RunReport, run_scenario
 
 MISSING = {
     "passive.csv": "no passive run: which component is the controller, and that leaving it out means a zero "
@@ -59,6 +63,13 @@ def run_system(path, out_dir=None, progress=False, real_time=None):
 
 
 def _run_other(system, out_dir, why, progress, real_time):
+    """Run a system that is not the project's loop; write ``result.csv`` and ``summary.json`` as one result set.
+
+    The set goes through :func:`~.resultset.staged` as ``run``'s does: the lock beside ``out_dir``,
+    a staging folder, ``summary.json`` sealed with the run id and the SHA-256 of ``result.csv``, the
+    swap into place. A run that fails part-way or is interrupted (SIGINT, SIGTERM: at the next step
+    boundary) keeps its rows, marked ``"complete": false`` with the reason.
+    """
     where = shown_name(system.path.name)
     try:
         master = Master(system.fmus, system.step_size, system.parameters, system.connections)
@@ -66,35 +77,33 @@ def _run_other(system, out_dir, why, progress, real_time):
         raise SspError(f"{where}: the master cannot order the outputs: {exc}") from None
     except (WiringError, CosimError) as exc:  # an FMU that cannot be instantiated
         raise SspError(f"{where}: {str(exc).splitlines()[0]}") from None
-    replaced = any((out_dir / name).exists() for name in OUTPUTS)
-    failure, interrupted = "", False
-    with master:
+    out_dir = Path(out_dir)
+    with master, interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
+        replaced = any((out_dir / name).exists() for name in OUTPUTS)
+        failure = ""
         try:
             result = master.run(system.steps, system.start_time, progress=progress, real_time=real_time)
         except CosimError as exc:
-            result, failure, interrupted = exc.result, str(exc), exc.interrupted
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for name in set(OUTPUTS) - set(OTHER_OUTPUTS):  # an earlier run's files would pass for this one's
-        (out_dir / name).unlink(missing_ok=True)
-    write_csv(out_dir / "result.csv", result.time, result.values, columns=tuple(result.values))
-    summary = {
-        "system": system.name,
-        "file": str(system.path),
-        "complete": not failure,
-        "reason": failure,
-        "steps": system.steps,
-        "completed_steps": len(result.time),
-        "start_time": system.start_time,
-        "step_size": system.step_size,
-        "components": {name: c.source for name, c in system.components.items()},
-        "not_the_loop": why,
-        "signals": {name: _peak_rms(values) for name, values in result.values.items()},
-        "missing": MISSING,
-    }
-    if real_time is not None:
-        summary["real_time"] = result.real_time
-    write_json(out_dir / "summary.json", summary)
-    return RunReport(out_dir, summary, replaced, interrupted)
+            result, failure = exc.result, str(exc)
+        write_csv(stage.path / "result.csv", result.time, result.values, columns=tuple(result.values))
+        summary = {
+            "system": system.name,
+            "file": str(system.path),
+            "complete": not failure,
+            "reason": failure,
+            "steps": system.steps,
+            "completed_steps": len(result.time),
+            "start_time": system.start_time,
+            "step_size": system.step_size,
+            "components": {name: c.source for name, c in system.components.items()},
+            "not_the_loop": why,
+            "signals": {name: _peak_rms(values) for name, values in result.values.items()},
+            "missing": MISSING,
+        }
+        if real_time is not None:
+            summary["real_time"] = result.real_time
+        summary = stage.seal(SUMMARY, summary)
+    return RunReport(out_dir, summary, replaced, deferral.signum is not None, deferral.signum)
 
 
 def _peak_rms(values):
