@@ -244,16 +244,16 @@ def _swap(stage):
 def staged(out_dir, names):
     """Write one result set into ``out_dir`` as a unit (module docstring).
 
+    Yields a :class:`Stage`; the body writes into ``stage.path`` and calls :meth:`Stage.seal`.
+    The set is swapped into place when the body returns; on an exception the staging folder is
+    removed and the earlier set kept.
+
     Parameters
     ----------
     out_dir : path
         The output folder; its parent is created if missing.
     names : iterable of str
         Top-level names a set of this command holds (:func:`check_target`).
-
-    Yields a :class:`Stage`; the body writes into ``stage.path`` and calls :meth:`Stage.seal`.
-    The set is swapped into place when the body returns; on an exception the staging folder is
-    removed and the earlier set kept.
     """
     out_dir = Path(os.path.abspath(out_dir))
     check_target(out_dir, names)

@@ -18,10 +18,8 @@ text):
 * A row that is empty, holds only blanks (spaces, tabs), or whose first non-blank character is
   ``#`` is skipped.
 * A data row is two fields separated by one comma: distance (m), height (m). Each field is a
-  decimal number with optional blanks around it::
-
-      blanks? [+-]? (digits ("." digits?)? | "." digits) ([eE] [+-]? digits)? blanks?
-
+  decimal number with optional blanks around it,
+  ``blanks? [+-]? (digits ("." digits?)? | "." digits) ([eE] [+-]? digits)? blanks?``,
   and nothing else: no hexadecimal, inf, nan, underscores, quotes or other white space. A number
   beyond the range of a double (``1e999``) is refused; one below it reads as 0 or a subnormal.
 * The first row that is not skipped may be a header (anything that is not a data row); every

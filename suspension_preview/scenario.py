@@ -5,7 +5,7 @@ dotted path (``controller.weights.control_force``). From the declarations come t
 (every key optional, defaulting to the paper's value; unknown keys and wrong types are errors
 that name the file and the key), :func:`flatten` / :func:`unflatten` between a Scenario and its
 keys, and the FMUs' parameter tables (:func:`fmu_parameters`, :func:`fmu_start_values`,
-:func:`scenario_of_fmu`). See README.md for the file format.
+:func:`scenario_of_fmu`). The file format is described in docs/formats.md.
 """
 
 import tomllib

@@ -19,7 +19,7 @@
   instance, the phase and the communication point), carries the FMUs' logged reason and the rows
   computed so far, and whether the user interrupted the run.
 
-With the project's FMUs, which follow the timing contract (README, "The FMUs"), a co-simulation
+With the project's FMUs, which follow the timing contract (docs/fmu_contract.md, docs/fmus.md), a co-simulation
 equals the core's discrete simulator to rounding.
 """
 
