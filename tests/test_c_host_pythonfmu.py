@@ -6,7 +6,7 @@ was written. The FMUs have the C library finalize the interpreter first (see
 ``suspension_preview.fmi.exit_guard``).
 
 The host embeds Python through the FMU, so it needs libpython loaded (``LD_PRELOAD``) and numpy
-and scipy on ``PYTHONPATH``, as any C host of these FMUs (README, "Non-Python hosts").
+and scipy on ``PYTHONPATH``, as any C host of these FMUs (docs/fmus.md, "Hosts").
 """
 
 import os

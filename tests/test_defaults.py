@@ -117,11 +117,11 @@ def test_an_inline_sweep_file_of_the_users_is_recognized_too(tmp_path, capsys):
     assert "is a sweep file, not a scenario: run it with `suspension-preview sweep" in capsys.readouterr().err
 
 
-def test_the_readme_design_examples_print_the_figures_it_states(capsys):
-    """Each ``suspension-preview design ...  # ... N %`` line of README.md: the body acceleration RMS reduction
-    it prints, rounded to whole percent, is the README's."""
-    examples = re.findall(r"^suspension-preview design (.+?)\s+#.*?([+-]\d+) %$", (ROOT / "README.md").read_text(),
-                          re.MULTILINE)
+def test_the_manuals_design_examples_print_the_figures_they_state(capsys):
+    """Each ``suspension-preview design ...  # ... N %`` line of README.md and of the pages in docs/: the body
+    acceleration RMS reduction it prints, rounded to whole percent, is the one the line states."""
+    text = "\n".join(p.read_text() for p in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))])
+    examples = re.findall(r"^suspension-preview design (.+?)\s+#.*?([+-]\d+) %$", text, re.MULTILINE)
     assert len(examples) >= 2
     for args, percent in examples:
         assert main(["design", *shlex.split(args)]) == 0

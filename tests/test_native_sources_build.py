@@ -1,6 +1,6 @@
 """A native FMU's ``sources/`` rebuilds with CMake from any folder into a binary that a bare C host loads.
 
-The recipe is the one in ``sources/CMakeLists.txt`` and the README: relative paths, a fresh build folder,
+The recipe is the one in ``sources/CMakeLists.txt`` and docs/fmus.md: relative paths, a fresh build folder,
 ``cmake --install --prefix`` into the unpacked FMU. The C host links neither libm nor anything else but
 libc (and libdl): the binary must name libm itself, or loading fails with ``undefined symbol: log2``.
 """

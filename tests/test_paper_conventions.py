@@ -1,6 +1,6 @@
 """The study of the paper's numbers: which conventions explain the relative index of Tables 1-2.
 
-Each test pins one claim of the account in report.md and README.md, on the analytic index
+Each test pins one claim of the account in report.md and docs/study.md, on the analytic index
 (J of eq. 51 relative to the Tp = 0 row), so it runs in seconds. "Offset" is the largest
 |ours - paper| over the cells computed, in points of the relative index; it is a lower bound of
 the offset over the whole row when only some cells are computed.

@@ -1,4 +1,4 @@
-"""The README's figures of the reproduction are the computed ones (a README figure that drifts fails here).
+"""The figures of the reproduction in docs/study.md are the computed ones (a figure that drifts fails here).
 
 The relative index is analytic (J of eq. 51), so its figures are checked in the default run; the peak
 counts need the full reproduction (1000 seeds, about 1.5 minutes on two cores) and are checked with
@@ -12,7 +12,8 @@ import pytest
 from suspension_preview.lqg import design
 from suspension_preview.reproduce import paper_values, readings
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+#: The page of the manual that quotes the reproduction's figures (typed once, there).
+STUDY = (Path(__file__).resolve().parents[1] / "docs" / "study.md").read_text()
 
 
 def _relative_index(reading, table):
@@ -34,7 +35,7 @@ def test_the_as_printed_saturation_level():
     printed, _ = readings()
     level = [_relative_index(printed, t)[-1][1] for t in ("table1", "table2")]
     assert (f"saturates at {_text(level[0], 1)} % (Table 1, Tp = 0.6 s) and {_text(level[1], 1)} % (Table 2, "
-            f"Tp = 1 s) instead of the paper's 65 %") in " ".join(README.split())
+            f"Tp = 1 s) instead of the paper's 65 %") in " ".join(STUDY.split())
 
 
 def test_the_calibrated_offsets():
@@ -44,21 +45,21 @@ def test_the_calibrated_offsets():
                for t in ("table1", "table2")}
     both = max(offsets.values())
     assert (f"lies within {_text(both, 1)} points of the paper (Table 1: {_text(offsets['table1'], 1)})"
-            in " ".join(README.split()))
+            in " ".join(STUDY.split()))
 
 
 @pytest.mark.stress
 def test_the_peak_counts_of_the_full_reproduction(tmp_path, fmu_dir):
-    """Every in-band count the README quotes, from a full reproduction (the default 1000 seeds)."""
+    """Every in-band count docs/study.md quotes, from a full reproduction (the default 1000 seeds)."""
     from suspension_preview.reproduce import default_jobs, reproduce
 
     check_peak_counts(reproduce(tmp_path / "paper", fmu_dir=fmu_dir, jobs=default_jobs()))
 
 
 def check_peak_counts(tables):
-    """The README's in-band counts and Figure 2 medians against ``tables`` (a full reproduction's tables.json)."""
+    """docs/study.md's in-band counts and Figure 2 medians against ``tables`` (a full reproduction's tables.json)."""
     printed, calibrated = (tables["readings"][n] for n in ("as_printed", "calibrated"))
-    text = " ".join(README.split())
+    text = " ".join(STUDY.split())
 
     def count(reading, table, signal):
         return reading["in_band"][table][signal]["inside"]

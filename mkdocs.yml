@@ -1,0 +1,84 @@
+site_name: suspension-preview
+site_description: Delay-aware stochastic optimal preview LQG for an active quarter car, with FMI 2.0 co-simulation FMUs
+docs_dir: docs
+strict: true
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - admonition
+  - pymdownx.superfences
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: false
+            show_root_toc_entry: false
+            members_order: source
+            filters: ["!^_"]
+            heading_level: 2
+
+nav:
+  - Home: index.md
+  - Using it:
+      - Command line: cli.md
+      - File formats: formats.md
+      - Sweeps: sweeps.md
+      - Inputs and limits: limits.md
+  - FMUs and tools:
+      - The FMU contract: fmu_contract.md
+      - The two FMU families: fmus.md
+      - Toolchains: toolchains.md
+      - The loop as one system: system.md
+      - SSP: ssp.md
+      - Real-time runs on a bench: hil.md
+  - Method and study:
+      - The method: method.md
+      - The structured design: design.md
+      - Random streams: random_streams.md
+      - The paper study: study.md
+  - Developing:
+      - Architecture: architecture.md
+      - Tests, benchmarks, parameters: developing.md
+      - Changelog: changelog.md
+  - API:
+      - Library: api/index.md
+      - scenario: api/scenario.md
+      - lqg: api/lqg.md
+      - structured_design: api/structured_design.md
+      - discretize: api/discretize.md
+      - augment: api/augment.md
+      - analysis: api/analysis.md
+      - simulate: api/simulate.md
+      - margin: api/margin.md
+      - road: api/road.md
+      - noise: api/noise.md
+      - metrics: api/metrics.md
+      - comfort: api/comfort.md
+      - run: api/run.md
+      - system_run: api/system_run.md
+      - resultset: api/resultset.md
+      - sweep: api/sweep.md
+      - sweep_file: api/sweep_file.md
+      - reproduce: api/reproduce.md
+      - errors: api/errors.md
+      - fmi.master: api/fmi.master.md
+      - fmi.pacing: api/fmi.pacing.md
+      - fmi.system: api/fmi.system.md
+      - fmi.ssp: api/fmi.ssp.md
+      - fmi.build: api/fmi.build.md
+      - fmi.native: api/fmi.native.md
