@@ -2,6 +2,10 @@ site_name: suspension-preview
 site_description: Delay-aware stochastic optimal preview LQG for an active quarter car, with FMI 2.0 co-simulation FMUs
 docs_dir: docs
 strict: true
+exclude_docs: |
+  hooks.py
+hooks:
+  - docs/hooks.py
 
 validation:
   omitted_files: warn
