@@ -19,14 +19,41 @@ ROOT = Path(__file__).resolve().parents[1]
 IN_CI = os.environ.get("CI") == "1"
 
 
+#: Program -> the Debian package that installs it (.ci/run installs them all).
+DEBIAN_PACKAGES = {"gcc": "gcc", "x86_64-w64-mingw32-gcc": "gcc-mingw-w64-x86-64", "wine": "wine64",
+                   "valgrind": "valgrind", "cmake": "cmake", "readelf": "binutils",
+                   "aarch64-linux-gnu-gcc": "gcc-aarch64-linux-gnu", "qemu-aarch64": "qemu-user"}
+
+
 def need(*tools):
     """Skip (or, under CI, fail) unless every tool is on PATH."""
     missing = [t for t in tools if shutil.which(t) is None]
     if missing:
-        reason = f"needs {', '.join(missing)} (Debian: gcc-mingw-w64-x86-64, wine64, valgrind, cmake)"
+        packages = sorted({DEBIAN_PACKAGES.get(t, t) for t in missing})
+        reason = f"needs {', '.join(missing)} (Debian: {', '.join(packages)})"
         if IN_CI:
             pytest.fail(f"CI: {reason}")
         pytest.skip(reason)
+
+
+#: Where :func:`built_tool` looks for a program built once by hand (docs/toolchains.md), after its variable.
+TOOL_FOLDERS = (Path.home() / ".cache" / "suspension-preview" / "tools" / "bin", Path("/work/tools/bin"))
+
+
+def built_tool(variable, name):
+    """The path of a program that no package registry has and that is built once by hand from its upstream
+    sources (fmusim, the FMU Compliance Checker; docs/toolchains.md): the environment variable ``variable``,
+    else ``name`` in :data:`TOOL_FOLDERS`. Skips with the reason when there is none, also under CI (it cannot
+    install it); a ``variable`` that names no executable file is a failure."""
+    given = os.environ.get(variable)
+    if given:
+        assert os.access(given, os.X_OK) and Path(given).is_file(), f"{variable}={given} is not an executable file"
+        return Path(given)
+    for folder in TOOL_FOLDERS:
+        if os.access(folder / name, os.X_OK):
+            return folder / name
+    pytest.skip(f"needs {name}: set {variable}, or build it into one of {', '.join(map(str, TOOL_FOLDERS))} "
+                f"(docs/toolchains.md)")
 
 
 def wait_for(condition, what, timeout=120.0):
@@ -208,6 +235,16 @@ def start(name, values, instance="t"):
 
 
 # --- the C host (tests/native_host/host.c) and its plans ----------------------------------------------
+
+def embedding_environment():
+    """The environment a host that is not Python needs to run the pythonfmu FMUs, which embed Python: this
+    interpreter's libpython preloaded (``LD_PRELOAD``), numpy and scipy on ``PYTHONPATH`` (README, "Non-Python
+    hosts")."""
+    import sysconfig
+
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+    return {**os.environ, "LD_PRELOAD": str(libpython), "PYTHONPATH": sysconfig.get_paths()["purelib"]}
+
 
 HOST_SOURCE = Path(__file__).resolve().parent / "native_host" / "host.c"
 

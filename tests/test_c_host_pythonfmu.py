@@ -9,11 +9,8 @@ The host embeds Python through the FMU, so it needs libpython loaded (``LD_PRELO
 and scipy on ``PYTHONPATH``, as any C host of these FMUs (README, "Non-Python hosts").
 """
 
-import os
 import subprocess
-import sysconfig
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,15 +20,16 @@ from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.ssp import write_loop
 from suspension_preview.scenario import paper_bump
 
+from helpers import embedding_environment
 
-LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
+
 STEPS = 50
 
 
 @pytest.fixture(scope="module")
 def embedding_env():
     """The environment a C host of the pythonfmu FMUs needs: libpython preloaded, numpy and scipy on the path."""
-    return {**os.environ, "LD_PRELOAD": str(LIBPYTHON), "PYTHONPATH": sysconfig.get_paths()["purelib"]}
+    return embedding_environment()
 
 
 @pytest.fixture(scope="module")
