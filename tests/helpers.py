@@ -52,7 +52,7 @@ def built_tool(variable, name):
     for folder in TOOL_FOLDERS:
         if os.access(folder / name, os.X_OK):
             return folder / name
-    pytest.skip(f"needs {name}: set {variable}, or build it into one of {', '.join(map(str, TOOL_FOLDERS))} "
+    pytest.skip(f"needs {name}: set {variable}, or put it (or a link to it) in {' or '.join(map(str, TOOL_FOLDERS))} "
                 f"(docs/toolchains.md)")
 
 

@@ -25,7 +25,7 @@ from helpers import built_tool, embedding_environment
 pytestmark = pytest.mark.external
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # before the session's FMU builds: a missing tool skips at once
 def checker():
     return built_tool("SP_FMU_CHECKER", "fmuCheck.linux64")
 

@@ -41,7 +41,7 @@ OFFSET_BY = {"body_displacement": "road_height", "wheel_displacement": "road_hei
 RUNS = 20  # runs of each pythonfmu FMU
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # before the session's FMU builds: a missing tool skips at once
 def fmusim():
     return built_tool("SP_FMUSIM", "fmusim")
 
