@@ -15,8 +15,8 @@ zero included. Both targets compile with ``-ffp-contract=off`` (no fused multipl
 would use it by default), so each arithmetic operation rounds as on x86-64. A libm function is another matter:
 aarch64 links glibc's libm, as linux64 does, but win64 links mingw-w64's, whose ``log`` differs from glibc's in
 the last bit for some arguments; the sensor noise (native/src/sp_noise.c, the polar method) takes ``log``, so on
-win64 the two noisy readings differ in a few draws (2 of 500 here, by 1 or 2 ulp) while every other output is
-bit-identical.
+win64 the noisy readings may differ in a few draws (the plant's two in 2 of 500 here, by 1 or 2 ulp; the road's
+preview reading in none) while every other output is bit-identical.
 The exact test of win64 is an expected failure (strict: it fails the run once it passes) until the noise needs
 no libm function but ``sqrt``.
 
@@ -41,9 +41,11 @@ pytestmark = pytest.mark.external
 FMUS = ("road", "controller", "plant")
 AARCH64_SYSROOT = Path("/usr/aarch64-linux-gnu")
 EM_AARCH64 = 183  # e_machine of an AArch64 ELF file
-#: The outputs whose win64 values are not linux64's in the last bits: the sensor readings, whose noise the
-#: polar method draws with log() (native/src/sp_noise.c), and mingw-w64's log() is not glibc's.
-WIN64_LOG_NOISE = ("plant.measured_suspension_travel", "plant.measured_body_acceleration")
+#: The outputs whose win64 values may differ from linux64's in the last bits: the noisy readings, whose noise
+#: the polar method draws with log() (native/src/sp_noise.c), and mingw-w64's log() is not glibc's (today the
+#: plant's two readings differ in 2 of 500 draws, the road's preview reading in none).
+WIN64_LOG_NOISE = ("plant.measured_suspension_travel", "plant.measured_body_acceleration",
+                   "road.preview_measurement")
 
 
 def _outputs(unzipped):
@@ -147,7 +149,7 @@ def win64(unzipped, tmp_path_factory):
 
 
 def test_win64_under_wine_is_bit_identical_to_linux64_but_in_the_sensor_noise(unzipped, linux64, win64):
-    """The shipped win64 binaries in the win64 host under wine: every output but the noisy sensor readings
+    """The shipped win64 binaries in the win64 host under wine: every output but the three noisy readings
     equal to linux64's bit for bit in every row; those readings within 4 ulp."""
     names = _names(unzipped)
     noisy = [names.index(name) for name in WIN64_LOG_NOISE]
@@ -155,7 +157,7 @@ def test_win64_under_wine_is_bit_identical_to_linux64_but_in_the_sensor_noise(un
     _assert_bit_identical(win64[:, rest], linux64[:, rest], [names[j] for j in rest], "win64 (wine), but the noise")
     ulps = np.abs(win64[:, noisy].view(np.int64) - linux64[:, noisy].view(np.int64))
     assert np.all(np.sign(win64[:, noisy]) == np.sign(linux64[:, noisy]))
-    print(f"win64 sensor readings: {np.count_nonzero(ulps)} of {ulps.size} values differ, by at most "
+    print(f"win64 noisy readings: {np.count_nonzero(ulps)} of {ulps.size} values differ, by at most "
           f"{int(ulps.max())} ulp")
     assert ulps.max() <= 4
 
