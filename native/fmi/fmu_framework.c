@@ -193,6 +193,69 @@ static void destroy_model(fmu_instance *inst)
     }
 }
 
+/* The Enumeration twins (FMU_CHECK_ENUMERATION checks) applied to values, as parameters.resolved in
+ * Python: a twin must be one of its items; one set to an item other than its start writes its option
+ * into its string (a copy), unless the string is set to another option too. 0, or 1 with the message
+ * written. */
+static int apply_enumerations(fmu_instance *inst, fmu_value *values, fmu_text *message)
+{
+    size_t i;
+    for (i = 0; i < inst->d->check_count; ++i) {
+        const fmu_check *check = &inst->d->checks[i];
+        const fmu_variable *twin = &inst->d->variables[check->vr];
+        const fmu_variable *choice = &inst->d->variables[check->other_vr];
+        const int item = values[check->vr].integer;
+        const char *option, *start, *given;
+        char *copy;
+        if (check->kind != FMU_CHECK_ENUMERATION) {
+            continue;
+        }
+        if (item < 1 || (size_t)item > choice->rule->option_count) {
+            fmu_text_clear(message);
+            fmu_text_append(message, twin->name);
+            fmu_text_append(message, " must be ");
+            fmu_text_append(message, twin->rule->text);
+            fmu_text_append(message, ", got ");
+            fmu_text_append_integer(message, item);
+            return 1;
+        }
+        if (item == twin->integer_start) {
+            continue;
+        }
+        option = choice->rule->options[item - 1];
+        start = choice->rule->options[twin->integer_start - 1];
+        given = fmu_option_of(choice->rule, values[check->other_vr].string);
+        if (given == NULL) {
+            continue; /* not an option: the string's own rule names it */
+        }
+        if (given != option && given != start) {
+            fmu_text_clear(message);
+            fmu_text_append(message, twin->name);
+            fmu_text_append(message, " = ");
+            fmu_text_append_integer(message, item);
+            fmu_text_append(message, " (");
+            fmu_text_append(message, option);
+            fmu_text_append(message, ") and ");
+            fmu_text_append(message, choice->name);
+            fmu_text_append(message, " = ");
+            fmu_text_append_string_repr(message, values[check->other_vr].string);
+            fmu_text_append(message, " ");
+            fmu_text_append(message, check->message);
+            return 1;
+        }
+        copy = copy_string(&inst->allocator, option);
+        if (copy == NULL) {
+            fmu_text_clear(message);
+            fmu_text_append(message, "out of memory for the string of ");
+            fmu_text_append(message, choice->name);
+            return 1;
+        }
+        sp_release(&inst->allocator, values[check->other_vr].string);
+        values[check->other_vr].string = copy;
+    }
+    return 0;
+}
+
 /* Validate the parameters in values and create a model from them into *model (NULL on failure);
  * the message on failure names the parameter, its value and the rule, as the Python FMU's does. */
 static fmi2Status create_model(fmu_instance *inst, fmu_value *values, void **model, const char *where)
@@ -204,7 +267,8 @@ static fmi2Status create_model(fmu_instance *inst, fmu_value *values, void **mod
     reason.size = sizeof reason_buffer;
     fmu_text_clear(&reason);
     *model = NULL;
-    if (fmu_validate(inst->d->variables, inst->d->variable_count, inst->d->checks, inst->d->check_count,
+    if (apply_enumerations(inst, values, &reason) == 0 &&
+        fmu_validate(inst->d->variables, inst->d->variable_count, inst->d->checks, inst->d->check_count,
                      values, inst->d->sample_time_vr, &reason) == 0 &&
         inst->d->model->create(&inst->allocator, values, inst->resource_dir, model, &reason) == FMU_MODEL_OK) {
         return fmi2OK;

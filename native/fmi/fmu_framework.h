@@ -81,7 +81,11 @@ typedef struct fmu_variable {
 typedef enum fmu_check_kind {
     FMU_CHECK_RULE,     /* the rule of variable vr */
     FMU_CHECK_GRID,     /* variable vr on the grid of the sample time */
-    FMU_CHECK_REQUIRED  /* the string vr must not be empty when string other_vr equals other_value */
+    FMU_CHECK_REQUIRED, /* the string vr must not be empty when string other_vr equals other_value */
+    FMU_CHECK_ENUMERATION /* the Integer vr is the Enumeration twin of the Choice string other_vr (applied
+                           * before the other checks: a twin set to an item other than its start writes
+                           * its option into the string, unless the string is set to another option too,
+                           * refused with message after "<twin> = <item> (<option>) and <key> = '<s>' ") */
 } fmu_check_kind;
 
 /* One step of the validation (generated in the Python scenario's order; the first failure wins). */
@@ -90,7 +94,7 @@ typedef struct fmu_check {
     unsigned vr;
     unsigned other_vr;
     const char *other_value;
-    const char *message;         /* FMU_CHECK_REQUIRED: the message before ", got <value>" */
+    const char *message;         /* FMU_CHECK_REQUIRED: the message before ", got <value>"; see above */
 } fmu_check;
 
 /* --- messages ---------------------------------------------------------------------------------- */
@@ -172,6 +176,10 @@ int fmu_steps_of(const char *name, double duration, double sample_time, long *st
  * another case is rewritten in place as its option. Returns 0, or 1 with the message written. */
 int fmu_validate(const fmu_variable *variables, size_t variable_count, const fmu_check *checks,
                  size_t check_count, fmu_value *values, unsigned sample_time_vr, fmu_text *message);
+
+/* The option of a Choice rule that text is (compared without ASCII case if the rule folds case), or
+ * NULL. */
+const char *fmu_option_of(const fmu_rule *rule, const char *text);
 
 /* A resource location URI (file:///p, file:/p, file://host/p, percent-encoded) as a file system
  * path: written into path (size bytes); windows != 0 applies the Windows forms (file:///C:/p is

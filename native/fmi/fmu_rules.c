@@ -90,10 +90,21 @@ static int equal_folded(const char *a, const char *b)
     return *a == '\0' && *b == '\0';
 }
 
+const char *fmu_option_of(const fmu_rule *rule, const char *text)
+{
+    size_t i;
+    for (i = 0; i < rule->option_count; ++i) {
+        if (strcmp(text, rule->options[i]) == 0 || (rule->fold_case && equal_folded(text, rule->options[i]))) {
+            return rule->options[i];
+        }
+    }
+    return NULL;
+}
+
 static int check_rule(const fmu_variable *variable, fmu_value *value, fmu_text *message)
 {
     const fmu_rule *rule = variable->rule;
-    size_t i;
+    const char *option;
     switch (rule->kind) {
     case FMU_RULE_NUMBER: {
         const double x = value->real;
@@ -127,15 +138,10 @@ static int check_rule(const fmu_variable *variable, fmu_value *value, fmu_text *
         }
         return 0;
     case FMU_RULE_CHOICE:
-        for (i = 0; i < rule->option_count; ++i) {
-            const char *option = rule->options[i];
-            if (strcmp(value->string, option) == 0) {
-                return 0;
-            }
-            if (rule->fold_case && equal_folded(value->string, option)) {
-                memcpy(value->string, option, strlen(option)); /* the same length: stored as listed */
-                return 0;
-            }
+        option = fmu_option_of(rule, value->string);
+        if (option != NULL) {
+            memcpy(value->string, option, strlen(option)); /* the same length: stored as listed */
+            return 0;
         }
         must_be(message, variable->name, rule->text);
         fmu_text_append_string_repr(message, value->string);
@@ -182,6 +188,8 @@ int fmu_validate(const fmu_variable *variables, size_t variable_count, const fmu
                 fmu_text_append_string_repr(message, values[check->vr].string);
                 return 1;
             }
+            break;
+        case FMU_CHECK_ENUMERATION: /* applied by the framework before validation */
             break;
         }
     }

@@ -26,6 +26,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..errors import FmuBuildError, FmuFolderError
+from .parameters import TWINS, type_definitions
 
 #: FMU name -> (script, class).
 FMUS = {
@@ -289,6 +290,8 @@ def _complete_xml(xml, slave):
         name = v.get("name")
         v.set("description", slave.descriptions[name])
         typed = next(child for child in v if child.tag in ("Real", "Integer", "Boolean", "String"))
+        if name in TWINS:
+            typed.attrib.update(TWINS[name].bounds)
         if typed.tag == "Real":
             unit = slave.units.get(name)
             if not unit:
@@ -303,6 +306,9 @@ def _complete_xml(xml, slave):
         element = ET.SubElement(definitions, "Unit", name=unit)
         ET.SubElement(element, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[unit].items()})
     _insert(root, definitions)
+    twins = [TWINS[v.get("name")] for v in variables if v.get("name") in TWINS]
+    if twins:
+        _insert(root, type_definitions(twins))
 
     experiment = root.find("DefaultExperiment")
     attributes = dict(experiment.attrib) if experiment is not None else {}

@@ -169,13 +169,14 @@ class FmuInstance:
             raise CosimError(f"{self.name} has no variable {name!r}", instance=self.name) from None
 
     def set(self, values):
-        """Set variables by name; the type follows the model description."""
+        """Set variables by name; the type follows the model description (an Enumeration is an Integer)."""
         by_type = {}
         for name, value in values.items():
             variable = self.variables.get(name)
             if variable is None:
                 raise CosimError(f"{self.name} has no variable {name!r}", instance=self.name)
-            vrs, vals = by_type.setdefault(variable.type, ([], []))
+            kind = "Integer" if variable.type == "Enumeration" else variable.type
+            vrs, vals = by_type.setdefault(kind, ([], []))
             vrs.append(variable.valueReference)
             vals.append(value)
         for kind, (vrs, vals) in by_type.items():

@@ -38,6 +38,7 @@ from ..scenario import (MAX_AUGMENTED_DIMENSION, MAX_STEPS, PARAMETERS, REMAINDE
 from ..schema import Choice, Flag, Number, Same, Seed, Text
 from .build import BASE_UNITS, announced, cache_dir
 from .interfaces import INTERFACES
+from .parameters import TWINS, type_definitions
 
 
 
@@ -88,6 +89,7 @@ class Variable:
     unit: str
     description: str
     parameter: object = None  # the schema's Parameter of a parameter
+    enumeration: object = None  # the parameters.Enumeration of an Enumeration twin (an Integer in C)
 
     @property
     def c_name(self):
@@ -102,6 +104,10 @@ def variables(fmu):
     interface = INTERFACES[fmu]
     out = []
     for name, start, unit, description in interface.parameters:
+        if name in TWINS:
+            out.append(Variable(name, "Integer", "parameter", "fixed", start, unit, description,
+                                enumeration=TWINS[name]))
+            continue
         p = PARAMETERS[name]
         out.append(Variable(name, _KINDS[p.type], "parameter", "fixed", start, unit, description, p))
     for name, start, unit, description in interface.inputs:
@@ -149,6 +155,18 @@ def _rule(p):
     return "{" + ", ".join(str(f) for f in fields + unset) + "}"
 
 
+def _twin_rule(e):
+    """The C initializer of the fmu_rule of Enumeration twin ``e``: a whole number from 1 to its count of
+    items, with the text of :attr:`~.parameters.Enumeration.rule_text`."""
+    fields = ("FMU_RULE_SEED", _c_string(e.rule_text), 1, "1.0", 0, '""', 1, _c_real(len(e.options)), '""', '""',
+              "NULL", 0, 0, 0, "0.0")
+    return "{" + ", ".join(str(f) for f in fields) + "}"
+
+
+#: The end of the message for two forms of a Choice set to different options (parameters.resolved's).
+DISAGREE = "disagree: set one of them, or both to the same option"
+
+
 def _required_message():
     """RoadSettings' own message for a file profile without a path, before its ", got ''"."""
     try:
@@ -179,7 +197,9 @@ def _checks(fmu, index):
         order.extend(keys)
     for top in ("vehicle", "road", "controller", "noise", "plant", "simulation"):
         visit(top + ".")
-    checks = [f"{{FMU_CHECK_RULE, {index[k]}, 0, NULL, NULL}}" for k in order]
+    checks = [f"{{FMU_CHECK_ENUMERATION, {index[v.name]}, {index[v.enumeration.key]}, NULL, {_c_string(DISAGREE)}}}"
+              for v in variables(fmu) if v.enumeration is not None]  # applied before the rules, as in Python
+    checks += [f"{{FMU_CHECK_RULE, {index[k]}, 0, NULL, NULL}}" for k in order]
     if "road.path" in index:
         checks.append(f"{{FMU_CHECK_REQUIRED, {index['road.path']}, {index['road.profile']}, \"file\", "
                       f"{_c_string(_required_message())}}}")
@@ -229,10 +249,11 @@ def variables_source(fmu, guid):
         if v.parameter is not None and isinstance(v.parameter.rule, Choice):
             options = ", ".join(_c_string(o) for o in v.parameter.rule.options)
             lines.append(f"static const char *const OPTIONS_{v.name.replace('.', '_').upper()}[] = {{{options}}};")
-    rules = [v for v in vs if v.parameter is not None]
+    rules = [v for v in vs if v.parameter is not None or v.enumeration is not None]
     lines.append("")
     lines.append("static const fmu_rule RULES[] = {")
-    lines += [f"    {_rule(v.parameter)}, /* {v.name} */" for v in rules]
+    lines += [f"    {_rule(v.parameter) if v.parameter is not None else _twin_rule(v.enumeration)}, /* {v.name} */"
+              for v in rules]
     lines += ["};", "", "static const fmu_variable VARIABLES[FMU_VARIABLE_COUNT] = {"]
     rule_index = {v.name: i for i, v in enumerate(rules)}
     for v in vs:
@@ -343,6 +364,9 @@ def model_description(fmu, guid):
             raise FmuBuildError(f"{interface.model_name}: unit {unit!r} has no SI base units in BASE_UNITS")
         element = ET.SubElement(units, "Unit", name=unit)
         ET.SubElement(element, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[unit].items()})
+    twins = [v.enumeration for v in vs if v.enumeration is not None]
+    if twins:
+        root.append(type_definitions(twins))
     categories = ET.SubElement(root, "LogCategories")
     for name, text in (("logStatusWarning", "warnings (a first dropout, a resource location that is not a file)"),
                        ("logStatusDiscard", "a step that could not be completed"),
@@ -363,6 +387,8 @@ def model_description(fmu, guid):
             typed["start"] = _start_text(v)
         if v.kind == "Real":
             typed["unit"] = v.unit
+        if v.enumeration is not None:
+            typed.update(v.enumeration.bounds)
         ET.SubElement(sv, v.kind, typed)
     structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(structure, "Outputs")

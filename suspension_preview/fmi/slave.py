@@ -33,7 +33,8 @@ pythonfmu 0.7.0 hazards this class designs around (each verified on this project
   currentCommunicationPoint off ``t_k``, is the host's error: fmi2Fatal (pythonfmu 0.7 cannot
   return fmi2Error), so that a host stops with an error instead of a quiet one-row result.
 * Parameters are validated when the model is built (on leaving initialization mode, or at the
-  first output read in it), not in ``__init__``, which also runs at build time.
+  first output read in it), not in ``__init__``, which also runs at build time; the Enumeration
+  twins of the Choice parameters are applied first (:func:`.parameters.resolved`).
 
 The get/set/step paths are kept lean: they run once per variable per step, and an FMU's own
 cost is judged against an empty pythonfmu FMU.
@@ -56,8 +57,11 @@ from pythonfmu.enums import Fmi2Status
 from ..errors import FmuError, SuspensionPreviewError
 from ..scenario import MAX_STEPS, REMAINDER_FRACTION, STEP_TOLERANCE
 from . import exit_guard
+from .interfaces import INTERFACES
+from .parameters import resolved
 
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
+_KIND = {i.model_name: kind for kind, i in INTERFACES.items()}  # "road": the prefix of parameter messages
 
 #: The FMU state blob (format 2): a header of magic, version, the blob's length, its CRC-32 (zlib's)
 #: over every byte after the checksum field, the GUID's length (all little-endian 64-bit), the GUID
@@ -221,6 +225,8 @@ class ProjectSlave(Fmi2Slave):
 
     def _start(self):
         self.sample_time = self.values.get("controller.sample_time", 0.0)
+        # The Enumeration twins decide their Strings first (the String shows the option in effect).
+        self.values.update(resolved(self.values, f"{_KIND.get(self.modelName, self.modelName)} {self.instance_name}"))
         self.start()
         self._started = True
         self.inputs_changed = True
