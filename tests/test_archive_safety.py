@@ -109,7 +109,7 @@ def crafted_ssp(loop_ssp, out, ssd=None, ssv=None, plant=None, add=(), fmus=None
     if ssd:
         replace["SystemStructure.ssd"] = lambda b: ssd(b.decode()).encode()
     if ssv:
-        replace["resources/plant.ssv"] = lambda b: ssv(b.decode()).encode()
+        replace["resources/plant_model.ssv"] = lambda b: ssv(b.decode()).encode()
     if plant:
         replace[PLANT_FMU] = plant
     out.write_bytes(changed(loop_ssp.read_bytes(), replace, add))
@@ -153,7 +153,8 @@ def cases(secret):
     big_zeros = b"\0" * (20 * 2 ** 20)
     return [
         ("member traversal in the FMU", dict(plant=in_fmu(add=[("../../escaped.txt", b"x")])),
-         r"bad\.ssp: component plant: resources/SuspensionPreviewPlant\.fmu: member '\.\./\.\./escaped\.txt' has a "
+         r"bad\.ssp: component plant_model: resources/SuspensionPreviewPlant\.fmu: member '\.\./\.\./escaped\.txt' "
+         r"has a "
          r"'\.' or '\.\.' part"),
         ("member traversal in the SSP", dict(add=[("resources/../../escaped.txt", b"x")]),
          r"bad\.ssp: member 'resources/\.\./\.\./escaped\.txt' has a '\.' or '\.\.' part"),
@@ -188,9 +189,9 @@ def cases(secret):
             XXE.format(secret=secret), "&secret;", "<fmiModelDescription")(b.decode()).encode()})),
          r"resources/SuspensionPreviewPlant\.fmu: modelDescription\.xml: has a document type declaration"),
         ("billion laughs in an SSV", dict(ssv=doctype(LAUGHS, "&l9;", "<ssv:ParameterSet")),
-         r"bad\.ssp: resources/plant\.ssv: has a document type declaration"),
+         r"bad\.ssp: resources/plant_model\.ssv: has a document type declaration"),
         ("parameter binding source out of the archive", dict(ssd=sub(
-            'source="resources/plant.ssv"', f'source="../../{Path(secret).name}"')),
+            'source="resources/plant_model.ssv"', f'source="../../{Path(secret).name}"')),
          rf"bad\.ssp: the ParameterBinding source \.\./\.\./{Path(secret).name} is not a member of the archive: it "
          r"has a '\.' or '\.\.' part"),
     ]
@@ -234,7 +235,7 @@ def test_a_component_name_is_never_a_path(loop_ssp, sandbox, capsys, name):
     if name == "ABSOLUTE":
         name = str(sandbox / "home" / "escaped")
     path = crafted_ssp(loop_ssp, sandbox / "named.ssp", ssd=lambda text: text.replace(
-        'name="plant"', f'name="{name}"').replace('Element="plant"', f'Element="{name}"'))
+        'name="plant_model"', f'name="{name}"').replace('Element="plant_model"', f'Element="{name}"'))
     before = tree(sandbox)
     with read_system(path) as system:
         assert name in system.components
@@ -260,7 +261,8 @@ def test_the_cli_refuses_a_crafted_ssp_in_a_process_of_its_own(loop_ssp, sandbox
                           env={**os.environ, "TMPDIR": str(sandbox / "tmp"), "HOME": str(sandbox / "home")})
     assert done.returncode == 2, done.stderr
     assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr, done.stderr
-    assert "bad.ssp: component plant: resources/SuspensionPreviewPlant.fmu: member 'resources\\\\odd.txt' has a " \
+    assert "bad.ssp: component plant_model: resources/SuspensionPreviewPlant.fmu: member 'resources\\\\odd.txt' " \
+           "has a " \
            "backslash" in done.stderr
     assert tree(sandbox) == before
 

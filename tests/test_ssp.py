@@ -25,7 +25,7 @@ from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.native import native_paths
 from suspension_preview.fmi.master import connections_by_name
 from suspension_preview.fmi.parameters import start_values
-from suspension_preview.fmi.ssp import LOOP_NAME, loop_of, read_system, write_loop, write_ssp
+from suspension_preview.fmi.ssp import COMPONENTS, LOOP_NAME, loop_of, read_system, ssv_values, write_loop, write_ssp
 from suspension_preview.run import run_scenario
 from suspension_preview.scenario import Scenario, flatten, load_scenario, paper_bump
 
@@ -79,23 +79,27 @@ def test_the_ssp_validates_and_holds_the_loop(bump_ssp, fmu_dir):
     from fmpy.ssp.ssd import read_ssd
 
     ssd = read_ssd(str(bump_ssp), validate=True)  # the SSD and every .ssv against the SSP 1.0 schemas
-    assert [c.name for c in ssd.system.elements] == ["road", "controller", "plant"]
-    models = {n: read_model_description(str(p)) for n, p in fmu_paths(fmu_dir).items()}
-    expected = connections_by_name({n: models[n] for n in ("road", "controller", "plant")})
+    assert [c.name for c in ssd.system.elements] == ["road_model", "controller_model", "plant_model"]
+    models = {COMPONENTS[n]: read_model_description(str(p)) for n, p in fmu_paths(fmu_dir).items()}
+    expected = connections_by_name({COMPONENTS[n]: models[COMPONENTS[n]] for n in ("road", "controller", "plant")})
     assert [((c.startElement, c.startConnector), (c.endElement, c.endConnector))
             for c in ssd.system.connections] == expected
     assert len(expected) == 6  # road -> plant (2), road -> controller, controller -> plant, plant -> controller (2)
     with read_system(bump_ssp) as system:
         assert (system.start_time, system.stop_time, system.step_size) == (0.0, 5.0, 0.01)
         for name, component in system.components.items():
-            for v in models[name].modelVariables:  # every variable a connector, with the FMU's type and unit
-                assert component.connectors[v.name] == (v.causality, v.type, v.unit), (name, v.name)
-            assert component.parameters == start_values(paper_bump())[name]
+            for v in models[name].modelVariables:  # every non-String variable a connector, typed as in the FMU
+                if v.type != "String":  # OMSimulator refuses String connectors
+                    assert component.connectors[v.name] == (v.causality, v.type, v.unit), (name, v.name)
+            assert not [c for c, (_, kind, _) in component.connectors.items() if kind == "String"]
+            role = next(r for r, c in COMPONENTS.items() if c == name)
+            assert component.parameters == ssv_values(start_values(paper_bump())[role])
             assert component.parameter_sets == ["paper_bump"]
     with zipfile.ZipFile(bump_ssp) as z:
         ssd_text = z.read("SystemStructure.ssd").decode()
     assert '<osp:FixedStepAlgorithm baseStepSize="0.01"' in ssd_text  # libcosim's step size
-    assert ssd_text.count('<osp:StepSizeHint value="0.01"') == 3  # ecos's and libcosim's hint per component
+    assert '<oms:FixedStepMaster description="oms-ma" stepSize="0.01"' in ssd_text  # OMSimulator's
+    assert "StepSizeHint" not in ssd_text  # OMSimulator refuses a component's annotations
 
 
 @pytest.mark.parametrize("name", ["paper_table2.toml", "paper_table3_ignoring.toml", "rough_class_e.toml"])
@@ -114,8 +118,9 @@ def test_proxyfmu_sources_name_the_same_fmus(fmu_dir, tmp_path):
     """``export --proxyfmu`` writes ecos's out-of-process sources; run --system reads the FMUs they name."""
     path = write_loop(tmp_path / "loop.ssp", paper_bump(), fmu_paths(fmu_dir), proxyfmu=True)
     with read_system(path) as system:
-        assert system.components["plant"].source == "proxyfmu://localhost?file=resources/SuspensionPreviewPlant.fmu"
-        assert system.fmus["plant"].read_bytes() == fmu_paths(fmu_dir)["plant"].read_bytes()
+        assert system.components["plant_model"].source == ("proxyfmu://localhost?file=resources/"
+                                                           "SuspensionPreviewPlant.fmu")
+        assert system.fmus["plant_model"].read_bytes() == fmu_paths(fmu_dir)["plant"].read_bytes()
         _, scenario, why = loop_of(system)
     assert why is None and scenario == paper_bump()
 
@@ -158,7 +163,7 @@ def test_libcosim_from_the_ssp_alone_equals_run(bump_ssp, bump_run):
     series = CosimObserver.create_time_series()
     execution.add_observer(series)
     owner = {}
-    for component in ("road", "controller", "plant"):
+    for component in COMPONENTS.values():
         index = execution.slave_index_from_instance_name(component)
         for v in execution.slave_variables(index):
             name = v.name.decode()
@@ -191,11 +196,11 @@ def test_ecos_runs_the_ssp(fmu_dir, bump_run, ecos, tmp_path, proxyfmu):
                            "--parameterSet", "paper_bump"], cwd=tmp_path, env={**env, "TMPDIR": str(tmp_path)},
                           capture_output=True, text=True, timeout=300)  # ecos unzips into TMPDIR, and leaves it
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    assert ("[proxyfmu] Booting FMU instance 'plant'" in done.stdout) == proxyfmu
+    assert ("[proxyfmu] Booting FMU instance 'plant_model'" in done.stdout) == proxyfmu
     with open(tmp_path / "loop.csv") as f:
         header = [h.strip() for h in f.readline().split(",")]
     rows = np.loadtxt(tmp_path / "loop.csv", delimiter=",", skiprows=1, usecols=(1, header.index(
-        "plant::body_acceleration[REAL]"), header.index("controller::control_command[REAL]")))
+        "plant_model::body_acceleration[REAL]"), header.index("controller_model::control_command[REAL]")))
     time, acceleration, command = rows.T
     np.testing.assert_allclose(time, 0.01 * np.arange(501), rtol=0, atol=1e-9)
     for name, values in (("body_acceleration", acceleration), ("control_command", command)):
@@ -330,7 +335,7 @@ def retype(name, kind, typed):
     return apply
 
 
-PLANT_COMMAND = ('startElement="controller" startConnector="control_command" endElement="plant" '
+PLANT_COMMAND = ('startElement="controller_model" startConnector="control_command" endElement="plant_model" '
                  'endConnector="control_command"')
 BAD = [
     ("not a zip", dict(raw=b"<ssd/>"), r"not an SSP file \(a zip archive"),
@@ -340,44 +345,46 @@ BAD = [
      r"not a valid SSP 1\.0 system structure: .*kind"),
     ("not XML", dict(ssd=lambda t: t[:200]), r"not a valid SSP 1\.0 system structure"),
     ("missing FMU", dict(drop={"resources/SuspensionPreviewPlant.fmu"}),
-     r"component plant: its FMU resources/SuspensionPreviewPlant\.fmu is not in the archive"),
+     r"component plant_model: its FMU resources/SuspensionPreviewPlant\.fmu is not in the archive"),
     ("connector of an unknown variable", dict(ssd=edit(
         'name="road_rate" kind="input"', 'name="road_slope" kind="input"')),
-     r"connector plant\.road_slope is not a variable of SuspensionPreviewPlant\.fmu"),
+     r"connector plant_model\.road_slope is not a variable of SuspensionPreviewPlant\.fmu"),
     ("connection to an unknown variable", dict(ssd=edit(
-        'endElement="plant" endConnector="road_rate"', 'endElement="plant" endConnector="road_slope"')),
-     r"connection road\.road_rate -> plant\.road_slope: plant has no connector 'road_slope' \(not a variable"),
+        'endElement="plant_model" endConnector="road_rate"', 'endElement="plant_model" endConnector="road_slope"')),
+     r"connection road_model\.road_rate -> plant_model\.road_slope: plant_model has no connector 'road_slope' "
+     r"\(not a variable"),
     ("connection to an unknown component", dict(ssd=edit(
-        'endElement="plant" endConnector="road_rate"', 'endElement="car" endConnector="road_rate"')),
-     r"connection road\.road_rate -> car\.road_rate: there is no component 'car'"),
+        'endElement="plant_model" endConnector="road_rate"', 'endElement="car" endConnector="road_rate"')),
+     r"connection road_model\.road_rate -> car\.road_rate: there is no component 'car'"),
     ("kind mismatch with the FMU", dict(ssd=edit('name="road_rate" kind="input"', 'name="road_rate" kind="output"')),
-     r"connector plant\.road_rate is an output in the SSD but an input in SuspensionPreviewPlant\.fmu"),
+     r"connector plant_model\.road_rate is an output in the SSD but an input in SuspensionPreviewPlant\.fmu"),
     ("type mismatch with the FMU", dict(ssd=retype("control_command", "input", "<ssc:Integer />")),
-     r"connector plant\.control_command is Integer in the SSD but Real in SuspensionPreviewPlant\.fmu"),
+     r"connector plant_model\.control_command is Integer in the SSD but Real in SuspensionPreviewPlant\.fmu"),
     ("type mismatch between ends", dict(ssd=edit(
         PLANT_COMMAND, PLANT_COMMAND.replace('startConnector="control_command"',
                                              'startConnector="dropped_measurements"'))),
-     r"connection controller\.dropped_measurements -> plant\.control_command: type mismatch, Integer to Real"),
+     r"connection controller_model\.dropped_measurements -> plant_model\.control_command: type mismatch, Integer "
+     r"to Real"),
     ("unit mismatch with the FMU", dict(ssd=retype("road_rate", "input", '<ssc:Real unit="m" />')),
-     r"connector plant\.road_rate has unit 'm' in the SSD but 'm/s' in SuspensionPreviewPlant\.fmu"),
+     r"connector plant_model\.road_rate has unit 'm' in the SSD but 'm/s' in SuspensionPreviewPlant\.fmu"),
     ("unit mismatch between ends", dict(ssd=edit(
-        'startConnector="road_rate" endElement="plant" endConnector="road_rate"',
-        'startConnector="road_height" endElement="plant" endConnector="road_rate"')),
-     r"connection road\.road_height -> plant\.road_rate: unit mismatch, 'm' to 'm/s'"),
+        'startConnector="road_rate" endElement="plant_model" endConnector="road_rate"',
+        'startConnector="road_height" endElement="plant_model" endConnector="road_rate"')),
+     r"connection road_model\.road_height -> plant_model\.road_rate: unit mismatch, 'm' to 'm/s'"),
     ("an input fed twice", dict(ssd=edit(
-        'startConnector="road_height" endElement="plant" endConnector="road_height"',
-        'startConnector="road_rate" endElement="plant" endConnector="road_rate"')),
-     r"input plant\.road_rate is fed by two connections"),
+        'startConnector="road_height" endElement="plant_model" endConnector="road_height"',
+        'startConnector="road_rate" endElement="plant_model" endConnector="road_rate"')),
+     r"input plant_model\.road_rate is fed by two connections"),
     ("algebraic loop", dict(ssd=edit(
-        PLANT_COMMAND, PLANT_COMMAND.replace('startElement="controller" startConnector="control_command"',
-                                             'startElement="plant" startConnector="control_force"'))),
-     r"algebraic loop: plant\.control_force -> plant\.control_force"),
-    ("parameter of an unknown variable", dict(ssv=("plant", edit(
+        PLANT_COMMAND, PLANT_COMMAND.replace('startElement="controller_model" startConnector="control_command"',
+                                             'startElement="plant_model" startConnector="control_force"'))),
+     r"algebraic loop: plant_model\.control_force -> plant_model\.control_force"),
+    ("parameter of an unknown variable", dict(ssv=("plant_model", edit(
         'name="vehicle.sprung_mass"', 'name="vehicle.sprung_mas"'))),
-     r"resources/plant\.ssv: parameter 'vehicle\.sprung_mas' is not a variable of SuspensionPreviewPlant\.fmu"),
-    ("bad parameter value", dict(ssv=("plant", edit(
+     r"resources/plant_model\.ssv: parameter 'vehicle\.sprung_mas' is not a variable of SuspensionPreviewPlant\.fmu"),
+    ("bad parameter value", dict(ssv=("plant_model", edit(
         '<ssv:Real value="250.0"', '<ssv:Real value="-250.0"'))),
-     r"component plant: vehicle\.sprung_mass must be >= 10 kg, got -250 kg"),
+     r"component plant_model: vehicle\.sprung_mass must be >= 10 kg, got -250 kg"),
     ("no stop time", dict(ssd=edit(' stopTime="5.0"', '')),
      r"the DefaultExperiment has no stopTime"),
 ]

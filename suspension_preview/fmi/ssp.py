@@ -2,21 +2,25 @@
 
 An ``.ssp`` is a zip archive with
 
-* ``SystemStructure.ssd``: the components (one FMU each), their connectors (every input, output
-  and parameter of the FMU, with its type and unit from the FMU's model description), every
-  connection (the loop's are the equal-name wiring the master uses, written out), the unit
-  definitions and the default experiment (start, stop);
+* ``SystemStructure.ssd``: the components (one FMU each, ``type="application/x-fmu-sharedlibrary"``
+  written out), their connectors (every input, output and non-String parameter of the FMU, with its
+  type and unit from the FMU's model description; an Enumeration typed by its SimpleType, declared
+  in the SSD's ``Enumerations``), every connection (the loop's are the equal-name wiring the master
+  uses, written out), the unit definitions and the default experiment (start, stop);
 * ``resources/<fmu>.fmu``: the FMUs;
 * ``resources/<component>.ssv``: one SSP 1.0 parameter set per component, bound to it without a
   prefix, so a parameter's name is the FMU variable's name. All sets share one name (the
   scenario's): ecos applies a set by name (``--parameterSet``) across components, libcosim the
-  first set of each component.
+  first set of each component, OMSimulator every binding.
 
-The step size is where the masters read it: libcosim's ``osp:FixedStepAlgorithm baseStepSize``
-in the default experiment and ``osp:StepSizeHint`` on each component (ecos reads the hint; its
-command line takes ``--stepSize`` too). Component sources are ``resources/<fmu>.fmu``, or, with
-``proxyfmu=True``, ``proxyfmu://localhost?file=resources/<fmu>.fmu``: ecos then runs each FMU in
-a ``proxyfmu`` process of its own (only ecos reads such sources).
+The loop's components are named :data:`COMPONENTS` (``road_model``, ``controller_model``,
+``plant_model``), never a first part of a parameter key. The step size is where each master reads
+it: libcosim's ``osp:FixedStepAlgorithm baseStepSize`` in the default experiment, OMSimulator's
+``oms:FixedStepMaster stepSize`` in the system's ``org.openmodelica`` annotation (ecos's command
+line takes ``--stepSize``). The system's annotations also hold the scenario keys no FMU has.
+Component sources are ``resources/<fmu>.fmu``, or, with ``proxyfmu=True``,
+``proxyfmu://localhost?file=resources/<fmu>.fmu``: ecos then runs each FMU in a ``proxyfmu`` process
+of its own (only ecos reads such sources). docs/ssp.md says how each tool runs the file.
 
 :func:`read_system` reads one back for :mod:`suspension_preview.system_run`: the archive and its
 FMUs read by :mod:`.archive` (limits on sizes, no member that leaves its folder, no link, no XML
@@ -43,7 +47,7 @@ from . import archive
 from .archive import Archive, XmlError, check_xml, member_name_problem
 from .build import FMUS
 from .master import connections_by_name, discard, unpack
-from .parameters import FMU_NAMES, scenario_of, start_values
+from .parameters import FMU_NAMES, enumerated, resolved, scenario_of, start_values
 from .system import Loop
 
 NS = {
@@ -51,21 +55,30 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
     "sp": "urn:suspension-preview:scenario",
 }
 for _prefix, _uri in NS.items():
-    ET.register_namespace(_prefix, _uri)  # libcosim and ecos match the prefixes literally
+    ET.register_namespace(_prefix, _uri)  # libcosim, ecos and OMSimulator match the prefixes literally
 
 SSD = "SystemStructure.ssd"
 LOOP_NAME = "SuspensionPreviewLoop"
 OSP_ANNOTATION = "com.opensimulationplatform"
+#: OMSimulator's vendor annotation: its master algorithm and step size (``oms:SimulationInformation``).
+OMS_ANNOTATION = "org.openmodelica"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
 #: The scenario keys that no FMU has (``vehicle.rattle_space``), by which the results are judged.
 SCENARIO_ANNOTATION = "org.suspension-preview.scenario"
 PROXY_SCHEME = "proxyfmu://localhost?file="
-TYPES = ("Real", "Integer", "Boolean", "String")
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 KINDS = {"input": "input", "output": "output", "parameter": "parameter", "calculatedParameter": "calculatedParameter"}
 #: Component order of the loop: the order the master reads and steps them in :mod:`.system`.
 LOOP_ORDER = ("road", "controller", "plant")
+#: The loop's component names in an SSP, by role. No parameter key starts with one of them and a dot
+#: (keys start with vehicle, road, controller, noise, plant, simulation): OMSimulator reads a parameter
+#: ``road.profile`` of a component named ``road`` as its variable ``profile``. The loop is recognized by
+#: its FMUs' model identifiers, not by these names (SSPs that name the components by role still run).
+COMPONENTS = {"road": "road_model", "controller": "controller_model", "plant": "plant_model"}
 
 
 def _q(tag):
@@ -81,10 +94,19 @@ def write_loop(path, scenario, fmu_paths, proxyfmu=False):
     parameters = start_values(scenario)
     values = flatten(scenario)
     judging = {k: values[k] for k, p in PARAMETERS.items() if not p.fmus and k != "simulation.duration"}
-    return write_ssp(path, {name: fmu_paths[name] for name in LOOP_ORDER},
-                     {name: parameters[name] for name in LOOP_ORDER}, name=LOOP_NAME, parameter_set=scenario.name,
+    return write_ssp(path, {COMPONENTS[role]: fmu_paths[role] for role in LOOP_ORDER},
+                     {COMPONENTS[role]: ssv_values(parameters[role]) for role in LOOP_ORDER}, name=LOOP_NAME,
+                     parameter_set=scenario.name,
                      start_time=0.0, stop_time=scenario.duration, step_size=scenario.controller.sample_time,
                      proxyfmu=proxyfmu, scenario_values=judging)
+
+
+def ssv_values(values):
+    """One FMU's parameter values as the loop's ``.ssv`` holds them: each Choice as its Integer twin
+    (:func:`~.parameters.enumerated`), and any other String that equals the FMU's start value
+    (``road.path = ""``) left out, so that hosts that apply no String values (OMSimulator) run the
+    scenario. A file profile's ``road.path`` stays a String (OMSimulator cannot run that one)."""
+    return {k: v for k, v in enumerated(values).items() if not (isinstance(v, str) and v == PARAMETERS[k].fmu_start())}
 
 
 def write_ssp(path, fmus, parameters, *, name, parameter_set, start_time, stop_time, step_size,
@@ -104,6 +126,12 @@ def write_ssp(path, fmus, parameters, *, name, parameter_set, start_time, stop_t
         Write the sources as ``proxyfmu://localhost?file=...`` (ecos's out-of-process FMUs).
     scenario_values : dict, optional
         Scenario keys that no FMU has -> values (Real), kept in an annotation of the SSD.
+
+    Every component has ``type="application/x-fmu-sharedlibrary"`` (SSP 1.0's default, which
+    OMSimulator does not apply). A connector of an FMU Enumeration is typed ``ssc:Enumeration`` with its
+    SimpleType's name, declared with its items in the SSD's ``Enumerations``; its value in an ``.ssv`` is
+    an ``ssv:Integer``. The system carries OMSimulator's annotation (a fixed-step master, ``oms-ma``, at
+    ``step_size``) besides libcosim's and ecos's.
     """
     import fmpy
 
@@ -116,16 +144,16 @@ def write_ssp(path, fmus, parameters, *, name, parameter_set, start_time, stop_t
     system = ET.SubElement(root, _q("ssd:System"), name=name,
                            description="Quarter car with a delay-aware preview LQG controller and a road")
     elements = ET.SubElement(system, _q("ssd:Elements"))
-    units = {}
+    units, enumerations = {}, {}
     for component, fmu in fmus.items():
         md = models[component]
         member = f"resources/{Path(fmu).name}"
         source = PROXY_SCHEME + member if proxyfmu else member
         members.setdefault(member, Path(fmu))
-        element = ET.SubElement(elements, _q("ssd:Component"), name=component, source=source)
+        element = ET.SubElement(elements, _q("ssd:Component"), name=component, type=FMU_TYPE, source=source)
         connectors = ET.SubElement(element, _q("ssd:Connectors"))
         for v in md.modelVariables:
-            if v.causality not in KINDS:
+            if v.causality not in KINDS or v.type == "String":  # OMSimulator refuses String connectors
                 continue
             connector = ET.SubElement(connectors, _q("ssd:Connector"), name=v.name, kind=KINDS[v.causality])
             if v.description:
@@ -133,6 +161,9 @@ def write_ssp(path, fmus, parameters, *, name, parameter_set, start_time, stop_t
             typed = ET.SubElement(connector, _q(f"ssc:{v.type}"))
             if v.type == "Real" and v.unit:
                 typed.set("unit", v.unit)
+            if v.type == "Enumeration":
+                typed.set("name", v.declaredType.name)
+                enumerations.setdefault(v.declaredType.name, v.declaredType.items)
         for unit in md.unitDefinitions:
             units.setdefault(unit.name, unit.baseUnit)
         if parameters.get(component):
@@ -140,11 +171,25 @@ def write_ssp(path, fmus, parameters, *, name, parameter_set, start_time, stop_t
             members[ssv] = _parameter_set(parameter_set, parameters[component], md)
             bindings = ET.SubElement(element, _q("ssd:ParameterBindings"))
             ET.SubElement(bindings, _q("ssd:ParameterBinding"), source=ssv)
-        _osp_annotation(element, "osp:StepSizeHint", value=repr(float(step_size)))
     wires = ET.SubElement(system, _q("ssd:Connections"))
     for (src, out), (dst, inp) in connections:
         ET.SubElement(wires, _q("ssd:Connection"), startElement=src, startConnector=out, endElement=dst,
                       endConnector=inp)
+    annotations = ET.SubElement(system, _q("ssd:Annotations"))  # OMSimulator reads the first annotation only
+    oms = ET.SubElement(ET.SubElement(annotations, _q("ssc:Annotation"), type=OMS_ANNOTATION), _q("oms:Annotations"))
+    ET.SubElement(ET.SubElement(oms, _q("oms:SimulationInformation")), _q("oms:FixedStepMaster"),
+                  description="oms-ma", stepSize=repr(float(step_size)))
+    if scenario_values:  # here, not in the root's annotations, which OMSimulator refuses
+        values = ET.SubElement(ET.SubElement(annotations, _q("ssc:Annotation"), type=SCENARIO_ANNOTATION),
+                               _q("sp:Scenario"))
+        for key, value in scenario_values.items():
+            ET.SubElement(values, _q("sp:Parameter"), name=key, value=repr(float(value)))
+    if enumerations:
+        definitions = ET.SubElement(root, _q("ssd:Enumerations"))
+        for type_name, items in enumerations.items():
+            element = ET.SubElement(definitions, _q("ssc:Enumeration"), name=type_name)
+            for item in items:
+                ET.SubElement(element, _q("ssc:Item"), name=item.name, value=str(int(item.value)))
     if units:
         definitions = ET.SubElement(root, _q("ssd:Units"))
         for unit, base in sorted(units.items()):
@@ -157,12 +202,6 @@ def write_ssp(path, fmus, parameters, *, name, parameter_set, start_time, stop_t
     annotation = _osp_annotation(experiment)
     algorithm = ET.SubElement(annotation, _q("osp:Algorithm"))
     ET.SubElement(algorithm, _q("osp:FixedStepAlgorithm"), baseStepSize=repr(float(step_size)))
-    if scenario_values:
-        annotation = ET.SubElement(ET.SubElement(root, _q("ssd:Annotations")), _q("ssc:Annotation"),
-                                   type=SCENARIO_ANNOTATION)
-        values = ET.SubElement(annotation, _q("sp:Scenario"))
-        for key, value in scenario_values.items():
-            ET.SubElement(values, _q("sp:Parameter"), name=key, value=repr(float(value)))
     members[SSD] = _xml(root)
 
     path = Path(path)
@@ -178,23 +217,22 @@ def write_ssp(path, fmus, parameters, *, name, parameter_set, start_time, stop_t
     return path
 
 
-def _osp_annotation(element, child=None, **attributes):
+def _osp_annotation(element):
     annotations = ET.SubElement(element, _q("ssd:Annotations"))
-    annotation = ET.SubElement(annotations, _q("ssc:Annotation"), type=OSP_ANNOTATION)
-    if child:
-        ET.SubElement(annotation, _q(child), attributes)
-    return annotation
+    return ET.SubElement(annotations, _q("ssc:Annotation"), type=OSP_ANNOTATION)
 
 
 def _parameter_set(name, values, md):
-    """An ``.ssv`` document of ``values`` (variable name -> value), typed and united as in ``md``."""
+    """An ``.ssv`` document of ``values`` (variable name -> value), typed and united as in ``md`` (an
+    Enumeration's item as an ``ssv:Integer``)."""
     variables = {v.name: v for v in md.modelVariables}
     root = ET.Element(_q("ssv:ParameterSet"), version="1.0", name=name)
     parameters = ET.SubElement(root, _q("ssv:Parameters"))
     for key, value in values.items():
         v = variables[key]
         parameter = ET.SubElement(parameters, _q("ssv:Parameter"), name=key)
-        typed = ET.SubElement(parameter, _q(f"ssv:{v.type}"), value=_text(v.type, value))
+        kind = "Integer" if v.type == "Enumeration" else v.type
+        typed = ET.SubElement(parameter, _q(f"ssv:{kind}"), value=_text(kind, value))
         if v.type == "Real" and v.unit:
             typed.set("unit", v.unit)
     return _xml(root)
@@ -393,8 +431,8 @@ def _system(path, where, root, ssp, documents, tmp):
 
 def _scenario_values(where, root):
     values = {}
-    for p in root.iterfind(f"ssd:Annotations/ssc:Annotation[@type='{SCENARIO_ANNOTATION}']/sp:Scenario/sp:Parameter",
-                           NS):
+    path = f"ssd:Annotations/ssc:Annotation[@type='{SCENARIO_ANNOTATION}']/sp:Scenario/sp:Parameter"
+    for p in root.findall(f"ssd:System/{path}", NS) or root.findall(path, NS):  # the root's: SSPs written before
         key = p.get("name")
         if key not in PARAMETERS or PARAMETERS[key].fmus or key == "simulation.duration":
             raise SspError(f"{where}: the scenario annotation's {shown_name(key)!r} is not a scenario key that no "
@@ -482,12 +520,19 @@ def _parameters(label, parameter_set, variables, fmu):
             raise SspError(f"{label}: parameter {key!r} is not a variable of {fmu}")
         if v.causality not in ("parameter", "input"):
             raise SspError(f"{label}: parameter {key!r} is {_a(v.causality)} of {fmu}, not a parameter or an input")
-        if kind != v.type:
+        if kind != v.type and (kind, v.type) != ("Integer", "Enumeration"):  # an item is an Integer too
             raise SspError(f"{label}: parameter {key!r} is {kind} but {v.type} in {fmu}")
         unit = typed.get("unit")
         if unit and v.unit and unit != v.unit:
             raise SspError(f"{label}: parameter {key!r} has unit {unit!r} but {v.unit!r} in {fmu}")
-        values[key] = _value(label, key, kind, typed.get("value"))
+        if kind == "Enumeration":  # an item by name
+            items = {item.name: int(item.value) for item in v.declaredType.items}
+            if typed.get("value") not in items:
+                raise SspError(f"{label}: parameter {key!r} must name an item of {v.declaredType.name} "
+                               f"({', '.join(items)}), got {shown_name(typed.get('value') or '')!r}")
+            values[key] = items[typed.get("value")]
+        else:
+            values[key] = _value(label, key, kind, typed.get("value"))
     return values
 
 
@@ -498,7 +543,7 @@ def _value(label, key, kind, text):
             if not math.isfinite(value):
                 raise ValueError
             return value
-        if kind == "Integer":
+        if kind in ("Integer", "Enumeration"):  # an Enumeration's start is its item's value
             return int(text)
         if kind == "Boolean":
             return {"true": True, "1": True, "false": False, "0": False}[text]
@@ -633,8 +678,10 @@ def _scenario(values, components, name, system):
     where = shown_name(system.path.name)
     merged, owner = {}, {}
     for role in LOOP_ORDER:
-        own = {k: v for k, v in values[role].items() if k in PARAMETERS}
-        decoded = flatten(scenario_of(own, role, f"{where}: component {components[role]}"))
+        source = f"{where}: component {components[role]}"
+        given = {**values[role], **resolved(values[role], source)}  # the Enumeration twins applied
+        own = {k: v for k, v in given.items() if k in PARAMETERS}
+        decoded = flatten(scenario_of(own, role, source))
         for key in own:
             if key in merged and merged[key] != decoded[key]:
                 return None, (f"the components disagree on {key}: {merged[key]!r} in {owner[key]}, "
