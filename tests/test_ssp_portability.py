@@ -79,3 +79,33 @@ def test_omsimulator_finds_its_master_and_step(exported):
     master = ssd.findall("ssd:System/ssd:Annotations/ssc:Annotation[@type='org.openmodelica']/oms:Annotations/"
                          "oms:SimulationInformation/oms:FixedStepMaster", NS)
     assert [(m.get("description"), float(m.get("stepSize"))) for m in master] == [("oms-ma", 0.01)]
+
+
+def test_an_ssp_of_the_previous_layout_still_runs(fmu_dir, tmp_path):
+    """Components named by role, without a type, Choices as Strings and the scenario annotation at the root (as
+    files written before): still the project's loop, with the scenario back."""
+    from suspension_preview.fmi.build import fmu_paths
+    from suspension_preview.fmi.parameters import start_values
+    from suspension_preview.fmi.ssp import loop_of, read_system, write_ssp
+    from suspension_preview.scenario import paper_bump
+
+    scenario = paper_bump().replace({"vehicle.rattle_space": 0.1})
+    path = write_ssp(tmp_path / "before.ssp", fmu_paths(fmu_dir), start_values(scenario), name="SuspensionPreviewLoop",
+                     parameter_set=scenario.name, start_time=0.0, stop_time=scenario.duration, step_size=0.01,
+                     scenario_values={"vehicle.rattle_space": 0.1})
+    with zipfile.ZipFile(path) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    ssd = members["SystemStructure.ssd"].decode().replace(f' type="{FMU_TYPE}"', "")
+    start = ssd.index('<ssc:Annotation type="org.suspension-preview.scenario">')
+    end = ssd.index("</ssc:Annotation>", start) + len("</ssc:Annotation>")
+    annotation, ssd = ssd[start:end], ssd[:start] + ssd[end:]
+    members["SystemStructure.ssd"] = ssd.replace("</ssd:SystemStructureDescription>", f"<ssd:Annotations>{annotation}"
+                                                 f"</ssd:Annotations></ssd:SystemStructureDescription>").encode()
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    with read_system(path) as system:
+        assert sorted(system.components) == ["controller", "plant", "road"]
+        assert system.components["road"].parameters["road.profile"] == "bump"
+        _, back, why = loop_of(system)
+    assert why is None and back == scenario
