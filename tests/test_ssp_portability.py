@@ -8,6 +8,7 @@ its master's step size from its own annotation; see docs/ssp.md.
 import zipfile
 from xml.etree import ElementTree as ET
 
+import numpy as np
 import pytest
 
 from suspension_preview.cli import main
@@ -109,3 +110,60 @@ def test_an_ssp_of_the_previous_layout_still_runs(fmu_dir, tmp_path):
         assert system.components["road"].parameters["road.profile"] == "bump"
         _, back, why = loop_of(system)
     assert why is None and back == scenario
+
+
+def enumeration_road(fmu, out):
+    """A copy of the road FMU whose twin road.profile_enum is an FMI 2.0 Enumeration of RoadProfile (pythonfmu
+    sets and gets it as an Integer, by value reference: the binary and the script are unchanged)."""
+    with zipfile.ZipFile(fmu) as z:
+        members = [(info, z.read(info)) for info in z.infolist()]
+    with zipfile.ZipFile(out, "w") as z:
+        for info, data in members:
+            if info.filename == "modelDescription.xml":
+                root = ET.fromstring(data)
+                variable = next(v for v in root.iter("ScalarVariable") if v.get("name") == "road.profile_enum")
+                typed = variable.find("Integer")
+                typed.tag, typed.attrib = "Enumeration", {"declaredType": "RoadProfile", "start": typed.get("start")}
+                data = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+            z.writestr(info, data)
+    return out
+
+
+@pytest.mark.parametrize("item", ["2", "bump"], ids=["ssv-Integer", "ssv-Enumeration"])
+def test_an_fmu_enumeration_is_declared_in_the_ssd_and_set_as_an_integer(fmu_dir, tmp_path, item):
+    """An FMU's Enumeration variable: an ssc:Enumeration connector of a type the SSD declares; its value from an
+    ssv:Integer or an ssv:Enumeration item name, set by the master as an Integer. The run is the bump's."""
+    from suspension_preview.fmi.build import fmu_paths
+    from suspension_preview.fmi.parameters import start_values
+    from suspension_preview.fmi.ssp import read_system, ssv_values, write_ssp
+    from suspension_preview.scenario import paper_bump
+
+    scenario = paper_bump().replace({"simulation.duration": 1.5})
+    paths = {**fmu_paths(fmu_dir), "road": enumeration_road(fmu_paths(fmu_dir)["road"], tmp_path / "Road.fmu")}
+    parameters = {role: ssv_values(values) for role, values in start_values(scenario).items()}
+    path = write_ssp(tmp_path / "enum.ssp", paths, parameters, name="EnumerationLoop", parameter_set=scenario.name,
+                     start_time=0.0, stop_time=1.5, step_size=0.01)
+    with zipfile.ZipFile(path) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    ssd = ET.fromstring(members["SystemStructure.ssd"])
+    assert [(i.get("name"), i.get("value")) for i in ssd.findall(
+        "ssd:Enumerations/ssc:Enumeration[@name='RoadProfile']/ssc:Item", NS)] == [("random", "1"), ("bump", "2"),
+                                                                                   ("file", "3")]
+    connector = ssd.find("ssd:System/ssd:Elements/ssd:Component[@name='road']/ssd:Connectors/"
+                         "ssd:Connector[@name='road.profile_enum']", NS)
+    assert connector.find("ssc:Enumeration", NS).get("name") == "RoadProfile"
+    if item == "bump":
+        old = b'<ssv:Parameter name="road.profile_enum">\n      <ssv:Integer value="2" />'
+        assert members["resources/road.ssv"].count(old) == 1
+        members["resources/road.ssv"] = members["resources/road.ssv"].replace(
+            old, b'<ssv:Parameter name="road.profile_enum">\n      <ssv:Enumeration value="bump" />')
+        with zipfile.ZipFile(path, "w") as z:
+            for name, data in members.items():
+                z.writestr(name, data)
+    with read_system(path) as system:  # validated against the SSP 1.0 schemas
+        assert system.components["road"].parameters["road.profile_enum"] == 2
+    assert main(["run", "--system", str(path), "--out", str(tmp_path / "out")]) == 0
+    result = tmp_path / "out" / "result.csv"
+    column = open(result).readline().strip().split(",").index("road_height")
+    road = np.loadtxt(result, delimiter=",", skiprows=1, usecols=column)  # m
+    assert np.all(road[:100] == 0.0) and road.max() > 0.05  # flat until bump_start = 1 s, then the 0.1 m bump
