@@ -127,10 +127,12 @@ def write_ssp(path, fmus, parameters, *, name, parameter_set, start_time, stop_t
     scenario_values : dict, optional
         Scenario keys that no FMU has -> values (Real), kept in an annotation of the SSD.
 
+    Notes
+    -----
     Every component has ``type="application/x-fmu-sharedlibrary"`` (SSP 1.0's default, which
     OMSimulator does not apply) and no annotation (OMSimulator refuses one); a String variable has no
-    connector (OMSimulator's command line refuses one). A connector of an FMU Enumeration is typed ``ssc:Enumeration`` with its
-    SimpleType's name, declared with its items in the SSD's ``Enumerations``; its value in an ``.ssv`` is
+    connector (OMSimulator's command line refuses one). A connector of an FMU Enumeration is typed
+    ``ssc:Enumeration`` with its SimpleType's name, declared with its items in the SSD's ``Enumerations``; its value in an ``.ssv`` is
     an ``ssv:Integer``. The system carries OMSimulator's annotation (a fixed-step master, ``oms-ma``, at
     ``step_size``) besides libcosim's and ecos's.
     """
