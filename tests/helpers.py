@@ -77,10 +77,14 @@ def scenario_10s():
 
 
 def signal_in_exchange(monkeypatch, signum, at):
-    """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way)."""
+    """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way).
+
+    The masters made meanwhile step in Python (``master.STEPPER``): every step of theirs goes through
+    ``Master._exchange``, where the compiled loop makes a block of steps in one call."""
     import suspension_preview.fmi.master as master
 
     real, calls = master.Master._exchange, []
+    monkeypatch.setattr(master, "STEPPER", "python")
 
     def exchange(self):
         calls.append(None)

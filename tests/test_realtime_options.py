@@ -134,8 +134,9 @@ def test_a_cpu_the_system_does_not_permit_is_refused(monkeypatch, tmp_path, caps
 
 def scheduling_in_exchanges(monkeypatch):
     """Record, from inside every exchange of the master, how many FMUs it runs and the thread's policy,
-    priority and CPUs."""
+    priority and CPUs (the masters step in Python, whose every step goes through ``Master._exchange``)."""
     real, seen = master_module.Master._exchange, []
+    monkeypatch.setattr(master_module, "STEPPER", "python")
 
     def exchange(self):
         seen.append((len(self.instances), os.sched_getscheduler(0), os.sched_getparam(0).sched_priority,

@@ -7,11 +7,15 @@
   depends on them is read; a cycle of direct dependencies (an algebraic loop) is an error that
   names the variables. The same exchange runs once in initialization mode. It is planned once,
   as a fixed list of fmi2GetReal/fmi2SetReal calls on preallocated buffers, made straight into the
-  FMUs' functions (the step loop's Python cost is what a native loop's speed is bounded by).
+  FMUs' functions. By default the steps run in compiled code (:mod:`.stepper`): the same planned
+  calls, made by a small C loop for a block of steps at a time, the rows written into the
+  recorder's numpy chunk; ``Master(..., stepper="python")`` makes them from Python, the master's
+  fallback where the C loop cannot be compiled. Both give the same rows to the bit.
 * ``run(real_time=FACTOR)`` paces the steps on the wall clock and measures their latencies
   (:mod:`.pacing`).
 * SIGINT and SIGTERM are deferred while FMU code runs (:mod:`..interrupts`) and stop the run at
-  the next step boundary, never inside an FMU call.
+  the next step boundary, never inside an FMU call; in compiled code, at the end of the block
+  under way (at most :data:`.stepper.BLOCK` steps; a paced run's block is one step).
 * Rows are recorded at ``t_0 .. t_N`` (``steps + 1`` of them: the state at the stop time too, as
   fmpy's own results) and handed to a sink in chunks as the run goes, so that a long run need not
   hold them (:class:`Rows` keeps them in memory, the default).
@@ -40,11 +44,14 @@ from ..errors import (AlgebraicLoopError, CosimError, CosimInterrupted, FmuLoadE
                       SuspensionPreviewError, WiringError, shown_name)
 from .. import interrupts
 from ..progress import bar as progress_bar
-from . import archive, exit_guard
+from . import archive, exit_guard, stepper as compiled_stepper
 from .pacing import Pacer
 from .scheduling import scheduled, settings
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+#: How a master makes the calls of its steps unless told: "compiled" (:mod:`.stepper`) or "python".
+STEPPER = "compiled"
+STEPPERS = ("compiled", "python")
 
 
 @dataclass
@@ -104,7 +111,15 @@ class _Chunks:
 
     def add(self, row):
         self.block[self.used] = row
-        self.used += 1
+        self.added(1)
+
+    def free(self):
+        """The chunk's rows not yet written (a view, for rows written in place, then :meth:`added`)."""
+        return self.block[self.used:]
+
+    def added(self, count):
+        """``count`` more rows were written into the chunk."""
+        self.used += count
         if self.used == len(self.block):
             self.flush()
 
@@ -403,11 +418,19 @@ class Master:
         Default: every output feeds every other instance's input of the same name.
     log : list of (instance, variable), optional
         What to record at each communication point; default every Real output.
+    stepper : {"compiled", "python"}, optional
+        Who makes the planned calls of the steps: the C loop of :mod:`.stepper` (default,
+        :data:`STEPPER`; the Python loop where it cannot be compiled) or the Python loop. The
+        rows are the same; a deferred signal stops a compiled run at the end of its block.
     """
 
-    def __init__(self, fmus, step_size, parameters=None, connections=None, log=None, logging_on=True):
+    def __init__(self, fmus, step_size, parameters=None, connections=None, log=None, logging_on=True,
+                 stepper=None):
         if not (isinstance(step_size, (int, float)) and step_size > 0 and math.isfinite(step_size)):
             raise ParameterError(f"step_size must be a finite number > 0 (s), got {step_size!r}")
+        self.stepper = STEPPER if stepper is None else stepper
+        if self.stepper not in STEPPERS:
+            raise ParameterError(f"stepper must be one of {', '.join(STEPPERS)}, got {stepper!r}")
         self.step_size = float(step_size)
         self.parameters = parameters or {}
         self.instances = {}
@@ -548,6 +571,7 @@ class Master:
         own_bar = progress is True
         bar = progress_bar(steps, "co-simulation") if own_bar else (progress or None)
         paced = pacer is not None
+        loop = self._compiled_loop(steppers, slots, pacer, progress) if steps else None
         try:
             for name, inst in self.instances.items():
                 where = (name, "initialization", None)
@@ -560,7 +584,7 @@ class Master:
             for name, inst in self.instances.items():
                 where = (name, "exitInitializationMode", None)
                 inst.slave.exitInitializationMode()
-            for k in range(steps):
+            for k in range(0 if loop is not None else steps):
                 if deferral.signum is not None:  # a step boundary: act on a deferred signal here
                     raise KeyboardInterrupt
                 if paced:
@@ -583,6 +607,27 @@ class Master:
                     pacer.finish(k)
                 if bar is not None:
                     bar.update(1)
+            k = 0
+            while loop is not None and k < steps:
+                if deferral.signum is not None:  # a block boundary: act on a deferred signal here
+                    raise KeyboardInterrupt
+                if paced:
+                    pacer.start(k)
+                block = rows.free()
+                count = 1 if paced else min(compiled_stepper.BLOCK, steps - k, len(block))
+                status = loop.run(k, count, start_time, h, block, marks=paced)
+                rows.added(loop.outcome.rows)
+                if bar is not None:
+                    bar.update(loop.outcome.step - k)
+                if status:
+                    instance, phase, function = loop.failed_call()
+                    where = (instance, phase, start_time + loop.outcome.step * h)
+                    raise _call_error(function, status)
+                k += count
+                where = (steppers[-1][0], "doStep", start_time + (k - 1) * h)
+                if paced:
+                    pacer.marked(loop.marks)
+                    pacer.finish(k - 1)
             if paced:
                 pacer.end()
             if deferral.signum is not None:
@@ -611,6 +656,14 @@ class Master:
             if own_bar:
                 bar.close()
         return self._result(rows, True, "", pacer)
+
+    def _compiled_loop(self, steppers, slots, pacer, progress):
+        """The :class:`.stepper.CompiledLoop` of this plan, or None for the Python loop: when asked
+        for, where the C loop is unavailable, or for a pacer on a clock other than the C loop's."""
+        if self.stepper != "compiled" or (pacer is not None and not compiled_stepper.clock_matches(pacer.clock)):
+            return None
+        run = compiled_stepper.library(progress=bool(progress))
+        return None if run is None else compiled_stepper.CompiledLoop(run, self._calls, steppers, slots)
 
     def _names(self):
         """Column names of the logged variables: the variable's name, or ``instance.name`` if two share it."""

@@ -157,6 +157,10 @@ class Pacer:
     def mark(self):
         self.marks.append(self.clock())
 
+    def marked(self, times_ns):
+        """Marks read elsewhere on the pacer's clock (ns), in order: as many calls of :meth:`mark`."""
+        self.marks.extend(times_ns)
+
     def finish(self, k):
         """Step ``k`` is done: an overrun if it ended after its slot, put down to its cause."""
         end = self.marks[-1]
