@@ -14,7 +14,13 @@ then prints, all measured in this one run:
   loading included;
 * the native initialization (the whole design in C, fmi2ExitInitializationMode) at (30, 100)
   against scipy's pair of DAREs on the same matrices (best of 5), and their ratio;
-* the worst single step over 100,000 steps in the C host, as a fraction of sample_time.
+* the worst single step over 100,000 steps in the C host, as a fraction of sample_time;
+* the master's macro step on the paper's bump with the native FMUs (road, controller, plant, every
+  Real output logged), its compiled loop and its Python loop (a run of 20,000 steps less a run of
+  none: initialization and the final row), against the bare C loop of native_step.c making the
+  master's planned calls (the same gets, sets and doSteps, the same outputs read) with no Python
+  (the best of 3 blocks of 20,000 steps); each the best of 5 rounds of all three; and the ratios.
+  The C loop's row at step 19,999 is checked to equal the master's.
 """
 
 import subprocess
@@ -27,14 +33,86 @@ import numpy as np
 import scipy.linalg
 
 from suspension_preview import Scenario, design
-from suspension_preview.fmi import native
+from suspension_preview.fmi import native, stepper
 from suspension_preview.fmi.build import build_all
 from suspension_preview.fmi.master import Master
 from suspension_preview.fmi.parameters import start_values
+from suspension_preview.scenario import paper_bump
 
 HERE = Path(__file__).resolve().parent
 CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
 WORST_STEPS = 100_000
+MASTER_STEPS = 20_000
+KINDS = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
+
+
+def compile_host(tmp):
+    exe = tmp / "native_step"
+    if not exe.exists():
+        subprocess.run(["gcc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=200809L", "-I",
+                        str(native.FRAMEWORK_DIR / "fmi2"), str(HERE / "native_step.c"), "-o", str(exe), "-ldl"],
+                       check=True)
+    return exe
+
+
+def loop_plan(master, parameters):
+    """native_step.c's plan of the master's loop: its FMUs, parameter values, planned calls and logged values."""
+    lines, index, slot_of, slots = [], {}, {}, 0
+    for i, (name, inst) in enumerate(master.instances.items()):
+        md = inst.md
+        binary = Path(inst.unzip_dir) / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+        lines.append(f"fmu {binary} {md.guid} {(Path(inst.unzip_dir) / 'resources').as_uri()}")
+        index[inst.slave.component] = i
+    for i, (name, inst) in enumerate(master.instances.items()):
+        for key, value in parameters.get(name, {}).items():
+            kind = KINDS[inst.variables[key].type]
+            text = str(int(value)) if kind in "IB" else value if kind == "S" else repr(float(value))
+            lines.append(f"param {i} {kind} {inst.vr(key)} {text}")
+    for call in master._calls:
+        component, vrs, n, values = call.arguments
+        fmu = index[component.value]
+        if call.name == "fmi2GetReal":
+            for j in range(n.value):
+                slot_of[(id(values), j)] = slots + j
+            slots += n.value
+            lines.append(f"get {fmu} {n.value} {' '.join(map(str, vrs))}")
+        else:
+            sources = [slot_of[(id(buffer), j)] for buffer, j in call.sources]
+            lines.append(f"set {fmu} {n.value} {' '.join(map(str, vrs))} {' '.join(map(str, sources))}")
+    logged = [slot_of[(id(buffer), j)] for buffer, j in (master._slots[key] for key in master.log_variables)]
+    lines.append("log " + " ".join(map(str, logged)))
+    return "\n".join(lines) + "\n"
+
+
+def master_step_figures(paths, tmp, rounds=5):
+    """Per macro step (s): the master's compiled loop, its Python loop and the bare C loop of the same plan,
+    each the best of ``rounds`` rounds (one run of each in a round: a load on the machine hits all three);
+    and whether the C loop's row at step MASTER_STEPS - 1 equals the master's."""
+    scenario = paper_bump()
+    parameters = start_values(scenario)
+    h = scenario.controller.sample_time
+    with Master(paths, h, parameters) as master:
+        plan = tmp / "loop_plan.txt"
+        plan.write_text(loop_plan(master, parameters))
+    command = [str(compile_host(tmp)), "loop", str(plan), str(MASTER_STEPS), "3", repr(h)]
+
+    def run(how, steps):
+        with Master(paths, h, parameters, stepper=how) as master:
+            start = time.perf_counter()
+            result = master.run(steps)
+            return time.perf_counter() - start, result
+
+    best = {"compiled": np.inf, "python": np.inf, "bare": np.inf}
+    for _ in range(rounds):
+        for how in ("compiled", "python"):
+            (elapsed, result), (idle, _) = run(how, MASTER_STEPS), run(how, 0)  # less initialization, final row
+            best[how] = min(best[how], (elapsed - idle) / MASTER_STEPS)
+            last = [values[MASTER_STEPS - 1] for values in result.values.values()]
+        out = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+        figures = {line.split()[0]: line.split()[1:] for line in out.splitlines()}
+        best["bare"] = min(best["bare"], float(figures["loop"][0]))
+    same = [float(v) for v in figures["row"]] == last
+    return best, len(last), same
 
 
 def c_host_figures(fmu_path, tmp):
@@ -48,10 +126,7 @@ def c_host_figures(fmu_path, tmp):
         z.extractall(folder)
     md = read_model_description(str(fmu_path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    exe = tmp / "native_step"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=200809L", "-I",
-                    str(native.FRAMEWORK_DIR / "fmi2"), str(HERE / "native_step.c"), "-o", str(exe), "-ldl"],
-                   check=True)
+    exe = compile_host(tmp)
     n = design(Scenario().replace({"controller.delay": 0.3, "controller.preview": 1.0})).system.dimension
     binary = folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     out = subprocess.run([str(exe), str(binary), md.guid, str(vr["controller.delay"]), str(vr["controller.preview"]),
@@ -99,6 +174,8 @@ def main():
         scenario = Scenario().replace({"simulation.duration": 10.0})
         t_native = loop_time(native_paths, scenario)
         t_python = loop_time(python_paths, scenario)
+        stepper.library(progress=True)  # compiled before the timing, if it is not in the cache
+        macro, logged, same = master_step_figures(native_paths, tmp)
     ts = scenario.controller.sample_time
     print(f"controller step in a C host, (l, Np) = (30, 100), n = {n}:")
     print(f"  native FMU (set 3 inputs, doStep, get command): {figures['step'] * 1e6:8.2f} us")
@@ -117,6 +194,14 @@ def main():
           f"scipy's DARE pair {dares * 1e3:.1f} ms, ratio {figures['init'] / dares:.2f}  (target <= 5)")
     print(f"worst step over {WORST_STEPS} steps in the C host: {figures['worst'] * 1e6:.1f} us = "
           f"{figures['worst'] / ts:.4f} of sample_time ({ts * 1e3:g} ms)")
+    print(f"master macro step, paper's bump, native road, controller and plant, {logged} outputs logged:")
+    print(f"  compiled loop (blocks of {stepper.BLOCK}): {macro['compiled'] * 1e6:6.2f} us")
+    print(f"  Python loop:                  {macro['python'] * 1e6:6.2f} us")
+    print(f"  bare C loop, the same calls:  {macro['bare'] * 1e6:6.2f} us  (its row at step {MASTER_STEPS - 1} "
+          f"{'equals' if same else 'DIFFERS FROM'} the master's)")
+    print(f"  ratio compiled / bare C: {macro['compiled'] / macro['bare']:.2f}  (target <= 3); "
+          f"Python / bare C: {macro['python'] / macro['bare']:.1f}; Python / compiled: "
+          f"{macro['python'] / macro['compiled']:.1f}")
 
 
 if __name__ == "__main__":

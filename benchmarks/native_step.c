@@ -1,4 +1,4 @@
-/* Timing of the native controller FMU in a C host (benchmarks/native.py compiles and runs it).
+/* Timing of native FMUs in a C host (benchmarks/native.py compiles and runs it).
  *
  * usage: native_step BINARY GUID DELAY_VR PREVIEW_VR INPUT_VR0 INPUT_VR1 INPUT_VR2 COMMAND_VR N ROWS COLS
  * Prints, in seconds:
@@ -8,6 +8,18 @@
  *                  four rows at a time as the core's sp_gemv, z swapped with y each step, as the
  *                  controller's one-matrix step does
  *   worst T        the slowest single step of N steps (clock_gettime around each)
+ *
+ * usage: native_step loop PLAN STEPS BLOCKS STEP_SIZE
+ * The bare loop of a co-simulation: loads, instantiates and initializes the FMUs of PLAN, then makes
+ * the plan's calls for BLOCKS blocks of STEPS macro steps, as the master's plan does: at step k
+ * (t = k STEP_SIZE) the exchange (none at k = 0: it is made once in initialization mode), the row
+ * copied into a buffer, every FMU's fmi2DoStep. PLAN has one item a line:
+ *   fmu BINARY GUID RESOURCE_URI    an FMU (numbered from 0 in the order given, stepped in that order)
+ *   param FMU R|I|B|S VR VALUE      a start value, set in initialization mode (S: the rest of the line)
+ *   get FMU N VR...                 one fmi2GetReal of N values, into the next N value slots
+ *   set FMU N VR... SLOT...         one fmi2SetReal of N values, from these slots
+ *   log SLOT...                     the row's columns
+ * Prints "loop T" (s per macro step, the best block) and "row V..." (%.17g, the row of step STEPS - 1).
  */
 #include <dlfcn.h>
 #include <stdio.h>
@@ -35,7 +47,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 #define BLOCK 10000
 #define BLOCKS 7
 
-int main(int argc, char **argv)
+static int controller_main(int argc, char **argv)
 {
     const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     void *lib;
@@ -168,4 +180,228 @@ int main(int argc, char **argv)
     free(y);
     free(input_rows);
     return 0;
+}
+
+/* --- the bare loop of a co-simulation ------------------------------------------------------------------- */
+
+#define MAX_FMUS 8
+#define MAX_CALLS 64
+#define MAX_SLOTS 256
+#define LINE 8192
+
+typedef struct loop_fmu {
+    void *lib;
+    fmi2Component c;
+    fmi2GetRealTYPE *get_real;
+    fmi2SetRealTYPE *set_real;
+    fmi2DoStepTYPE *do_step;
+} loop_fmu;
+
+typedef struct loop_call {
+    int fmu, set;
+    size_t n;
+    fmi2ValueReference vrs[MAX_SLOTS];
+    int slots[MAX_SLOTS];  /* a get's first slot is slots[0]; a set's sources */
+    double values[MAX_SLOTS];
+} loop_call;
+
+static loop_fmu fmus[MAX_FMUS];
+static loop_call calls[MAX_CALLS];
+static double slots[MAX_SLOTS];
+static int fmu_count, call_count, slot_count, logged[MAX_SLOTS], log_count;
+
+static void *must(void *lib, const char *name)
+{
+    void *p = dlsym(lib, name);
+    if (p == NULL) {
+        fprintf(stderr, "no %s\n", name);
+        exit(3);
+    }
+    return p;
+}
+
+static void loop_fmu_line(char *rest, const fmi2CallbackFunctions *callbacks)
+{
+    char *binary = strtok(rest, " "), *guid = strtok(NULL, " "), *resources = strtok(NULL, " \n");
+    loop_fmu *f = &fmus[fmu_count];
+    fmi2InstantiateTYPE *instantiate;
+    fmi2SetupExperimentTYPE *setup;
+    fmi2EnterInitializationModeTYPE *enter;
+    char name[16];
+    f->lib = dlopen(binary, RTLD_NOW | RTLD_LOCAL);
+    if (f->lib == NULL) {
+        fprintf(stderr, "cannot load %s\n", binary);
+        exit(3);
+    }
+    *(void **)&instantiate = must(f->lib, "fmi2Instantiate");
+    *(void **)&f->get_real = must(f->lib, "fmi2GetReal");
+    *(void **)&f->set_real = must(f->lib, "fmi2SetReal");
+    *(void **)&f->do_step = must(f->lib, "fmi2DoStep");
+    snprintf(name, sizeof name, "fmu%d", fmu_count);
+    f->c = instantiate(name, fmi2CoSimulation, guid, resources, callbacks, fmi2False, fmi2False);
+    if (f->c == NULL) {
+        exit(4);
+    }
+    *(void **)&setup = must(f->lib, "fmi2SetupExperiment");
+    *(void **)&enter = must(f->lib, "fmi2EnterInitializationMode");
+    setup(f->c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    enter(f->c);
+    fmu_count += 1;
+}
+
+static void loop_param_line(char *rest)
+{
+    char *end;
+    const loop_fmu *f = &fmus[strtol(rest, &end, 10)];
+    char type = end[1];
+    fmi2ValueReference vr = (fmi2ValueReference)strtoul(end + 3, &end, 10);
+    char *value = *end == ' ' ? end + 1 : end;
+    fmi2Status status;
+    value[strcspn(value, "\n")] = '\0';
+    if (type == 'R') {
+        const fmi2Real x = strtod(value, NULL);
+        status = f->set_real(f->c, &vr, 1, &x);
+    } else if (type == 'I' || type == 'B') {
+        const int x = atoi(value);
+        fmi2SetIntegerTYPE *set_integer;
+        *(void **)&set_integer = must(f->lib, type == 'I' ? "fmi2SetInteger" : "fmi2SetBoolean");
+        status = set_integer(f->c, &vr, 1, &x);
+    } else {
+        const fmi2String x = value;
+        fmi2SetStringTYPE *set_string;
+        *(void **)&set_string = must(f->lib, "fmi2SetString");
+        status = set_string(f->c, &vr, 1, &x);
+    }
+    if (status != fmi2OK) {
+        fprintf(stderr, "param refused: %s\n", value);
+        exit(5);
+    }
+}
+
+static void loop_call_line(char *rest, int set)
+{
+    char *end;
+    loop_call *call = &calls[call_count++];
+    size_t i;
+    call->set = set;
+    call->fmu = (int)strtol(rest, &end, 10);
+    call->n = (size_t)strtoul(end, &end, 10);
+    for (i = 0; i < call->n; ++i) {
+        call->vrs[i] = (fmi2ValueReference)strtoul(end, &end, 10);
+    }
+    if (set) {
+        for (i = 0; i < call->n; ++i) {
+            call->slots[i] = (int)strtol(end, &end, 10);
+        }
+    } else {
+        call->slots[0] = slot_count;
+        slot_count += (int)call->n;
+    }
+}
+
+static int exchange(void)
+{
+    int i;
+    size_t m;
+    for (i = 0; i < call_count; ++i) {
+        loop_call *call = &calls[i];
+        const loop_fmu *f = &fmus[call->fmu];
+        if (call->set) {
+            for (m = 0; m < call->n; ++m) {
+                call->values[m] = slots[call->slots[m]];
+            }
+            if (f->set_real(f->c, call->vrs, call->n, call->values) > fmi2Warning) {
+                return 1;
+            }
+        } else if (f->get_real(f->c, call->vrs, call->n, slots + call->slots[0]) > fmi2Warning) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static int loop_main(int argc, char **argv)
+{
+    const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    char line[LINE], *end;
+    FILE *plan;
+    long steps, blocks, k, b;
+    int i, j;
+    double step_size, best = 1e30, *rows;
+    if (argc != 6 || (plan = fopen(argv[2], "r")) == NULL) {
+        fprintf(stderr, "usage: see the comment at the top\n");
+        return 2;
+    }
+    steps = atol(argv[3]);
+    blocks = atol(argv[4]);
+    step_size = strtod(argv[5], NULL);
+    while (fgets(line, sizeof line, plan) != NULL) {
+        if (strncmp(line, "fmu ", 4) == 0) {
+            loop_fmu_line(line + 4, &callbacks);
+        } else if (strncmp(line, "param ", 6) == 0) {
+            loop_param_line(line + 6);
+        } else if (strncmp(line, "get ", 4) == 0) {
+            loop_call_line(line + 4, 0);
+        } else if (strncmp(line, "set ", 4) == 0) {
+            loop_call_line(line + 4, 1);
+        } else if (strncmp(line, "log ", 4) == 0) {
+            char *p = line + 4;
+            long slot;
+            while ((slot = strtol(p, &end, 10)), end != p) {
+                logged[log_count++] = (int)slot;
+                p = end;
+            }
+        }
+    }
+    fclose(plan);
+    if (exchange() != 0) { /* the initial exchange, in initialization mode */
+        return 6;
+    }
+    for (i = 0; i < fmu_count; ++i) {
+        fmi2ExitInitializationModeTYPE *exit_init;
+        *(void **)&exit_init = must(fmus[i].lib, "fmi2ExitInitializationMode");
+        if (exit_init(fmus[i].c) != fmi2OK) {
+            return 5;
+        }
+    }
+    rows = malloc(sizeof(double) * (size_t)(steps * log_count));
+    for (b = 0; b < blocks; ++b) {
+        const double start = now();
+        double elapsed;
+        for (k = b * steps; k < (b + 1) * steps; ++k) {
+            double *row = rows + (k - b * steps) * log_count;
+            const double t = (double)k * step_size;
+            if (k > 0 && exchange() != 0) {
+                return 7;
+            }
+            for (j = 0; j < log_count; ++j) {
+                row[j] = slots[logged[j]];
+            }
+            for (i = 0; i < fmu_count; ++i) {
+                if (fmus[i].do_step(fmus[i].c, t, step_size, fmi2True) > fmi2Warning) {
+                    return 8;
+                }
+            }
+        }
+        elapsed = (now() - start) / (double)steps;
+        best = elapsed < best ? elapsed : best;
+        if (b == 0) {
+            printf("row");
+            for (j = 0; j < log_count; ++j) {
+                printf(" %.17g", rows[(steps - 1) * log_count + j]);
+            }
+            printf("\n");
+        }
+    }
+    printf("loop %.9g\n", best);
+    free(rows);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc > 1 && strcmp(argv[1], "loop") == 0) {
+        return loop_main(argc, argv);
+    }
+    return controller_main(argc, argv);
 }

@@ -68,7 +68,7 @@ def library_path():
     return cache_dir() / "stepper" / f"stepper-{digest.hexdigest()[:16]}.so"
 
 
-_LOADED = {}  # path -> the loaded sp_run, or the reason it is unavailable (str)
+_LOADED = {}  # path -> the loaded sp_run, or why it is unavailable (an _Unavailable)
 _LOADING = threading.Lock()
 
 
@@ -77,24 +77,29 @@ def library(progress=False):
     None where it is unavailable: the reason is then printed on stderr, once per process."""
     with _LOADING:
         try:
-            path, why = library_path(), None
-        except OSError as exc:
-            path, why = None, f"cannot read {SOURCE}: {exc.strerror or exc}"
+            path = library_path()
+        except (OSError, RuntimeError) as exc:  # the source unreadable; no home folder for the cache
+            path = None
+            _LOADED.setdefault(None, _Unavailable(f"no file for it: {getattr(exc, 'strerror', None) or exc}"))
         if path not in _LOADED:
             try:
-                if why is not None:
-                    raise _Unavailable(why)
                 _LOADED[path] = _load(path, progress)
+            except OSError as exc:
+                _LOADED[path] = _Unavailable(f"{path}: {exc.strerror or exc}")
             except _Unavailable as exc:
-                _LOADED[path] = str(exc)
-                print(f"suspension-preview: the compiled step loop is unavailable ({exc}); the master steps in "
-                      f"Python", file=sys.stderr, flush=True)
+                _LOADED[path] = exc
         found = _LOADED[path]
-        return None if isinstance(found, str) else found
+        if isinstance(found, _Unavailable):
+            if not found.said:
+                found.said = True
+                print(f"suspension-preview: the compiled step loop is unavailable ({found}); the master steps in "
+                      f"Python", file=sys.stderr, flush=True)
+            return None
+        return found
 
 
 class _Unavailable(Exception):
-    pass
+    said = False
 
 
 def _load(path, progress):
