@@ -57,7 +57,9 @@ def test_run_builds_into_the_cache_and_writes_only_its_results_in_the_working_fo
     err = capsys.readouterr().err.splitlines()
     assert err[0] == f"building the FMUs into {cache / 'fmu'} (a few seconds)"
     assert re.fullmatch(r"built the FMUs in [0-9]+\.[0-9] s", err[1]), err
-    assert len(err) == 2
+    assert err[2] == f"building the compiled step loop into {cache / 'stepper'} (about 1 s)"  # the master's
+    assert re.fullmatch(r"built the compiled step loop in [0-9]+\.[0-9] s", err[3]), err
+    assert len(err) == 4
     assert sorted(p.relative_to(work).as_posix() for p in work.iterdir()) == ["results", "short.toml"]
     assert sorted(p.name for p in (work / "results").iterdir()) == ["short"]  # no build/, no short.lock
     assert main(["run", "short.toml"]) == 0  # built: nothing is built, nothing said
