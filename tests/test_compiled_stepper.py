@@ -308,6 +308,37 @@ def test_the_loop_is_compiled_once_into_the_cache_with_a_progress_line(native_di
     assert capsys.readouterr().err == ""
 
 
+def test_a_damaged_cached_loop_is_compiled_again(native_dir, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setattr(stepper, "_LOADED", {})
+    path = stepper.library_path()
+    path.parent.mkdir(parents=True)
+    path.write_bytes(b"\x7fELF truncated")
+    blocks = counted_blocks(monkeypatch)
+    scenario = paper_bump().replace({"simulation.duration": 0.5})
+    with Master(native_paths(native_dir), 0.01, start_values(scenario)) as m:
+        assert m.run(scenario.steps).complete
+    assert blocks == [(0, scenario.steps)] and capsys.readouterr().err == ""
+    assert path.read_bytes()[:4] == b"\x7fELF" and path.stat().st_size > 1000
+
+
+def test_a_failed_compilation_says_why_in_one_line_and_steps_in_python(native_dir, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setattr(stepper, "_LOADED", {})
+    broken = tmp_path / "stepper.c"
+    broken.write_text("int sp_run(void) { return }\n")
+    monkeypatch.setattr(stepper, "SOURCE", broken)
+    blocks = counted_blocks(monkeypatch)
+    scenario = paper_bump().replace({"simulation.duration": 0.5})
+    with Master(native_paths(native_dir), 0.01, start_values(scenario)) as m:
+        assert m.run(scenario.steps, progress=_Bar()).complete
+    err = capsys.readouterr().err.splitlines()
+    assert not blocks and len(err) == 2 and err[0].startswith("building the compiled step loop into ")
+    assert err[1].startswith("suspension-preview: the compiled step loop is unavailable (gcc failed on stepper.c: ")
+    assert err[1].endswith("); the master steps in Python")
+    assert list((tmp_path / "cache" / "suspension-preview" / "stepper").iterdir()) == []  # no partial file left
+
+
 def test_the_stepper_is_checked():
     with pytest.raises(ValueError, match="stepper must be one of compiled, python, got 'c'"):
         Master({}, 0.01, stepper="c")

@@ -103,12 +103,18 @@ class _Unavailable(Exception):
 
 
 def _load(path, progress):
-    if not path.is_file():
-        _compile(path, progress)
-    try:
-        function = ctypes.CDLL(str(path)).sp_run
-    except OSError as exc:
-        raise _Unavailable(f"cannot load {path}: {exc}") from None
+    """``sp_run`` of the library at ``path``, compiled first if missing; a cached file that does not load
+    (truncated, damaged) is compiled again, once."""
+    for attempt in range(2):
+        if not path.is_file():
+            _compile(path, progress)
+        try:
+            function = ctypes.CDLL(str(path)).sp_run
+            break
+        except (OSError, AttributeError) as exc:
+            if attempt:
+                raise _Unavailable(f"cannot load {path}: {exc}") from None
+            path.unlink()
     function.argtypes = (POINTER(Plan), c_int64, c_int64, c_double, c_double, c_void_p, c_void_p,
                          POINTER(Outcome))
     function.restype = c_int
@@ -128,9 +134,9 @@ def _compile(path, progress):
     try:
         with announced("the compiled step loop", path.parent, "about 1 s", progress):
             result = subprocess.run([COMPILER, *CFLAGS, str(SOURCE), "-o", part], capture_output=True, text=True)
-        if result.returncode != 0:
-            first = (result.stderr.strip().splitlines() or ["no message"])[0]
-            raise _Unavailable(f"{COMPILER} failed on {SOURCE.name}: {first}")
+            if result.returncode != 0:
+                first = (result.stderr.strip().splitlines() or ["no message"])[0]
+                raise _Unavailable(f"{COMPILER} failed on {SOURCE.name}: {first}")
         os.replace(part, path)
     except OSError as exc:
         raise _Unavailable(f"cannot compile {SOURCE.name}: {exc.strerror or exc}") from None
