@@ -3,14 +3,12 @@ every shipped scenario in both families, the same partial rows, message and exit
 part-way through a block, Ctrl-C acted on at the end of the block under way, and the fallback to the
 Python loop where the C loop cannot be compiled."""
 
-import ctypes
 import json
 import os
 import signal
 from ctypes import CFUNCTYPE, POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from suspension_preview import load_scenario
