@@ -13,7 +13,7 @@ import numpy as np
 from .cost import CostWeights
 from .discretize import discretize
 from .errors import ParameterError, check_count, check_reals, check_record, check_seed, steps_of
-from .noise import SENSOR_STREAM, check_generator_state, generator
+from .noise import SENSOR_STREAM, Stream, check_generator_state
 from .schema import check
 
 #: How far (m, plus the same fraction of the height) a road height may stray from ``z0(k) + Ts w1(k)``
@@ -65,8 +65,8 @@ class QuarterCarPlant:
         self.state = np.zeros(4)
         self.commands = np.zeros(self.delay_steps)  # u(k-l) ... u(k-1)
         self.step_count = 0
-        self._rng = generator(self.noise_seed, SENSOR_STREAM)
-        self.noise = self._rng.standard_normal(2) * self.noise_scale
+        self._rng = Stream(self.noise_seed, SENSOR_STREAM)
+        self.noise = self._rng.normals(2) * self.noise_scale
 
     def force(self, command):
         """Force in effect on ``[t_k, t_k+1]`` (N): ``u(k - l)``, or ``command`` when l = 0."""
@@ -100,17 +100,18 @@ class QuarterCarPlant:
         if self.delay_steps:
             self.commands = np.append(self.commands[1:], command)
         self.step_count += 1
-        self.noise = self._rng.standard_normal(2) * self.noise_scale
+        self.noise = self._rng.normals(2) * self.noise_scale
 
     def get_state(self):
         """Everything that evolves, as plain Python data."""
         return {"state": self.state.tolist(), "commands": self.commands.tolist(), "step_count": self.step_count,
-                "noise": self.noise.tolist(), "rng": self._rng.bit_generator.state}
+                "noise": self.noise.tolist(), "rng": self._rng.get_state()}
 
     def set_state(self, saved):
         """Restore what :meth:`get_state` returned. Every field is checked first (ParameterError
         naming it): 4 states, ``delay_steps`` commands, 2 noise samples, the step count within
-        0..scenario.MAX_STEPS, a PCG64 generator state; a refused state leaves the plant as it was."""
+        0..scenario.MAX_STEPS, the sensor stream at sample ``2 (step_count + 1)`` (the one after the
+        noise's); a refused state leaves the plant as it was."""
         from .scenario import MAX_STEPS
 
         check_record("plant state", saved, ("state", "commands", "step_count", "noise", "rng"))
@@ -118,8 +119,8 @@ class QuarterCarPlant:
         commands = check_reals("plant state commands", saved["commands"], self.delay_steps)
         step_count = check_count("plant state step_count", saved["step_count"], 0, MAX_STEPS)
         noise = check_reals("plant state noise", saved["noise"], 2)
-        rng = check_generator_state("plant state rng", saved["rng"])
-        self._rng.bit_generator.state = rng
+        rng = check_generator_state("plant state rng", saved["rng"], SENSOR_STREAM, 2 * (step_count + 1))
+        self._rng.index = rng["index"]
         self.state, self.commands, self.step_count, self.noise = state, commands, step_count, noise
 
 

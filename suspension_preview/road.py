@@ -44,7 +44,7 @@ import numpy as np
 
 from .errors import (ParameterError, ProfileEndError, check_count, check_reals, check_record, check_seed, shown,
                      steps_of)
-from .noise import PREVIEW_STREAM, ROAD_STREAM, check_generator_state, generator
+from .noise import PREVIEW_STREAM, ROAD_STREAM, Stream, check_generator_state, standard_normals
 from .schema import check
 
 #: Largest road height (m) a profile may reach, either way.
@@ -95,8 +95,8 @@ def road_rate_intensity(roughness, speed):
 class RandomRoad:
     """A random road: ``w1(k)`` independent, normal, of variance ``Rw / Ts``.
 
-    Samples come in order from one generator seeded by ``seed``, so a longer request extends
-    a shorter one without changing it.
+    ``w1(k)`` is sample k of the road stream of ``seed`` (:mod:`~suspension_preview.noise`), so a
+    longer request extends a shorter one without changing it.
     """
 
     roughness: float
@@ -108,8 +108,14 @@ class RandomRoad:
 
     def rates(self, sample_time, count):
         """Road rate ``w1(0 .. count-1)`` (m/s), shape (count,)."""
+        return self.rates_from(sample_time, 0, count)
+
+    def rates_from(self, sample_time, start, count):
+        """Road rate ``w1(start .. start+count-1)`` (m/s), shape (count,)."""
         scale = math.sqrt(road_rate_intensity(self.roughness, self.speed) / sample_time)
-        return scale * generator(self.seed, ROAD_STREAM).standard_normal(count)
+        rates = standard_normals(self.seed, ROAD_STREAM, count, start)
+        rates *= scale
+        return rates
 
     def samples(self, sample_time, count):
         """Heights ``z0(0 .. count)`` (m) and rates ``w1(0 .. count-1)`` (m/s)."""
@@ -409,16 +415,15 @@ class RoadWithLookahead:
     def reset(self):
         """Back to ``k = 0`` with the noise and road streams restarted."""
         self.step_count = 0
-        self._rng = generator(self.noise_seed, PREVIEW_STREAM)
-        self.eta = float(self._rng.standard_normal() * self.eta_scale)
+        self._rng = Stream(self.noise_seed, PREVIEW_STREAM)
+        self.eta = self._rng.normal() * self.eta_scale
         self._restart_profile()
         self._ensure(self.preview_steps + 1)
 
     def _restart_profile(self):
-        """Hold nothing but ``z0(0)``; a random profile's generator starts again."""
+        """Hold nothing but ``z0(0)``."""
         self._first = 0  # index k of _heights[0] and _rates[0]
         if isinstance(self.profile, RandomRoad):
-            self._road_rng = generator(self.profile.seed, ROAD_STREAM)
             self._heights = np.zeros(1)
         else:
             self._heights = self.profile.height_at(np.zeros(1))
@@ -449,8 +454,7 @@ class RoadWithLookahead:
         """Heights ``z0(end+1 .. stop)`` (m) and rates ``w1(end .. stop-1)`` (m/s) after the held ones."""
         ts, last = self.sample_time, self._heights[-1]
         if isinstance(self.profile, RandomRoad):
-            scale = math.sqrt(road_rate_intensity(self.profile.roughness, self.profile.speed) / ts)
-            rates = scale * self._road_rng.standard_normal(stop - end)
+            rates = self.profile.rates_from(ts, end, stop - end)
             steps = ts * rates
             steps[0] += last  # the running sum of RandomRoad.samples, continued: the same rounding
             return np.cumsum(steps), rates
@@ -467,28 +471,28 @@ class RoadWithLookahead:
         """Advance to ``t_k+1``; raises ProfileEndError if a measured profile runs out."""
         self._ensure(self.step_count + 2 + self.preview_steps)
         self.step_count += 1
-        self.eta = float(self._rng.standard_normal() * self.eta_scale)
+        self.eta = self._rng.normal() * self.eta_scale
 
     def get_state(self):
         """Everything that evolves, as plain Python data."""
-        return {"step_count": self.step_count, "eta": self.eta, "rng": self._rng.bit_generator.state}
+        return {"step_count": self.step_count, "eta": self.eta, "rng": self._rng.get_state()}
 
     def set_state(self, saved):
         """Restore what :meth:`get_state` returned. Every field is checked first (ParameterError
         naming it): the step count within 0..scenario.MAX_STEPS and, for a measured profile, with
-        its readings on the profile (ProfileEndError otherwise), eta a number, a PCG64 generator
-        state; a refused state leaves the road as it was."""
+        its readings on the profile (ProfileEndError otherwise), eta a number, the look-ahead
+        stream at sample ``step_count + 1`` (the one after eta's); a refused state leaves the road as it was."""
         from .scenario import MAX_STEPS  # scenario imports this module
 
         check_record("road state", saved, ("step_count", "eta", "rng"))
         step_count = check_count("road state step_count", saved["step_count"], 0, MAX_STEPS)
         eta = float(check_reals("road state eta", [saved["eta"]], 1)[0])
-        rng = check_generator_state("road state rng", saved["rng"])
+        rng = check_generator_state("road state rng", saved["rng"], PREVIEW_STREAM, step_count + 1)
         if isinstance(self.profile, MeasuredRoad):
             needed = step_count + 1 + self.preview_steps
             if needed > int(math.floor(self.profile.duration / self.sample_time * (1 + 1e-12))):
                 self.profile.height_at(self.sample_time * np.arange(needed, needed + 1))  # ProfileEndError
-        self._rng.bit_generator.state = rng
+        self._rng.index = rng["index"]
         self.step_count, self.eta = step_count, eta
         if self.step_count < self._first:  # back before the held window: draw the profile again
             self._restart_profile()

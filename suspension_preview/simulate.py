@@ -16,7 +16,7 @@ import numpy as np
 
 from .controller import measurement_limits, plausible, predict_step
 from .errors import ParameterError, steps_of
-from .noise import PREVIEW_STREAM, SENSOR_STREAM, generator
+from .noise import PREVIEW_STREAM, SENSOR_STREAM, standard_normals
 from .readonly import freeze_arrays
 from .road import RandomRoad, heights_from_rates
 from .signals import SIMULATED
@@ -52,13 +52,18 @@ class Trajectories:
 def sensor_noise(scenario, seeds, steps):
     """Sensor noise samples of each noise seed: ``(runs, steps, 2)`` and look-ahead ``(runs, steps)``.
 
-    Variances are ``Rv / Ts`` and ``R_eta / Ts``; each run draws from its own streams.
+    Variances are ``Rv / Ts`` and ``R_eta / Ts``; each run draws from the streams of its seed, step k
+    from samples 2k, 2k + 1 (sensors) and k (look-ahead), as the FMUs.
     """
     ts, n = scenario.controller.sample_time, scenario.noise
     scale = np.sqrt(np.array([n.suspension_travel, n.body_acceleration]) / ts)
-    sensors = np.stack([generator(s, SENSOR_STREAM).standard_normal((steps, 2)) for s in seeds]) * scale
-    preview = np.stack([generator(s, PREVIEW_STREAM).standard_normal(steps) for s in seeds])
-    return sensors, preview * math.sqrt(n.preview / ts)
+    sensors, preview = np.empty((len(seeds), steps, 2)), np.empty((len(seeds), steps))
+    for i, s in enumerate(seeds):
+        standard_normals(s, SENSOR_STREAM, 2 * steps, out=sensors[i].reshape(-1))
+        standard_normals(s, PREVIEW_STREAM, steps, out=preview[i])
+    sensors *= scale
+    preview *= math.sqrt(n.preview / ts)
+    return sensors, preview
 
 
 def road_samples(scenario, seeds, count):
@@ -141,13 +146,21 @@ def _draws_key(scenario, road_seeds, noise_seeds):
     return (scenario.controller.sample_time, scenario.road, scenario.noise, tuple(road_seeds), tuple(noise_seeds))
 
 
+def batch_seeds(scenario, runs):
+    """Road and noise seeds of a batch of ``runs``: run i has ``road.seed + i`` and ``noise.seed + i``,
+    so run i's samples are those of a co-simulation of the scenario with these two seeds."""
+    return ([scenario.road.seed + i for i in range(runs)], [scenario.noise.seed + i for i in range(runs)])
+
+
 def _batch(scenario, steps, road_seeds, noise_seeds):
     """``steps``, ``road_seeds``, ``noise_seeds`` with their defaults, checked."""
     steps = scenario.steps if steps is None else steps
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"steps must be an integer >= 1, got {steps!r}")
     road_seeds = [scenario.road.seed] if road_seeds is None else list(road_seeds)
-    noise_seeds = [scenario.noise.seed] * len(road_seeds) if noise_seeds is None else list(noise_seeds)
+    if noise_seeds is None:
+        noise_seeds = batch_seeds(scenario, len(road_seeds))[1]
+    noise_seeds = list(noise_seeds)
     if len(noise_seeds) != len(road_seeds):
         raise ParameterError(f"noise_seeds must have one seed per road seed ({len(road_seeds)}), "
                              f"got {len(noise_seeds)}")
@@ -163,7 +176,9 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
     steps : int, optional
         Number of samples (default: the scenario's duration / Ts).
     road_seeds, noise_seeds : sequences of int, optional
-        One per run (default: the scenario's ``road.seed`` and ``noise.seed``, one run).
+        One per run (default: one run, the scenario's ``road.seed`` and ``noise.seed``; road seeds
+        alone: run i has ``noise.seed + i``, see :func:`batch_seeds`). A run equals a co-simulation
+        with its two seeds (the same samples, :mod:`~suspension_preview.noise`).
     plant_delay : float, optional
         True actuator delay (s); default the scenario's ``plant.delay`` (or the design's delay).
     passive : bool

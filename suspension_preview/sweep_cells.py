@@ -25,7 +25,7 @@ import numpy as np
 
 from .lqg import _cached_design, design  # the cache's misses count the designs solved
 from .signals import PASSIVE, PERFORMANCE, SIGNALS
-from .simulate import draw, simulate
+from .simulate import batch_seeds, draw, simulate
 from .summary import delay_margin_summary, design_summary
 from .sweep_file import cell_scenario
 
@@ -175,8 +175,8 @@ def _margin(scenario):
 
 
 def montecarlo_seeds(scenario, seeds):
-    """Road and noise seeds of the ``seeds`` runs of a montecarlo cell."""
-    return ([scenario.road.seed + i for i in range(seeds)], [scenario.noise.seed + i for i in range(seeds)])
+    """Road and noise seeds of the ``seeds`` runs of a montecarlo cell (:func:`~.simulate.batch_seeds`)."""
+    return batch_seeds(scenario, seeds)
 
 
 def _bands(runs, names, prefix):

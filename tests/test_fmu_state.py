@@ -21,7 +21,7 @@ import pytest
 from suspension_preview.errors import ParameterError
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.slave import STATE_MAGIC, decode_state, encode_state
-from suspension_preview.noise import check_generator_state, generator
+from suspension_preview.noise import Stream, check_generator_state
 
 from helpers import start
 
@@ -60,16 +60,19 @@ def test_blob_layout_and_round_trip():
 
 
 @pytest.mark.parametrize("state, message", [
-    ({"bit_generator": "MT19937", "state": {}, "has_uint32": 0, "uinteger": 0}, "must be 'PCG64'"),
-    ({"bit_generator": "PCG64", "state": {"state": 1, "inc": 2}, "has_uint32": 0, "uinteger": 0}, "must be odd"),
-    ({"bit_generator": "PCG64", "state": {"state": -1, "inc": 3}, "has_uint32": 0, "uinteger": 0}, "state.state"),
-    ({"bit_generator": "PCG64", "state": {"state": 1, "inc": 3}, "has_uint32": 2, "uinteger": 0}, "has_uint32"),
-    ({"bit_generator": "PCG64", "state": {"state": 1, "inc": 3}}, "missing"),
+    ({"stream": 1, "index": 8, "extra": 0}, "extra"),
+    ({"stream": 1}, "missing"),
+    ({"stream": 2, "index": 8}, r"rng.stream must be 1, got 2"),
+    ({"stream": 1, "index": 7}, r"rng.index must be 8 \(the sample after the saved step's\), got 7"),
+    ({"stream": 1, "index": -1}, "rng.index"),
+    ({"stream": 1, "index": 8.5}, "rng.index"),
 ])
 def test_generator_state_is_checked(state, message):
     with pytest.raises(ParameterError, match=message):
-        check_generator_state("rng", state)
-    assert check_generator_state("rng", generator(1, 2).bit_generator.state)["bit_generator"] == "PCG64"
+        check_generator_state("rng", state, 1, 8)
+    g = Stream(1, 1)
+    g.normals(8)
+    assert check_generator_state("rng", g.get_state(), 1, 8) == {"stream": 1, "index": 8}
 
 
 # (FMU, parameters, edit of the JSON body, what the log names)
@@ -95,6 +98,9 @@ CASES = [
     ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, _model("warned", ["__import__"]),
      "controller FMU state warned must list channels"),
     ("plant", {}, _extra_value, "the state's values must name exactly this FMU's parameters and inputs"),
+    ("road", {}, _model("rng", {"stream": 2, "index": 4}), "road state rng.index must be 5"),
+    ("plant", {}, _model("rng", {"stream": 1, "index": 2**62}, "plant"), "plant state rng.index must be 10"),
+    ("plant", {}, _model("rng", {"stream": 2, "index": 10}, "plant"), "plant state rng.stream must be 1, got 2"),
     ("road", {}, lambda body: body.update(clock=[0.0, -1]), "the state's clock must be [a finite startTime in s"),
     ("road", {}, lambda body: body.update(clock=[float("nan"), 4]), "the state's clock must be [a finite startTime"),
 ]

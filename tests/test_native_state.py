@@ -286,14 +286,17 @@ def test_corrupted_or_foreign_blob_is_refused(native_dir, change, message):
 
 
 def test_step_past_the_run_limit_is_refused(native_dir):
-    """A state at the last step the limit allows (scenario.MAX_STEPS, written into both counters) is
-    restored; the next doStep is fmi2Error naming the limit, and no counter overflows."""
+    """A state at the last step the limit allows (scenario.MAX_STEPS, written into both counters and
+    the sensor stream's position) is restored; the next doStep is fmi2Error naming the limit, and no
+    counter overflows."""
     inst = _instance(native_dir, "plant", {"plant.delay": 0.0})
     try:
         blobs = _blobs_over_steps(inst, 4, 8)
         blob = blobs[6]
         for offset, width in _offsets(blobs, lambda k: k):
             blob = _patched(blob, offset, width, 10**8)
+        for offset, width in _offsets(blobs, lambda k: 2 * (k + 1)):  # the sensor stream's next sample
+            blob = _patched(blob, offset, width, 2 * (10**8 + 1))
         status, log = _refused(inst, blob)
         assert status == 0, log
         since = len(inst.messages)

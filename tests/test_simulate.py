@@ -5,7 +5,7 @@ import pytest
 
 from suspension_preview.analysis import analyze, passive
 from suspension_preview.lqg import design
-from suspension_preview.noise import SENSOR_STREAM, generator
+from suspension_preview.noise import SENSOR_STREAM, Stream, standard_normals
 from suspension_preview.errors import ParameterError
 from suspension_preview.simulate import draw, simulate
 
@@ -68,9 +68,9 @@ def test_runs_are_independent_of_their_batch(paper):
 
 def test_chunked_draws_equal_one_draw():
     """The FMUs draw sensor noise two samples per step; the simulator draws all at once."""
-    whole = generator(3, SENSOR_STREAM).standard_normal((50, 2))
-    g = generator(3, SENSOR_STREAM)
-    chunks = np.array([g.standard_normal(2) for _ in range(50)])
+    whole = standard_normals(3, SENSOR_STREAM, 100).reshape(50, 2)
+    g = Stream(3, SENSOR_STREAM)
+    chunks = np.array([g.normals(2) for _ in range(50)])
     np.testing.assert_array_equal(whole, chunks)
 
 
@@ -80,7 +80,7 @@ def test_first_step_follows_the_timing_contract(paper):
     tr = simulate(d, steps=3)
     assert tr["control_command"][0, 0] == 0.0
     assert tr["suspension_travel"][0, 0] == 0.0
-    s = generator(paper.noise.seed, SENSOR_STREAM).standard_normal(2)
+    s = Stream(paper.noise.seed, SENSOR_STREAM).normals(2)
     assert tr["measured_suspension_travel"][0, 0] == pytest.approx(s[0] * np.sqrt(4.76e-4 / 0.01), rel=1e-15)
     # The command at k = 1 uses the measurement of k = 0: nonzero.
     assert tr["control_command"][0, 1] != 0.0

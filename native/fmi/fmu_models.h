@@ -26,25 +26,22 @@ static inline void fmu_append_core_error(fmu_text *message, const sp_error *erro
 
 /* --- the models' states: flat records of 8-byte fields, checked before they are restored ----- */
 
-/* A generator (sp_generator) in a state record. */
+/* A generator (sp_generator) in a state record: its stream and position (the key's seed is a
+ * parameter of the blob; the cached block is recomputed). */
 typedef struct fmu_generator_state {
-    uint64_t s[4];      /* xoshiro256** state, not all zero */
-    double spare;       /* finite */
-    int64_t has_spare;  /* 0 or 1 */
+    uint64_t stream;  /* the stream number, as the model's */
+    uint64_t index;   /* the next sample, the one after the saved step's */
 } fmu_generator_state;
 
 static inline void fmu_save_generator(const sp_generator *g, fmu_generator_state *out)
 {
-    memcpy(out->s, g->s, sizeof out->s);
-    out->spare = g->spare;
-    out->has_spare = g->has_spare;
+    out->stream = g->key[1];
+    out->index = g->index;
 }
 
 static inline void fmu_load_generator(sp_generator *g, const fmu_generator_state *in)
 {
-    memcpy(g->s, in->s, sizeof g->s);
-    g->spare = in->spare;
-    g->has_spare = (int)in->has_spare;
+    sp_generator_seek(g, in->index);
 }
 
 /* 0 if value is within minimum..maximum, else -1 with "<what>: <field> must be within a..b<why>, got v". */
@@ -67,35 +64,43 @@ static inline int fmu_check_range(fmu_text *message, const char *what, const cha
     return -1;
 }
 
-/* 0 if g is a usable generator state (an all-zero xoshiro256** state never leaves zero, and the
- * normals would never be drawn), else -1 with the message. */
-static inline int fmu_check_generator(fmu_text *message, const char *what, const char *field,
-                                      const fmu_generator_state *g)
+/* value in decimal (any 64-bit value: long has 32 bits on win64). */
+static inline void fmu_append_u64(fmu_text *message, uint64_t value)
 {
-    if ((g->s[0] | g->s[1] | g->s[2] | g->s[3]) == 0) {
-        fmu_text_append(message, what);
-        fmu_text_append(message, ": ");
-        fmu_text_append(message, field);
-        fmu_text_append(message, " is all zero, not a generator state");
+    char digits[21];
+    int i = 20;
+    digits[i] = '\0';
+    do {
+        digits[--i] = (char)('0' + (int)(value % 10u));
+        value /= 10u;
+    } while (value != 0);
+    fmu_text_append(message, digits + i);
+}
+
+/* 0 if g is the state of stream at sample index (the position the saved step count implies), else
+ * -1 with "<what>: <field>'s stream must be s, got v" or "...'s index must be i (the sample after the
+ * saved step's), got v". */
+static inline int fmu_check_generator(fmu_text *message, const char *what, const char *field,
+                                      const fmu_generator_state *g, uint64_t stream, uint64_t index)
+{
+    if (g->stream == stream && g->index == index) {
+        return 0;
+    }
+    fmu_text_append(message, what);
+    fmu_text_append(message, ": ");
+    fmu_text_append(message, field);
+    if (g->stream != stream) {
+        fmu_text_append(message, "'s stream must be ");
+        fmu_text_append_integer(message, (long)stream);
+        fmu_text_append(message, ", got ");
+        fmu_append_u64(message, g->stream);
         return -1;
     }
-    if (!isfinite(g->spare)) {
-        fmu_text_append(message, what);
-        fmu_text_append(message, ": ");
-        fmu_text_append(message, field);
-        fmu_text_append(message, "'s kept normal must be finite, got ");
-        fmu_text_append_real(message, g->spare);
-        return -1;
-    }
-    if (g->has_spare != 0 && g->has_spare != 1) {
-        fmu_text_append(message, what);
-        fmu_text_append(message, ": ");
-        fmu_text_append(message, field);
-        fmu_text_append(message, "'s has_spare must be 0 or 1, got ");
-        fmu_text_append_integer(message, (long)g->has_spare);
-        return -1;
-    }
-    return 0;
+    fmu_text_append(message, "'s index must be ");
+    fmu_text_append_integer(message, (long)index);
+    fmu_text_append(message, " (the sample after the saved step's), got ");
+    fmu_append_u64(message, g->index);
+    return -1;
 }
 
 #endif

@@ -159,7 +159,8 @@ static int check_state(const void *model, const unsigned char *blob, long steps,
         fmu_check_range(message, "plant state", "road_warned", s.road_warned, 0, 1, " (a flag)") != 0) {
         return -1;
     }
-    return fmu_check_generator(message, "plant state", "the sensor generator", &s.rng);
+    return fmu_check_generator(message, "plant state", "the sensor generator", &s.rng, SP_SENSOR_STREAM,
+                               2u * ((uint64_t)s.step_count + 1u));
 }
 
 static void restore_state(void *model, const unsigned char *blob)

@@ -667,7 +667,8 @@ static int check_state(const void *model, const unsigned char *blob, long steps,
     memcpy(&s, blob, sizeof s);
     if (fmu_check_range(message, "road state", "step_count", s.step_count, steps, steps,
                         " (the FMU's count of completed steps)") != 0 ||
-        fmu_check_generator(message, "road state", "the look-ahead generator", &s.rng) != 0) {
+        fmu_check_generator(message, "road state", "the look-ahead generator", &s.rng, SP_PREVIEW_STREAM,
+                            (uint64_t)s.step_count + 1u) != 0) {
         return -1;
     }
     if (ring_size(r)) {
@@ -675,7 +676,8 @@ static int check_state(const void *model, const unsigned char *blob, long steps,
         memcpy(&t, blob + sizeof s, sizeof t);
         return fmu_check_range(message, "road state", "head", t.head, 0, r->preview_steps,
                                " (the rate ring of controller.preview)") != 0 ||
-                       fmu_check_generator(message, "road state", "the road generator", &t.road_rng) != 0
+                       fmu_check_generator(message, "road state", "the road generator", &t.road_rng, SP_ROAD_STREAM,
+                                           (uint64_t)s.step_count + (uint64_t)r->preview_steps + 1u) != 0
                    ? -1
                    : 0;
     }

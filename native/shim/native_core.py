@@ -115,11 +115,11 @@ class NativeCore:
             "shim_road_rate_intensity": (_d, [_d, _d]),
             "shim_generator_create": (_vp, [_u64, ctypes.c_uint, _ip]),
             "shim_generator_free": (None, [_vp]),
-            "shim_generator_set_state": (None, [_vp, ctypes.POINTER(_u64)]),
-            "shim_generator_get_state": (None, [_vp, ctypes.POINTER(_u64)]),
-            "shim_generator_jump": (None, [_vp]),
+            "shim_generator_seek": (None, [_vp, _u64]),
+            "shim_generator_index": (_u64, [_vp]),
+            "shim_philox4x64_10": (None, [ctypes.POINTER(_u64), ctypes.POINTER(_u64), ctypes.POINTER(_u64)]),
+            "shim_of_bits": (None, [_int, _size, _vp, _vp]),
             "shim_generator_fill": (None, [_vp, _int, _size, _vp]),
-            "shim_splitmix64_fill": (None, [_u64, _size, ctypes.POINTER(_u64)]),
         }
         for name, (restype, argtypes) in sig.items():
             fn = getattr(lib, name)
@@ -198,10 +198,20 @@ class NativeCore:
         self._check(status.value)
         return NativeGenerator(self, handle)
 
-    def splitmix64(self, state, count):
-        out = (_u64 * count)()
-        self.lib.shim_splitmix64_fill(state, count, out)
+    def philox4x64_10(self, counter, key):
+        """Philox4x64-10 of four counter words under two key words, as four ints."""
+        c, k, out = (_u64 * 4)(*counter), (_u64 * 2)(*key), (_u64 * 4)()
+        self.lib.shim_philox4x64_10(c, k, out)
         return [int(v) for v in out]
+
+    def of_bits(self, kind, words):
+        """The core's uniforms ("uniform"), normals ("normal") of uint64 words, or its portable log
+        ("log") of float64 values, as float64."""
+        words = np.ascontiguousarray(words)
+        out = np.empty(words.size)
+        self.lib.shim_of_bits({"uniform": 1, "normal": 2, "log": 3}[kind], words.size, words.ctypes.data_as(_vp),
+                              out.ctypes.data_as(_vp))
+        return out
 
     def road_rate_intensity(self, roughness, speed):
         return self.lib.shim_road_rate_intensity(roughness, speed)
@@ -350,16 +360,11 @@ class NativeGenerator(_Handle):
     def normal(self, count):
         return self._fill(2, count, float)
 
-    def jump(self):
-        self.lib.shim_generator_jump(self.handle)
-
     @property
-    def state(self):
-        s = (_u64 * 4)()
-        self.lib.shim_generator_get_state(self.handle, s)
-        return [int(v) for v in s]
+    def index(self):
+        """The next sample."""
+        return int(self.lib.shim_generator_index(self.handle))
 
-    @state.setter
-    def state(self, words):
-        s = (_u64 * 4)(*words)
-        self.lib.shim_generator_set_state(self.handle, s)
+    @index.setter
+    def index(self, value):
+        self.lib.shim_generator_seek(self.handle, value)

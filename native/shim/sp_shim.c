@@ -451,20 +451,36 @@ SHIM_EXPORT void shim_generator_free(sp_generator *g)
     free(g);
 }
 
-SHIM_EXPORT void shim_generator_set_state(sp_generator *g, const uint64_t *s)
+SHIM_EXPORT void shim_generator_seek(sp_generator *g, uint64_t index)
 {
-    memcpy(g->s, s, sizeof g->s);
-    g->has_spare = 0;
+    sp_generator_seek(g, index);
 }
 
-SHIM_EXPORT void shim_generator_get_state(const sp_generator *g, uint64_t *s)
+SHIM_EXPORT uint64_t shim_generator_index(const sp_generator *g)
 {
-    memcpy(s, g->s, sizeof g->s);
+    return g->index;
 }
 
-SHIM_EXPORT void shim_generator_jump(sp_generator *g)
+SHIM_EXPORT void shim_philox4x64_10(const uint64_t *counter, const uint64_t *key, uint64_t *out)
 {
-    sp_generator_jump(g);
+    sp_philox4x64_10(counter, key, out);
+}
+
+/* kind: 1 the words' uniforms, 2 their normals, 3 sp_portable_log of the doubles whose bits they are. */
+SHIM_EXPORT void shim_of_bits(int kind, size_t count, const uint64_t *words, double *out)
+{
+    size_t i;
+    for (i = 0; i < count; ++i) {
+        if (kind == 1) {
+            out[i] = sp_uniform_of_bits(words[i]);
+        } else if (kind == 2) {
+            out[i] = sp_normal_of_bits(words[i]);
+        } else {
+            double x;
+            memcpy(&x, &words[i], sizeof x);
+            out[i] = sp_portable_log(x);
+        }
+    }
 }
 
 /* kind: 0 raw 64-bit outputs (into out as uint64), 1 uniforms, 2 standard normals. */
@@ -479,13 +495,5 @@ SHIM_EXPORT void shim_generator_fill(sp_generator *g, int kind, size_t count, vo
         } else {
             ((double *)out)[i] = sp_generator_standard_normal(g);
         }
-    }
-}
-
-SHIM_EXPORT void shim_splitmix64_fill(uint64_t state, size_t count, uint64_t *out)
-{
-    size_t i;
-    for (i = 0; i < count; ++i) {
-        out[i] = sp_splitmix64(&state);
     }
 }

@@ -1,20 +1,16 @@
-/* Seeded random streams of the native core (the counterpart of noise.py).
+/* Seeded random streams of the native core: the definition of suspension_preview/noise.py, in C.
  *
- * The C core cannot reproduce numpy's streams, so it has its own, defined here bit for bit:
- *   - uniform bits: xoshiro256** (Blackman and Vigna, 2018), 256-bit state, period 2^256 - 1;
- *   - seeding: the four state words are the first four outputs of splitmix64 started at `seed`,
- *     then the state is advanced by `stream` calls of the xoshiro256** jump function (2^128 steps
- *     each), so the streams of one seed are non-overlapping blocks of one sequence;
- *   - uniforms: the top 53 bits of an output times 2^-53, in [0, 1);
- *   - normals: Marsaglia's polar method on u, v = 2 U - 1 (rejecting s = u^2 + v^2 >= 1 or s = 0),
- *     both values of a pair used in turn (the second is kept in the generator).
- * Platform independence (linux64 and win64 equal to far better than 1e-12): the state, the
- * seeding, the jumps and the uniforms are exact integer or power-of-two arithmetic; the
- * accept/reject test uses u*u + v*v, correctly rounded IEEE operations on exactly representable
- * values, so both platforms accept the same pairs (this needs the products not fused into FMAs:
- * compile with -ffp-contract=off, the default of gcc in ISO mode -std=c99, and no -ffast-math);
- * only the final factor sqrt(-2 log(s) / s) goes through libm, whose log is accurate to an ulp or
- * two on both (sqrt is correctly rounded by IEEE 754), i.e. ~1e-15 relative.
+ * Sample n of stream (seed, stream) is a pure function of (seed, stream, n), the same bits as in Python
+ * (docs/random_streams.md):
+ *   - bits: Philox4x64-10 (Salmon et al. 2011, the Random123 reference) with the key (seed, stream)
+ *     and the counter (n / 4, 0, 0, 0); the sample's 64-bit word is word n % 4 of the output;
+ *   - uniform: (w >> 11) 2^-53 in [0, 1) (sp_uniform_of_bits);
+ *   - normal: Wichura's AS241 of U = ((w >> 11) + 1/2) 2^-53, one word per normal, no rejection; its
+ *     log is sp_portable_log (fdlibm's algorithm in basic operations), so every step is an exact
+ *     integer operation or one correctly rounded IEEE 754 double operation (+ - * / sqrt), or frexp.
+ * Platform independence (linux64, win64, aarch64 bit for bit) needs the products not fused into FMAs:
+ * compile with -ffp-contract=off (the default of gcc in ISO mode -std=c99, spelled out by the build),
+ * and no -ffast-math. The 64 x 64 -> 128-bit products are computed from 32-bit halves (no __int128).
  * A white noise of intensity R sampled at Ts becomes independent samples of variance R / Ts.
  */
 #ifndef SP_NOISE_H
@@ -25,34 +21,47 @@
 #include "sp_errors.h"
 
 /* Streams of one seed, as in noise.py. */
-#define SP_ROAD_STREAM 0u    /* the random road rate w1 (seeded by road.seed) */
-#define SP_SENSOR_STREAM 1u  /* the plant's two sensors, [suspension travel, body acceleration] per step */
-#define SP_PREVIEW_STREAM 2u /* the look-ahead sensor's noise eta */
-/* Largest stream number (each costs one jump, 256 steps, at seeding). */
-#define SP_MAX_STREAM 1023u
+#define SP_ROAD_STREAM 0u    /* the random road rate w1 (seeded by road.seed), sample k at step k */
+#define SP_SENSOR_STREAM 1u  /* the plant's two sensors: samples 2k (travel), 2k + 1 (body acceleration) */
+#define SP_PREVIEW_STREAM 2u /* the look-ahead sensor's noise eta, sample k at step k */
 
+/* A stream read in order. Its state is index (the count of samples drawn); block caches the words
+ * of counter block_index (block_index = UINT64_MAX: none yet). */
 typedef struct sp_generator {
-    uint64_t s[4];   /* xoshiro256** state */
-    double spare;    /* the second normal of the last polar pair */
-    int has_spare;   /* 1 if spare is unused */
+    uint64_t key[2];      /* (seed, stream) */
+    uint64_t index;       /* the next sample */
+    uint64_t block_index;
+    uint64_t block[4];
 } sp_generator;
 
-/* One splitmix64 step: advances *state and returns the mixed output. */
-uint64_t sp_splitmix64(uint64_t *state);
+/* Philox4x64-10: out = the bijection of counter under key. */
+void sp_philox4x64_10(const uint64_t counter[4], const uint64_t key[2], uint64_t out[4]);
 
-/* Seed the generator of (seed, stream); SP_ERROR_SIZE if stream > SP_MAX_STREAM. */
+/* The 64-bit word of sample index of stream (seed, stream). */
+uint64_t sp_sample_bits(uint64_t seed, uint64_t stream, uint64_t index);
+
+/* (w >> 11) 2^-53, in [0, 1). */
+double sp_uniform_of_bits(uint64_t w);
+
+/* The standard normal of one word (AS241 of ((w >> 11) + 1/2) 2^-53), in [-8.2924, 8.2924]. */
+double sp_normal_of_bits(uint64_t w);
+
+/* Natural log of a positive normal double in basic operations (fdlibm's algorithm, ~1 ulp). */
+double sp_portable_log(double x);
+
+/* The generator of (seed, stream) at sample 0; SP_ERROR_NULL_ARGUMENT if generator is NULL. */
 sp_status sp_generator_init(sp_generator *generator, uint64_t seed, unsigned stream);
 
-/* Next 64 uniform bits. */
+/* Move to sample index (a restored position). */
+void sp_generator_seek(sp_generator *generator, uint64_t index);
+
+/* The next sample's 64 bits. */
 uint64_t sp_generator_next(sp_generator *generator);
 
-/* Advance by 2^128 outputs (the reference jump polynomial); drops a kept spare normal. */
-void sp_generator_jump(sp_generator *generator);
-
-/* Uniform in [0, 1) with 53 random bits. */
+/* The next sample as a uniform in [0, 1). */
 double sp_generator_uniform(sp_generator *generator);
 
-/* Standard normal (mean 0, variance 1). */
+/* The next sample as a standard normal (mean 0, variance 1). */
 double sp_generator_standard_normal(sp_generator *generator);
 
 #endif

@@ -73,7 +73,7 @@ void sp_quarter_car_plant_reset(sp_quarter_car_plant *plant)
     }
     plant->head = 0;
     plant->step_count = 0;
-    /* SP_SENSOR_STREAM is within SP_MAX_STREAM: this cannot fail. */
+    /* plant is not NULL: this cannot fail. */
     (void)sp_generator_init(&plant->rng, plant->noise_seed, SP_SENSOR_STREAM);
     draw_noise(plant);
 }
