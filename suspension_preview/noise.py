@@ -89,7 +89,7 @@ _LG = (float.fromhex("0x1.5555555555593p-1"), float.fromhex("0x1.999999997fa04p-
 _SQRT_HALF = float.fromhex("0x1.6a09e667f3bcdp-1")
 
 #: Words drawn and transformed at a time by the vectorized functions (cache-sized).
-_CHUNK = 16384
+_CHUNK = 32768
 
 
 def philox4x64(counter, key, rounds=PHILOX_ROUNDS):
@@ -197,15 +197,18 @@ class Stream:
         return {"stream": self.stream, "index": self.index}
 
 
-def raw_words(seed, stream, count, start=0):
+def raw_words(seed, stream, count, start=0, bits=None):
     """Words of samples ``start .. start+count-1`` of a stream, uint64 array (count,), in one call
-    of numpy's Philox (the same words as :func:`sample_bits`)."""
-    key = np.array(stream_key(seed, stream), dtype=np.uint64)
+    of numpy's Philox (the same words as :func:`sample_bits`). ``bits``: a ``numpy.random.Philox``
+    to reuse (its state is set; making one costs more than drawing a few thousand words)."""
+    key = stream_key(seed, stream)
     counter = (start // 4 - 1) % 2**256  # numpy's Philox steps its counter before each block
-    bits = np.random.Philox(key=key, counter=np.array([(counter >> (64 * i)) & _MASK for i in range(4)],
-                                                      dtype=np.uint64))
-    words = bits.random_raw(count + start % 4)
-    return words[start % 4:]
+    bits = np.random.Philox(0) if bits is None else bits
+    bits.state = {"bit_generator": "Philox",
+                  "state": {"counter": np.array([(counter >> (64 * i)) & _MASK for i in range(4)], dtype=np.uint64),
+                            "key": np.array(key, dtype=np.uint64)},
+                  "buffer": np.zeros(4, dtype=np.uint64), "buffer_pos": 4, "has_uint32": 0, "uinteger": 0}
+    return bits.random_raw(count + start % 4)[start % 4:]
 
 
 def _polynomial(coefficients, r, out):
@@ -255,25 +258,40 @@ def _log_into(x, out):
     return out
 
 
+#: AS241's central numerator and denominator coefficients, highest first, as the columns of a (2, 8)
+#: array: the two polynomials of a chunk are evaluated side by side, by Horner's rule.
+_AB = np.array([_A[::-1], _B[::-1]])
+
+
 def normals_of_bits(words, out=None):
-    """:func:`normal_of_bits` of every word of a uint64 array (which it overwrites), as float64."""
-    if out is None:
-        out = np.empty(words.shape)
+    """:func:`normal_of_bits` of every word of a uint64 array (which it overwrites), as float64, a
+    cache-sized chunk at a time."""
+    words = words.reshape(-1)
+    out = np.empty(words.shape) if out is None else out.reshape(-1)
+    size = min(_CHUNK, words.size)
+    r, polynomials = np.empty(size), np.empty((2, size))
     np.right_shift(words, 11, out=words)
-    q = out
-    q[...] = words                 # below 2^53: exact
-    q -= _HALF_OFFSET
-    q *= 2.0**-53
-    r = q * q
-    np.subtract(_CENTRAL, r, out=r)
-    numerator = _polynomial(_A, r, np.empty_like(r))
-    denominator = _polynomial(_B, r, np.empty_like(r))
-    tails = np.flatnonzero(np.abs(q) > _SPLIT)
-    qt = q[tails]
-    numerator *= q
-    np.divide(numerator, denominator, out=out)
-    if tails.size:
-        out[tails] = _tail_normals(qt)
+    for start in range(0, words.size, _CHUNK):
+        m = words[start:start + _CHUNK]
+        k = m.size
+        q = out[start:start + k]
+        q[...] = m                          # below 2^53: exact
+        q -= _HALF_OFFSET
+        q *= 2.0**-53                       # U - 1/2, exact
+        rk, ab = r[:k], polynomials[:, :k]
+        np.multiply(q, q, out=rk)
+        np.subtract(_CENTRAL, rk, out=rk)   # 0.180625 - q q
+        np.multiply(rk, _AB[:, :1], out=ab)
+        for j in range(1, 7):
+            ab += _AB[:, j:j + 1]
+            ab *= rk
+        ab += _AB[:, 7:]
+        tails = np.flatnonzero(np.abs(q) > _SPLIT)
+        q_tails = q[tails]
+        np.multiply(q, ab[0], out=ab[0])    # q A(r)
+        np.divide(ab[0], ab[1], out=q)      # (q A(r)) / B(r)
+        if tails.size:
+            q[tails] = _tail_normals(q_tails)
     return out
 
 
@@ -293,10 +311,17 @@ def _tail_normals(q):
 def standard_normals(seed, stream, count, start=0, out=None):
     """Standard normals of samples ``start .. start+count-1`` of a stream, shape (count,): the same
     bits as :class:`Stream`, drawn in one call and transformed a cache-sized chunk at a time."""
-    out = np.empty(count) if out is None else out
-    words = raw_words(seed, stream, count, start)
-    for i in range(0, count, _CHUNK):
-        normals_of_bits(words[i:i + _CHUNK], out=out[i:i + _CHUNK])
+    return standard_normals_of_seeds([seed], stream, count, start, None if out is None else out.reshape(1, -1))[0]
+
+
+def standard_normals_of_seeds(seeds, stream, count, start=0, out=None):
+    """:func:`standard_normals` of each seed, shape (len(seeds), count) (``out`` if given, C-contiguous):
+    the words of every seed drawn first, one call each, then transformed together."""
+    out = np.empty((len(seeds), count)) if out is None else out
+    words, bits = np.empty((len(seeds), count), dtype=np.uint64), np.random.Philox(0)
+    for i, seed in enumerate(seeds):
+        words[i] = raw_words(seed, stream, count, start, bits)
+    normals_of_bits(words, out)
     return out
 
 

@@ -110,11 +110,15 @@ class RandomRoad:
         """Road rate ``w1(0 .. count-1)`` (m/s), shape (count,)."""
         return self.rates_from(sample_time, 0, count)
 
+    def rate_scale(self, sample_time):
+        """``sqrt(Rw / Ts)`` (m/s), the standard deviation of one rate sample."""
+        return math.sqrt(road_rate_intensity(self.roughness, self.speed) / sample_time)
+
     def rates_from(self, sample_time, start, count):
-        """Road rate ``w1(start .. start+count-1)`` (m/s), shape (count,)."""
-        scale = math.sqrt(road_rate_intensity(self.roughness, self.speed) / sample_time)
+        """Road rate ``w1(start .. start+count-1)`` (m/s), shape (count,): the scale times samples
+        ``start ..`` of the road stream."""
         rates = standard_normals(self.seed, ROAD_STREAM, count, start)
-        rates *= scale
+        rates *= self.rate_scale(sample_time)
         return rates
 
     def samples(self, sample_time, count):

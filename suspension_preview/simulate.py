@@ -16,7 +16,7 @@ import numpy as np
 
 from .controller import measurement_limits, plausible, predict_step
 from .errors import ParameterError, steps_of
-from .noise import PREVIEW_STREAM, SENSOR_STREAM, standard_normals
+from .noise import PREVIEW_STREAM, ROAD_STREAM, SENSOR_STREAM, standard_normals_of_seeds
 from .readonly import freeze_arrays
 from .road import RandomRoad, heights_from_rates
 from .signals import SIMULATED
@@ -57,10 +57,8 @@ def sensor_noise(scenario, seeds, steps):
     """
     ts, n = scenario.controller.sample_time, scenario.noise
     scale = np.sqrt(np.array([n.suspension_travel, n.body_acceleration]) / ts)
-    sensors, preview = np.empty((len(seeds), steps, 2)), np.empty((len(seeds), steps))
-    for i, s in enumerate(seeds):
-        standard_normals(s, SENSOR_STREAM, 2 * steps, out=sensors[i].reshape(-1))
-        standard_normals(s, PREVIEW_STREAM, steps, out=preview[i])
+    sensors = standard_normals_of_seeds(seeds, SENSOR_STREAM, 2 * steps).reshape(len(seeds), steps, 2)
+    preview = standard_normals_of_seeds(seeds, PREVIEW_STREAM, steps)
     sensors *= scale
     preview *= math.sqrt(n.preview / ts)
     return sensors, preview
@@ -75,7 +73,8 @@ def road_samples(scenario, seeds, count):
     ts = scenario.controller.sample_time
     road = scenario.road
     if road.profile == "random":
-        rates = np.stack([RandomRoad(road.roughness_value, road.speed, s).rates(ts, count) for s in seeds])
+        rates = standard_normals_of_seeds(seeds, ROAD_STREAM, count)
+        rates *= RandomRoad(road.roughness_value, road.speed, road.seed).rate_scale(ts)  # as RandomRoad.rates
         return heights_from_rates(rates, ts), rates
     heights, rates = scenario.road.make_profile().samples(ts, count)
     return np.tile(heights, (len(seeds), 1)), np.tile(rates, (len(seeds), 1))

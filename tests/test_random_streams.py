@@ -10,6 +10,7 @@ multiply-add), so those comparisons are exact. The normal is checked against sci
 
 import importlib.util
 import math
+import subprocess
 
 import numpy as np
 import pytest
@@ -112,6 +113,50 @@ def test_c_and_python_give_the_same_bits(core):
             g.close()
         python = Stream(seed, stream)
         assert python.normals(3001).tolist() == expected.tolist() and python.get_state()["index"] == 3001
+
+
+_WIN64_PROGRAM = r"""
+#include <stdio.h>
+#include <string.h>
+#include <inttypes.h>
+#include "sp_noise.h"
+int main(void)
+{
+    const uint64_t seeds[3] = {0, 12345, 2147483647};
+    unsigned s;
+    long i;
+    for (s = 0; s < 3; ++s) {
+        sp_generator g;
+        sp_generator_init(&g, seeds[s], s);
+        for (i = 0; i < 20000; ++i) {
+            double z = sp_generator_standard_normal(&g);
+            uint64_t bits;
+            memcpy(&bits, &z, sizeof bits);
+            printf("%016" PRIx64 "\n", bits);
+        }
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.external
+def test_win64_gives_the_same_bits(tmp_path):
+    """sp_noise.c built for win64 (x86_64-w64-mingw32-gcc -std=c99 -O2 -ffp-contract=off) and run under
+    wine: 20000 normals of each stream of three seeds, bit for bit those of noise.py."""
+    from helpers import need
+
+    need("x86_64-w64-mingw32-gcc", "wine")
+    (tmp_path / "streams.c").write_text(_WIN64_PROGRAM)
+    exe = tmp_path / "streams.exe"
+    subprocess.run(["x86_64-w64-mingw32-gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-ffp-contract=off", "-I",
+                    str(ROOT / "native" / "src"), str(tmp_path / "streams.c"), str(ROOT / "native" / "src" / "sp_noise.c"),
+                    "-o", str(exe), "-lm"], check=True, capture_output=True)
+    out = subprocess.run(["wine", str(exe)], capture_output=True, text=True, timeout=300, cwd=tmp_path).stdout
+    words = [int(line, 16) for line in out.split()]
+    expected = np.concatenate([standard_normals(seed, stream, 20000)
+                               for stream, seed in enumerate((0, 12345, 2**31 - 1))]).view(np.uint64)
+    assert words == expected.tolist()
 
 
 def test_normal_is_the_inverse_normal_cdf():

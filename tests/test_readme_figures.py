@@ -67,7 +67,8 @@ def check_peak_counts(tables):
     assert f"({force[0]} of 20 inside as printed, {force[1]} of 20 calibrated)" in text
     assert (f"Table 3 ({count(printed, 'table3', 'control_force')} to "
             f"{count(calibrated, 'table3', 'control_force')} of 18)") in text
-    for table, signal, words in (("table3", "suspension_travel", "Table 3's travel"),
+    for table, signal, words in (("table2", "suspension_travel", "Table 2's travel"),
+                                 ("table3", "suspension_travel", "Table 3's travel"),
                                  ("table3", "body_acceleration", "Table 3's acceleration"),
                                  ("table4", "body_acceleration", "Table 4's acceleration")):
         assert f"{words} ({count(printed, table, signal)} to {count(calibrated, table, signal)} of 18)" in text

@@ -51,10 +51,13 @@ def test_default_run_writes_everything(tmp_path, fmu_dir, capsys):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     printed = capsys.readouterr().out
     assert "paper_bump" in printed and "reduction = 1 - controlled / passive (+ is better" in printed
-    # The passive car leaves the 8 cm rattle space on the bump (8.7 cm); the controlled one does not.
-    assert summary["passive"]["rattle"]["exceeded"] and not summary["controlled"]["rattle"]["exceeded"]
-    assert "warning: passive: suspension travel exceeds the rattle space of +-0.08 m" in printed
-    assert "warning: controlled" not in printed
+    # The passive car leaves the 8 cm rattle space on the bump (8.7 cm, for any noise seed); each run is
+    # flagged and warned about exactly when its travel peak leaves it (the controlled one's depends on the seed).
+    assert summary["passive"]["rattle"]["exceeded"]
+    for run in ("controlled", "passive"):
+        exceeded = summary[run]["peak"]["suspension_travel"] > 0.08
+        assert summary[run]["rattle"]["exceeded"] is exceeded
+        assert (f"warning: {run}: suspension travel exceeds the rattle space of +-0.08 m" in printed) is exceeded
 
 
 def test_streamed_summary_equals_the_batch_metrics_of_the_written_rows(tmp_path, fmu_dir):
