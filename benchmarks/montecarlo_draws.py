@@ -13,7 +13,8 @@ Prints, in one invocation:
   design, the draws, the controlled and the passive batch of each cell), ours and the baseline's
   (the code at ``REV``, checked out with ``git worktree`` into a temporary folder), each in a fresh
   subprocess, alternating ours and baseline ``--repeats`` times so a slow spell of the machine falls on
-  both; the median wall times and their ratio (> 1: ours faster).
+  both; the median wall and CPU times and their ratios (> 1: ours faster). On a shared machine the CPU
+  times (``time.process_time``) are the steadier figure.
 """
 
 import argparse
@@ -41,18 +42,19 @@ sweep = sweep_from_dict({"mode": "montecarlo", "seeds": runs,
                          "axes": {"plant.delay": [0.05, 0.1], "controller.preview": [0.1, 0.3]}})
 cells = list(sweep.cells())
 compute_task(sweep.base, sweep.mode, 2, cells[:1])  # imports and caches warm, not timed
-start = time.perf_counter()
+start, cpu = time.perf_counter(), time.process_time()
 compute_task(sweep.base, sweep.mode, sweep.seeds, cells)
-print(json.dumps(time.perf_counter() - start))
+print(json.dumps([time.perf_counter() - start, time.process_time() - cpu]))
 """
 
 
 def best(function, repeats):
+    """The least CPU time (s) of ``repeats`` calls: on a shared machine less disturbed than wall time."""
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = time.process_time()
         function()
-        times.append(time.perf_counter() - start)
+        times.append(time.process_time() - start)
     return min(times)
 
 
@@ -82,7 +84,7 @@ def draws(runs, steps, repeats):
     old = best(lambda: old_draws(seeds, steps, preview_steps), repeats)
     new = best(lambda: new_draws(seeds, steps, preview_steps), repeats)
     whole = best(lambda: draw(scenario, steps, seeds, seeds), repeats)
-    print(f"draws of {runs} runs x {steps} steps ({samples} samples), best of {repeats}:")
+    print(f"draws of {runs} runs x {steps} steps ({samples} samples), least CPU time of {repeats}:")
     print(f"  old (PCG64 standard_normal):  {1e9 * old / samples:6.2f} ns per sample")
     print(f"  new (Philox + AS241):         {1e9 * new / samples:6.2f} ns per sample  (new / old {new / old:.2f})")
     print(f"  simulate.draw (new, all):     {1e9 * whole / samples:6.2f} ns per sample")
@@ -121,13 +123,15 @@ def main():
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(codes["baseline"])],
                                check=True, capture_output=True)
     print(f"montecarlo task, 4 cells of {args.runs} runs x {args.steps} steps (controlled and passive), "
-          f"median of {args.repeats}:")
+          f"median of {args.repeats} (wall s, CPU s):")
     for name, values in times.items():
-        print(f"  {name:8s} {median(values):7.3f} s   (all: {', '.join(f'{v:.3f}' for v in values)})")
+        wall, cpu = median(v[0] for v in values), median(v[1] for v in values)
+        print(f"  {name:8s} {wall:7.3f} s wall, {cpu:7.3f} s CPU   "
+              f"(CPU of each: {', '.join(f'{v[1]:.3f}' for v in values)})")
     if "baseline" in times:
-        ratio = median(times["baseline"]) / median(times["ours"])
-        print(f"  baseline / ours: {ratio:.3f} (> 1: ours faster)")
-
+        for i, what in enumerate(("wall", "CPU")):
+            ratio = median(v[i] for v in times["baseline"]) / median(v[i] for v in times["ours"])
+            print(f"  baseline / ours, {what}: {ratio:.3f} (> 1: ours faster)")
 
 if __name__ == "__main__":
     main()

@@ -197,39 +197,35 @@ class Stream:
         return {"stream": self.stream, "index": self.index}
 
 
+#: The counter of numpy's Philox before block 0 (all ones), and a buffer it discards (buffer_pos 4).
+_BEFORE_FIRST = np.full(4, _MASK, dtype=np.uint64)
+_BEFORE_FIRST.setflags(write=False)
+
+
 def raw_words(seed, stream, count, start=0, bits=None):
     """Words of samples ``start .. start+count-1`` of a stream, uint64 array (count,), in one call
     of numpy's Philox (the same words as :func:`sample_bits`). ``bits``: a ``numpy.random.Philox``
     to reuse (its state is set; making one costs more than drawing a few thousand words)."""
-    key = stream_key(seed, stream)
     counter = (start // 4 - 1) % 2**256  # numpy's Philox steps its counter before each block
     bits = np.random.Philox(0) if bits is None else bits
     bits.state = {"bit_generator": "Philox",
-                  "state": {"counter": np.array([(counter >> (64 * i)) & _MASK for i in range(4)], dtype=np.uint64),
-                            "key": np.array(key, dtype=np.uint64)},
-                  "buffer": np.zeros(4, dtype=np.uint64), "buffer_pos": 4, "has_uint32": 0, "uinteger": 0}
+                  "state": {"counter": _BEFORE_FIRST if start < 4 else
+                            np.array([(counter >> (64 * i)) & _MASK for i in range(4)], dtype=np.uint64),
+                            "key": np.array(stream_key(seed, stream), dtype=np.uint64)},
+                  "buffer": _BEFORE_FIRST, "buffer_pos": 4, "has_uint32": 0, "uinteger": 0}
     return bits.random_raw(count + start % 4)[start % 4:]
 
 
-def _polynomial(coefficients, r, out):
-    """Horner's rule in place: ``out = (((c7 r + c6) r + ...) r + c0``, the order of :func:`_horner`."""
-    np.multiply(r, coefficients[7], out=out)
-    for c in coefficients[6:0:-1]:
-        out += c
-        out *= r
-    out += coefficients[0]
-    return out
-
-
 def _log_into(x, out):
-    """:func:`portable_log` of the array ``x`` into ``out`` (x may be overwritten)."""
-    m, k = np.frexp(x)
-    low = m < _SQRT_HALF
-    m[low] *= 2.0
-    k[low] -= 1
-    f = m
-    f -= 1.0
-    s = f / (2.0 + f)
+    """:func:`portable_log` of the array ``x`` into ``out``, in the same operations (x may be overwritten)."""
+    f, k = np.frexp(x)
+    low = f < _SQRT_HALF
+    f += f * low                   # m * 2 where m < sqrt(1/2), exact
+    dk = k.astype(float)
+    dk -= low                      # k - 1 there
+    f -= 1.0                       # f = m - 1
+    s = f + 2.0
+    np.divide(f, s, out=s)         # s = f / (2 + f)
     z = s * s
     w = z * z
     t1 = w * _LG[5]
@@ -245,12 +241,12 @@ def _log_into(x, out):
     t2 += _LG[0]
     t2 *= z
     t2 += t1                       # r
-    hfsq = 0.5 * f                 # 0.5 * f * f
+    hfsq = np.multiply(f, 0.5, out=z)  # 0.5 * f * f
     hfsq *= f
     t2 += hfsq                     # hfsq + r
     t2 *= s                        # s * (hfsq + r)
-    dk = k.astype(float)
-    t2 += dk * _LN2_LO
+    np.multiply(dk, _LN2_LO, out=w)
+    t2 += w                        # s * (hfsq + r) + dk ln2_lo
     np.subtract(hfsq, t2, out=t2)  # hfsq - (...)
     t2 -= f
     np.multiply(dk, _LN2_HI, out=out)
@@ -295,17 +291,33 @@ def normals_of_bits(words, out=None):
     return out
 
 
+#: AS241's tail polynomials C, D (p >= exp(-25)) and E, F (below), highest first, as :data:`_AB`.
+_CD = np.array([_C[::-1], _D[::-1]])
+_EF = np.array([_E[::-1], _F[::-1]])
+
+
+def _rational(coefficients, r):
+    """``P(r) / Q(r)`` of the two rows of ``coefficients`` (highest first), by Horner's rule."""
+    pq = np.multiply(r, coefficients[:, :1])
+    for j in range(1, 7):
+        pq += coefficients[:, j:j + 1]
+        pq *= r
+    pq += coefficients[:, 7:]
+    return np.divide(pq[0], pq[1], out=pq[0])
+
+
 def _tail_normals(q):
-    p = 0.5 - np.abs(q)
-    s = np.sqrt(-_log_into(p.copy(), np.empty_like(p)))
-    value = np.empty_like(q)
-    near = p >= _TAIL
-    for part, shift, num, den in ((near, 1.6, _C, _D), (~near, 5.0, _E, _F)):
-        if part.any():
-            r = s[part] - shift
-            value[part] = _polynomial(num, r, np.empty_like(r)) / _polynomial(den, r, np.empty_like(r))
-    np.negative(value, out=value, where=q < 0.0)
-    return value
+    """The normals of the words with ``|q| > 0.425``, from their q."""
+    p = np.abs(q)
+    np.subtract(0.5, p, out=p)          # p = 1/2 - |q|, exact
+    s = _log_into(p.copy(), np.empty_like(p))
+    np.negative(s, out=s)
+    np.sqrt(s, out=s)                   # s = sqrt(-log p)
+    far = np.flatnonzero(p < _TAIL)     # rare: about 3e-11 of all samples
+    value = _rational(_CD, s - 1.6)
+    if far.size:
+        value[far] = _rational(_EF, s[far] - 5.0)
+    return np.copysign(value, q, out=value)  # value > 0: exactly -value where q < 0
 
 
 def standard_normals(seed, stream, count, start=0, out=None):
