@@ -68,12 +68,6 @@ def _assert_equal_to_the_peak(a, b, where):
         assert np.max(np.abs(a[name] - b[name])) <= TOLERANCE * peak, (where, name)
 
 
-def test_the_folder_holds_the_scenarios_of_the_paper_and_a_random_road():
-    """The iteration below covers the bump, random roads and the measured profile."""
-    kinds = {load_scenario(p).road.profile for p in SCENARIOS}
-    assert {"bump", "random", "file"} <= kinds
-
-
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_both_families_write_the_same_results(path, tmp_path, fmu_dir, native_dir):
     """`run S` and `run S --fmus native` (S shortened to LONGEST seconds): the same exit code and

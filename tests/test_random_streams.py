@@ -245,7 +245,8 @@ def test_stream_statistics_at_full_strength():
     """10^7 samples of each stream of seeds 0..2: the moments and autocorrelations above, a
     Kolmogorov-Smirnov p-value above 1e-6, the tail frequencies P(|z| > 3) and P(|z| > 4) within 5
     binomial standard errors, each of the top 53 bits of the words set half of the time (5 sigma), and
-    the correlation of every pair of the nine series within 5 standard errors."""
+    the correlation of every pair of the nine series (their first 2 10^6 samples, to bound the memory)
+    within 5 standard errors. Over its ~660 checks a correct generator fails with probability below 4e-4."""
     n = 10_000_000
     series = {}
     for seed in range(3):
@@ -261,8 +262,8 @@ def test_stream_statistics_at_full_strength():
             for bit in range(53):
                 ones = np.count_nonzero(words & np.uint64(1 << bit))
                 assert abs(ones / n - 0.5) <= FIVE * 0.5 / math.sqrt(n), (seed, stream, bit)
-            series[seed, stream] = z
+            series[seed, stream] = z[:2_000_000].copy()
     keys = list(series)
     for i, a in enumerate(keys):
         for b in keys[i + 1:]:
-            assert abs(np.corrcoef(series[a], series[b])[0, 1]) <= _correlation_bound(n), (a, b)
+            assert abs(np.corrcoef(series[a], series[b])[0, 1]) <= _correlation_bound(2_000_000), (a, b)
