@@ -71,7 +71,8 @@ def check_peak_counts(tables):
                                  ("table3", "suspension_travel", "Table 3's travel"),
                                  ("table3", "body_acceleration", "Table 3's acceleration"),
                                  ("table4", "body_acceleration", "Table 4's acceleration")):
-        assert f"{words} ({count(printed, table, signal)} to {count(calibrated, table, signal)} of 18)" in text
+        total = calibrated["in_band"][table][signal]["total"]
+        assert f"{words} ({count(printed, table, signal)} to {count(calibrated, table, signal)} of {total})" in text
     peak = {r: tables["readings"][r]["figure2"]["peak_median"]["body_acceleration"] for r in tables["readings"]}
     assert (f"median of {tables['figure2']['seeds']} noise seeds: {peak['calibrated']:.2f} against the paper's "
             f"3.53 m/s^2; {peak['as_printed']:.2f} as printed") in text
