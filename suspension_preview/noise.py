@@ -21,9 +21,9 @@ Sample n of stream (seed, stream) is a pure function of (seed, stream, n), defin
 3. **Normal.** ``z = Phi^-1(U)`` by Wichura's AS241 (PPND16, 1988, relative accuracy ~1e-16), one
    word per normal, no rejection. ``q = U - 1/2 = (m - (2^52 - 1/2)) 2^-53`` is computed exactly; if
    ``|q| <= 0.425`` then ``z = q A(r) / B(r)``, ``r = 0.180625 - q^2``; otherwise ``p = 1/2 - |q|``
-   (exact), ``s = sqrt(-log p)``, and ``z = +-C(s - 1.6) / D(s - 1.6)`` when ``p >= 2^-37 1.e8a37a45fc32e``
-   (``exp(-25)`` rounded: AS241's ``s <= 5`` decided on ``p``), else ``+-E(s - 5) / F(s - 5)``,
-   the sign of q. The polynomials are evaluated by Horner's rule, highest coefficient first, the
+   (exact), ``s = sqrt(-log p)``, and ``z = +-C(s - 1.6) / D(s - 1.6)`` when ``p >= exp(-25)``
+   (the double ``0x1.e8a37a45fc32ep-37``: AS241's ``s <= 5``, decided on the exact p), else
+   ``+-E(s - 5) / F(s - 5)``, the sign of q. The polynomials are evaluated by Horner's rule, highest coefficient first, the
    quotient as ``(q * A) / B``. ``log`` is :func:`portable_log`, fdlibm's algorithm written out in
    basic operations, so no step goes through a platform's libm: every operation is one IEEE 754
    double operation (+, -, *, /, sqrt, correctly rounded) or exact (frexp, the integer steps).
@@ -46,9 +46,6 @@ ROAD_STREAM = 0
 SENSOR_STREAM = 1
 #: Stream of the look-ahead sensor's noise eta (``noise.seed``).
 PREVIEW_STREAM = 2
-
-#: Samples of each stream per step: two sensors, one road rate, one eta.
-SAMPLES_PER_STEP = {ROAD_STREAM: 1, SENSOR_STREAM: 2, PREVIEW_STREAM: 1}
 
 #: Largest sample index a stream serves (2^62: far beyond any run, within a signed 64-bit count).
 MAX_INDEX = 2**62
