@@ -13,8 +13,9 @@ Prints, in one invocation:
   design, the draws, the controlled and the passive batch of each cell), ours and the baseline's
   (the code at ``REV``, checked out with ``git worktree`` into a temporary folder), each in a fresh
   subprocess, alternating ours and baseline ``--repeats`` times so a slow spell of the machine falls on
-  both; the median wall and CPU times and their ratios (> 1: ours faster). On a shared machine the CPU
-  times (``time.process_time``) are the steadier figure.
+  both; the median wall and CPU times and their ratios (> 1: ours faster), and ``simulate.draw`` alone
+  in each (the least CPU time). On a shared machine the CPU times (``time.process_time``) are the
+  steadier figure.
 """
 
 import argparse
@@ -44,7 +45,14 @@ cells = list(sweep.cells())
 compute_task(sweep.base, sweep.mode, 2, cells[:1])  # imports and caches warm, not timed
 start, cpu = time.perf_counter(), time.process_time()
 compute_task(sweep.base, sweep.mode, sweep.seeds, cells)
-print(json.dumps([time.perf_counter() - start, time.process_time() - cpu]))
+wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+from suspension_preview.simulate import draw
+scenario, seeds, drawn = sweep.base, list(range(runs)), []
+for _ in range(3):  # simulate.draw alone, the least CPU time of three
+    start = time.process_time()
+    draw(scenario, steps, seeds, seeds)
+    drawn.append(time.process_time() - start)
+print(json.dumps([wall, cpu, min(drawn)]))
 """
 
 
@@ -128,8 +136,11 @@ def main():
         wall, cpu = median(v[0] for v in values), median(v[1] for v in values)
         print(f"  {name:8s} {wall:7.3f} s wall, {cpu:7.3f} s CPU   "
               f"(CPU of each: {', '.join(f'{v[1]:.3f}' for v in values)})")
+    samples = args.runs * (4 * args.steps + 30)
+    for name, values in times.items():
+        print(f"  {name:8s} simulate.draw alone: {1e9 * min(v[2] for v in values) / samples:6.2f} ns per sample (CPU)")
     if "baseline" in times:
-        for i, what in enumerate(("wall", "CPU")):
+        for i, what in enumerate(("wall", "CPU", "simulate.draw CPU")):
             ratio = median(v[i] for v in times["baseline"]) / median(v[i] for v in times["ours"])
             print(f"  baseline / ours, {what}: {ratio:.3f} (> 1: ours faster)")
 
