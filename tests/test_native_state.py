@@ -193,6 +193,13 @@ CASES = [
     ("road", {"controller.preview": 0.05}, lambda k: k, 0, 10**8, "road state: step_count must be within"),
     ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, lambda k: k, -1, INT64_MAX,
      "controller state: step_count must be within"),
+    # the streams' next samples: 2 (k + 1) (sensors), k + 1 (look-ahead), k + Np + 1 (random road)
+    ("plant", {"plant.delay": 0.03}, lambda k: 2 * (k + 1), 0, 17,
+     "plant state: the sensor generator's index must be 18 (the sample after the saved step's), got 17"),
+    ("road", {"controller.preview": 0.05}, lambda k: k + 1, 0, 10,
+     "road state: the look-ahead generator's index must be 9 (the sample after the saved step's), got 10"),
+    ("road", {"controller.preview": 0.05}, lambda k: k + 6, 0, 2**62,
+     "road state: the road generator's index must be 14 (the sample after the saved step's), got 4611686018427387904"),
 ]
 
 
