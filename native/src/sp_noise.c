@@ -3,6 +3,15 @@
 #include <math.h>
 #include <stddef.h>
 
+/* The definition needs every product rounded before it is added (no fused multiply-add). The build
+ * passes -ffp-contract=off to gcc and clang; these pragmas keep a build without it from fusing where
+ * the compiler honours them (clang at its default -ffp-contract=on, MSVC). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(_MSC_VER)
+#pragma fp_contract(off)
+#endif
+
 /* Philox4x64's multipliers and Weyl key increments (Random123). */
 #define PHILOX_M0 UINT64_C(0xD2E7470EE14C6C93)
 #define PHILOX_M1 UINT64_C(0xCA5A826395121157)
