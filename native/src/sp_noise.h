@@ -9,8 +9,8 @@
  *     log is sp_portable_log (fdlibm's algorithm in basic operations), so every step is an exact
  *     integer operation or one correctly rounded IEEE 754 double operation (+ - * / sqrt), or frexp.
  * Platform independence (linux64, win64, aarch64 bit for bit) needs the products not fused into FMAs:
- * compile with -ffp-contract=off (the default of gcc in ISO mode -std=c99, spelled out by the build),
- * and no -ffast-math. The 64 x 64 -> 128-bit products are computed from 32-bit halves (no __int128).
+ * compile with -ffp-contract=off (the default of gcc in ISO mode -std=c99, spelled out by the build;
+ * sp_noise.c also turns FP_CONTRACT off by pragma for clang and MSVC), and no -ffast-math. The 64 x 64 -> 128-bit products are computed from 32-bit halves (no __int128).
  * A white noise of intensity R sampled at Ts becomes independent samples of variance R / Ts.
  */
 #ifndef SP_NOISE_H
