@@ -193,6 +193,13 @@ CASES = [
     ("road", {"controller.preview": 0.05}, lambda k: k, 0, 10**8, "road state: step_count must be within"),
     ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, lambda k: k, -1, INT64_MAX,
      "controller state: step_count must be within"),
+    # the streams' next samples: 2 (k + 1) (sensors), k + 1 (look-ahead), k + Np + 1 (random road)
+    ("plant", {"plant.delay": 0.03}, lambda k: 2 * (k + 1), 0, 17,
+     "plant state: the sensor generator's index must be 18 (the sample after the saved step's), got 17"),
+    ("road", {"controller.preview": 0.05}, lambda k: k + 1, 0, 10,
+     "road state: the look-ahead generator's index must be 9 (the sample after the saved step's), got 10"),
+    ("road", {"controller.preview": 0.05}, lambda k: k + 6, 0, 2**62,
+     "road state: the road generator's index must be 14 (the sample after the saved step's), got 4611686018427387904"),
 ]
 
 
@@ -286,14 +293,17 @@ def test_corrupted_or_foreign_blob_is_refused(native_dir, change, message):
 
 
 def test_step_past_the_run_limit_is_refused(native_dir):
-    """A state at the last step the limit allows (scenario.MAX_STEPS, written into both counters) is
-    restored; the next doStep is fmi2Error naming the limit, and no counter overflows."""
+    """A state at the last step the limit allows (scenario.MAX_STEPS, written into both counters and
+    the sensor stream's position) is restored; the next doStep is fmi2Error naming the limit, and no
+    counter overflows."""
     inst = _instance(native_dir, "plant", {"plant.delay": 0.0})
     try:
         blobs = _blobs_over_steps(inst, 4, 8)
         blob = blobs[6]
         for offset, width in _offsets(blobs, lambda k: k):
             blob = _patched(blob, offset, width, 10**8)
+        for offset, width in _offsets(blobs, lambda k: 2 * (k + 1)):  # the sensor stream's next sample
+            blob = _patched(blob, offset, width, 2 * (10**8 + 1))
         status, log = _refused(inst, blob)
         assert status == 0, log
         since = len(inst.messages)
