@@ -12,13 +12,9 @@ of the three FMUs at every step:
 
 The rows (printed with ``%.17g``, which reads back to the same double) must be equal bit for bit, the sign of
 zero included. Both targets compile with ``-ffp-contract=off`` (no fused multiply-add: aarch64 has one, and gcc
-would use it by default), so each arithmetic operation rounds as on x86-64. A libm function is another matter:
-aarch64 links glibc's libm, as linux64 does, but win64 links mingw-w64's, whose ``log`` differs from glibc's in
-the last bit for some arguments; the sensor noise (native/src/sp_noise.c, the polar method) takes ``log``, so on
-win64 the noisy readings may differ in a few draws (the plant's two in 2 of 500 here, by 1 or 2 ulp; the road's
-preview reading in none) while every other output is bit-identical.
-The exact test of win64 is an expected failure (strict: it fails the run once it passes) until the noise needs
-no libm function but ``sqrt``.
+would use it by default), so each arithmetic operation rounds as on x86-64. No output depends on a libm function
+whose last bit varies between C libraries: the noise's normals take their log from basic operations
+(native/src/sp_noise.c, docs/random_streams.md), so win64, which links mingw-w64's libm, is bit-identical too.
 
 Debian packages: cmake, gcc-aarch64-linux-gnu, qemu-user; gcc-mingw-w64-x86-64, wine64 (.ci/run installs them;
 under CI a missing one is a failure).
@@ -41,13 +37,6 @@ pytestmark = pytest.mark.external
 FMUS = ("road", "controller", "plant")
 AARCH64_SYSROOT = Path("/usr/aarch64-linux-gnu")
 EM_AARCH64 = 183  # e_machine of an AArch64 ELF file
-#: The outputs whose win64 values may differ from linux64's in the last bits: the noisy readings, whose noise
-#: the polar method draws with log() (native/src/sp_noise.c), and mingw-w64's log() is not glibc's (today the
-#: plant's two readings differ in 2 of 500 draws, the road's preview reading in none).
-WIN64_LOG_NOISE = ("plant.measured_suspension_travel", "plant.measured_body_acceleration",
-                   "road.preview_measurement")
-
-
 def _outputs(unzipped):
     """[(fmu, variable)] of every Real output of the three FMUs."""
     return [(name, v.name) for name in FMUS for v in unzipped[name][1].modelVariables
@@ -148,23 +137,6 @@ def win64(unzipped, tmp_path_factory):
     return _rows(proc.stdout)
 
 
-def test_win64_under_wine_is_bit_identical_to_linux64_but_in_the_sensor_noise(unzipped, linux64, win64):
-    """The shipped win64 binaries in the win64 host under wine: every output but the three noisy readings
-    equal to linux64's bit for bit in every row; those readings within 4 ulp."""
-    names = _names(unzipped)
-    noisy = [names.index(name) for name in WIN64_LOG_NOISE]
-    rest = [j for j in range(len(names)) if j not in noisy]
-    _assert_bit_identical(win64[:, rest], linux64[:, rest], [names[j] for j in rest], "win64 (wine), but the noise")
-    ulps = np.abs(win64[:, noisy].view(np.int64) - linux64[:, noisy].view(np.int64))
-    assert np.all(np.sign(win64[:, noisy]) == np.sign(linux64[:, noisy]))
-    print(f"win64 noisy readings: {np.count_nonzero(ulps)} of {ulps.size} values differ, by at most "
-          f"{int(ulps.max())} ulp")
-    assert ulps.max() <= 4
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="mingw-w64's log() differs from glibc's in the last bit for some arguments, and the "
-                          "sensor noise (native/src/sp_noise.c, polar method) takes log(): 2 of the 500 draws differ")
 def test_win64_under_wine_is_bit_identical_to_linux64(unzipped, linux64, win64):
     """Every output of every row of the win64 loop under wine equal to linux64's, bit for bit."""
     _assert_bit_identical(win64, linux64, _names(unzipped), "win64 (wine)")
