@@ -134,7 +134,7 @@ def test_batched_predictor_drops_what_the_controller_drops():
     batched = predict_step(xh, u, y, lqg)
     for run in range(3):
         ctrl = PreviewController(lqg)
-        ctrl.set_state({"estimate": xh[run].tolist(), "command": float(u[run]), "step_count": 0,
+        ctrl.set_state({"estimate": xh[run].tolist(), "head": 0, "command": float(u[run]), "step_count": 0,
                         "dropouts": [0, 0, 0]})
         ctrl.step(*y[run])
         np.testing.assert_allclose(batched[run], ctrl.estimate, rtol=1e-9, atol=1e-12, err_msg=str(run))

@@ -92,6 +92,8 @@ CASES = [
     ("plant", {}, _model("step_count", 2**63, "plant"), "plant state step_count must be an integer"),
     ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, _model("dropouts", [-1, 0, 0], "controller"),
      "controller state dropouts of measured_suspension_travel must be an integer within 0..4, got -1"),
+    ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, _model("head", 14, "controller"),
+     "controller state head must be an integer within 0..13, got 14"),
     ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, _model("warned", ["__import__"]),
      "controller FMU state warned must list channels"),
     ("plant", {}, _extra_value, "the state's values must name exactly this FMU's parameters and inputs"),
@@ -133,10 +135,10 @@ _HOST = textwrap.dedent("""
 
 
 def test_crafted_states_are_refused_and_the_instance_unchanged(fmu_dir):
-    """Each crafted state (a counter out of range, a ring of the wrong size, a negative dropout
-    count, an unknown channel, a variable that is not the FMU's) is refused (fmi2Fatal, the only
-    refusal pythonfmu 0.7 has) with the field named in the log; the instance then steps exactly as
-    its untouched twin. Run in a child process, as a host would."""
+    """Each crafted state (a counter out of range, a ring of the wrong size, a window's head beyond its
+    buffer, a negative dropout count, an unknown channel, a variable that is not the FMU's) is refused
+    (fmi2Fatal, the only refusal pythonfmu 0.7 has) with the field named in the log; the instance then
+    steps exactly as its untouched twin. Run in a child process, as a host would."""
     paths = {name: str(path) for name, path in fmu_paths(fmu_dir).items()}
     proc = subprocess.run([sys.executable, "-c", _HOST, json.dumps(paths), str(Path(__file__).parent)],
                           capture_output=True, text=True, timeout=600)
