@@ -14,12 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controller import measurement_limits, plausible, predict_step
+from .controller import METHODS, measurement_limits, plausible, predict_step
 from .errors import ParameterError, steps_of
 from .noise import PREVIEW_STREAM, SENSOR_STREAM, generator
 from .readonly import freeze_arrays
 from .road import RandomRoad, heights_from_rates
 from .signals import SIMULATED
+from .structured_simulation import structured_run
+from .structured_step import applies
 
 #: Logged signals, in the order of result files (units in :mod:`~suspension_preview.signals`).
 SIGNALS = SIMULATED
@@ -154,7 +156,8 @@ def _batch(scenario, steps, road_seeds, noise_seeds):
     return steps, road_seeds, noise_seeds
 
 
-def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False, draws=None):
+def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False, draws=None,
+             method="structured"):
     """Simulate runs of the design ``lqg``'s controller on its scenario's plant and road.
 
     Parameters
@@ -172,6 +175,13 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
         The samples of these seeds, if already drawn (:func:`draw`) on this scenario's road and noise
         settings, for at least ``steps`` and this design's preview; the results are the same as
         without them.
+    method : {"structured", "dense"}
+        How the closed loop is stepped: through the shift structure (default,
+        :mod:`.structured_simulation`: the plant, the sensors and the rows of the predictor that are
+        not a chain's shift in one small product, the chains on a sliding window, the one O(n)
+        product per step the next command) or every element of every estimate moved (the
+        reference, :func:`_run`). They agree to 1e-12 of each signal's peak; an augmented system
+        without :func:`~.augment.augment`'s layout, and the passive car, are stepped by the reference.
 
     Returns
     -------
@@ -187,6 +197,11 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
     elif draws.key != _draws_key(sc, road_seeds, noise_seeds) or draws.steps < steps or draws.count < steps + Np:
         raise ParameterError(f"draws were drawn for other settings or seeds, or too few samples ({draws.steps} "
                              f"steps, {draws.count} road samples) for {steps} steps and a preview of {Np}")
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method == "structured" and not passive and applies(lqg.system):
+        preview, rows = structured_run(lqg, lt, draws, steps, _STEPPED)
+        return _trajectories(lqg, draws, steps, preview, rows)
     return _run(lqg, lt, draws, steps, passive)
 
 
@@ -239,7 +254,12 @@ def _run(lqg, lt, draws, steps, passive):
         x = F @ x + G[:, None] * force + H[:, None] * rates_by_step[k]
         if lt:
             commands[k % lt] = u
-    out = {"road_height": np.array(draws.heights[:, :steps]), "road_rate": np.array(rates[:, :steps]),
+    return _trajectories(lqg, draws, steps, preview, rows)
+
+
+def _trajectories(lqg, draws, steps, preview, rows):
+    """The :class:`Trajectories` of a step loop's ``rows`` (name -> (steps, runs), emptied) and the road's."""
+    out = {"road_height": np.array(draws.heights[:, :steps]), "road_rate": np.array(draws.rates[:, :steps]),
            "preview_measurement": preview}
     for name in _STEPPED:  # one at a time, so that the rows and their transpose coexist for one signal only
         out[name] = np.ascontiguousarray(rows.pop(name).T)
