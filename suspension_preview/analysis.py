@@ -18,14 +18,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import structured_analysis
 from .discretize import discretize
-from .errors import steps_of
+from .errors import ParameterError, steps_of
 from .lqg import system_for
 from .road import road_rate_intensity
 from .scenario import Scenario
 from .signals import PERFORMANCE
 
 SIGNALS = PERFORMANCE
+#: How :func:`analyze` computes: through the structure of the stacked loop (default) or dense (the reference).
+METHODS = ("structured", "dense")
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,7 @@ class ClosedLoop:
     covariance: np.ndarray = None
 
 
-def analyze(lqg, plant_delay=None):
+def analyze(lqg, plant_delay=None, method="structured"):
     """Closed loop of the design ``lqg`` on a plant whose actuator delay is ``plant_delay`` (s).
 
     ``plant_delay`` defaults to the scenario's true delay (``plant.delay``, itself defaulting
@@ -63,6 +66,12 @@ def analyze(lqg, plant_delay=None):
     ----------
     lqg : Design
     plant_delay : float, optional
+    method : {"structured", "dense"}
+        How the covariance and the stability bound are computed: through the structure of the
+        stacked loop (default, :mod:`.structured_analysis`: a Lyapunov equation on the core of the car
+        states and command chains, recursions along the road chains; O(c^3 + c^2 Np), c = 8 + l + lt)
+        or on the whole 2n x 2n matrix (the reference, O(n^3)). They agree to 1e-9 relative; a loop
+        without that structure is computed dense either way.
 
     Returns
     -------
@@ -94,9 +103,17 @@ def analyze(lqg, plant_delay=None):
         "control_force": force,
     }
 
-    radius = spectral_radius_bound(Aq)
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    blocks = None if method == "dense" else structured_analysis.split(
+        Aq, Wq, np.arange(truth.road_index, nt), nt + np.arange(ctrl.road_index, ctrl.dimension))
+    radius = spectral_radius_bound(Aq) if blocks is None else structured_analysis.spectral_radius_bound(blocks)
     try:
-        P = steady_covariance(Aq, Wq) if radius < 1.0 else None
+        if radius >= 1.0:
+            P = None
+        else:
+            P = steady_covariance(Aq, Wq) if blocks is None else structured_analysis.covariance(blocks,
+                                                                                                steady_covariance)
     except ArithmeticError:  # marginal: the bound is just below 1 but the sum does not settle
         P = None
     if P is None:

@@ -16,31 +16,10 @@ from suspension_preview.controller import one_matrix_step
 from suspension_preview.lqg import design, design_lqg, lqg_gains
 from suspension_preview.structured_design import structure_of
 
+from helpers import DESIGN_GRID as GRID, grid_scenario as scenario
+
 GAIN_RTOL = 1e-9
 J_RTOL = 1e-10
-
-#: Non-default weights, noises, roads and cars (each value inside its rule).
-VARIANTS = {
-    "paper": {},
-    "other": {"controller.weights.body_acceleration": 120.0, "controller.weights.suspension_travel": 9.0,
-              "controller.weights.tire_deflection": 0.5, "controller.weights.control_force": 1.76e-3,
-              "noise.suspension_travel": 2e-3, "noise.body_acceleration": 0.04, "noise.preview": 3e-5,
-              "vehicle.sprung_mass": 410.0, "vehicle.unsprung_mass": 45.0, "vehicle.suspension_stiffness": 2.2e4,
-              "vehicle.suspension_damping": 1500.0, "road.speed": 12.0, "road.iso_class": "D"},
-    "undamped": {"vehicle.suspension_damping": 0.0, "controller.weights.control_force": 1e-3,
-                 "noise.preview": 1e-2, "road.speed": 30.0},
-}
-
-#: 44 designs: l in {0, 1, 5, 30} x Np in {0, 1, 10, 100} with the look-ahead sensor, and l without it.
-GRID = ([(l, Np, True, v) for l in (0, 1, 5, 30) for Np in (0, 1, 10, 100) for v in ("paper", "other")]
-        + [(l, 0, False, v) for l in (0, 1, 5, 30) for v in VARIANTS])
-
-
-def scenario(l, Np, lookahead, variant):
-    ts = 0.01
-    return Scenario().replace({**VARIANTS[variant], "controller.delay": l * ts, "controller.preview": Np * ts,
-                               "controller.lookahead": lookahead})
-
 
 def relative(a, b):
     """Largest difference relative to ``b``'s largest element."""
