@@ -87,7 +87,7 @@ def structured_run(lqg, lt, draws, steps, names):
         z[:4] = out[:4]
         np.matmul(minus_Kc, buffer[head:head + n], out=z[_COMMAND])
     force = np.zeros_like(logged_commands)  # the commands, lt samples later
-    force[lt:] = logged_commands[:steps - lt]
+    force[lt:] = logged_commands[:max(steps - lt, 0)]
     signals = {"control_command": logged_commands, "control_force": force,
                "suspension_travel": logged_states[:, 0], "tire_deflection": logged_states[:, 1],
                "body_acceleration": logged_outputs[:, 0], "measured_suspension_travel": logged_outputs[:, 1],

@@ -48,6 +48,15 @@ def test_structured_loop_equals_the_reference(case):
     assert np.abs(ref["control_command"]).max() > 0.0
 
 
+def test_a_run_shorter_than_the_plants_delay():
+    """The force in effect is 0 throughout when the run ends before the first command arrives."""
+    lqg = design(with_steps(Scenario(), 3, 5))
+    kwargs = {"steps": 6, "road_seeds": [1], "noise_seeds": [2], "plant_delay": 0.1}
+    ours, ref = simulate(lqg, **kwargs), simulate(lqg, method="dense", **kwargs)
+    assert largest_difference(ours, ref) <= RTOL
+    assert not ours["control_force"].any() and ours["control_command"].any()
+
+
 def test_dropouts_happen_in_the_dropout_case():
     """The narrow ranges above make every channel drop out in some runs and steps."""
     sc, _ = CASES["dropouts"]

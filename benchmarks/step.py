@@ -1,0 +1,135 @@
+"""Benchmark: the structured step against the dense one, in the controller, the batched simulator and the analysis.
+
+Run ``python benchmarks/step.py [--runs 1000] [--steps 1000]``. With BLAS on one thread and on its default
+(threadpoolctl), it prints the best of several interleaved runs of
+
+- the Python controller's step (``PreviewController.step``, all readings present) at n = 40, 135, 265, 555
+  (Ts = 0.01 s: (l, Np) = (5, 30), (30, 100), (10, 250); and the 1 kHz design (50, 500)),
+  ``method="dense"`` (one (n + 1) x (n + 3) product) against ``"structured"`` (the rows of the step matrix
+  that are not a chain's shift, on a sliding window), in microseconds per step;
+- the batched simulator, ``--runs`` seeds x ``--steps`` steps at (l, Np) = (30, 100), ``simulate(...,
+  method="dense")`` (the reference loop) against ``"structured"``, in nanoseconds per run and step, with the
+  largest difference of a signal relative to its peak;
+- the closed-loop analysis (``analyze``) at n = 40, 135, 265, dense against structured, in seconds,
+
+their ratios, and the scaling exponent k of each column (time ~ n^k, least squares on the logarithms).
+"""
+
+import argparse
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from suspension_preview import Scenario, design, simulate
+from suspension_preview.analysis import analyze
+from suspension_preview.controller import PreviewController
+from suspension_preview.simulate import SIGNALS, draw
+
+#: (sample time (s), l, Np), giving n = 4 + l + Np + 1 = 40, 135, 265, 555.
+CASES = [(0.01, 5, 30), (0.01, 30, 100), (0.01, 10, 250), (0.001, 50, 500)]
+
+
+def scenario(ts, l, Np):
+    return Scenario().replace({"controller.sample_time": ts, "controller.delay": l * ts,
+                               "controller.preview": Np * ts, "simulation.duration": max(1.0, 10 * ts)})
+
+
+def best_of_interleaved(functions, repeat):
+    """Best times of ``functions`` run alternately, so that machine load hits them alike."""
+    times = [[] for _ in functions]
+    for _ in range(repeat):
+        for fn, spent in zip(functions, times):
+            start = time.perf_counter()
+            fn()
+            spent.append(time.perf_counter() - start)
+    return [min(t) for t in times]
+
+
+def exponent(ns, times):
+    """k of ``time ~ n^k``, least squares on the logarithms."""
+    return float(np.polyfit(np.log(ns), np.log(times), 1)[0])
+
+
+def controller_table():
+    print(f"{'controller step':>18} {'n':>4} {'dense (us)':>11} {'structured (us)':>16} {'ratio':>7}")
+    rows = []
+    readings = (np.random.default_rng(1).standard_normal((4000, 3)) * [0.01, 1.0, 0.3]).tolist()
+    for ts, l, Np in CASES:
+        lqg = design(scenario(ts, l, Np))
+
+        def stepping(method):
+            step = PreviewController(lqg, method=method).step
+
+            def run():
+                for a, b, c in readings:
+                    step(a, b, c)
+            return run
+
+        dense, structured = best_of_interleaved([stepping("dense"), stepping("structured")], 5)
+        dense, structured = dense / len(readings) * 1e6, structured / len(readings) * 1e6
+        n = lqg.system.dimension
+        rows.append((n, dense, structured))
+        print(f"{str((ts, l, Np)):>18} {n:>4} {dense:>11.2f} {structured:>16.2f} {dense / structured:>6.1f}x")
+    ns = [r[0] for r in rows]
+    print(f"{'scaling exponent k':>23} {exponent(ns, [r[1] for r in rows]):>11.2f} "
+          f"{exponent(ns, [r[2] for r in rows]):>16.2f}")
+
+
+def simulator_table(runs, steps):
+    sc = scenario(0.01, 30, 100)
+    lqg = design(sc)
+    seeds = range(runs)
+    draws = draw(sc, steps, seeds, seeds, lqg.preview_steps)
+    results = {}
+
+    def simulating(method):
+        def run():
+            results[method] = simulate(lqg, steps, seeds, seeds, draws=draws, method=method)
+        return run
+
+    dense, structured = best_of_interleaved([simulating("dense"), simulating("structured")], 2)
+    ref, ours = results["dense"], results["structured"]
+    error = max(np.abs(ours[s] - ref[s]).max() / max(np.abs(ref[s]).max(), 1e-300) for s in SIGNALS)
+    per = 1e9 / (runs * steps)
+    print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {lqg.system.dimension}: "
+          f"dense {dense * per:.0f} ns, structured {structured * per:.0f} ns per run and step, "
+          f"{dense / structured:.1f}x; largest difference {error:.1e} of a signal's peak")
+
+
+def analysis_table():
+    print(f"{'analysis':>18} {'n':>4} {'dense (s)':>10} {'structured (s)':>15} {'ratio':>7}")
+    rows = []
+    for ts, l, Np in CASES[:3]:
+        lqg = design(scenario(ts, l, Np))
+        dense, structured = best_of_interleaved([lambda: analyze(lqg, method="dense"), lambda: analyze(lqg)], 3)
+        n = lqg.system.dimension
+        rows.append((n, dense, structured))
+        print(f"{str((ts, l, Np)):>18} {n:>4} {dense:>10.4f} {structured:>15.4f} {dense / structured:>6.1f}x")
+    ns = [r[0] for r in rows]
+    print(f"{'scaling exponent k':>23} {exponent(ns, [r[1] for r in rows]):>10.2f} "
+          f"{exponent(ns, [r[2] for r in rows]):>15.2f}")
+
+
+def tables(threads, runs, steps):
+    print(f"BLAS threads: {'default' if threads is None else threads}")
+    controller_table()
+    simulator_table(runs, steps)
+    analysis_table()
+    print()
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=1000)
+    parser.add_argument("--steps", type=int, default=1000)
+    args = parser.parse_args()
+    blas = [f"{i['internal_api']} ({i['num_threads']} threads)" for i in threadpool_info() if i["user_api"] == "blas"]
+    print(f"BLAS: {', '.join(blas) or 'unknown'}")
+    with threadpool_limits(limits=1, user_api="blas"):
+        tables(1, args.runs, args.steps)
+    tables(None, args.runs, args.steps)
+
+
+if __name__ == "__main__":
+    main()
