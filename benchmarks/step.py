@@ -16,11 +16,11 @@ their ratios, and the scaling exponent k of each column (time ~ n^k, least squar
 """
 
 import argparse
-import time
 
 import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
 
+from design import best_of_interleaved, exponent  # benchmarks/design.py, next to this script
 from suspension_preview import Scenario, design, simulate
 from suspension_preview.analysis import analyze
 from suspension_preview.controller import PreviewController
@@ -35,20 +35,11 @@ def scenario(ts, l, Np):
                                "controller.preview": Np * ts, "simulation.duration": max(1.0, 10 * ts)})
 
 
-def best_of_interleaved(functions, repeat):
-    """Best times of ``functions`` run alternately, so that machine load hits them alike."""
-    times = [[] for _ in functions]
-    for _ in range(repeat):
-        for fn, spent in zip(functions, times):
-            start = time.perf_counter()
-            fn()
-            spent.append(time.perf_counter() - start)
-    return [min(t) for t in times]
-
-
-def exponent(ns, times):
-    """k of ``time ~ n^k``, least squares on the logarithms."""
-    return float(np.polyfit(np.log(ns), np.log(times), 1)[0])
+def print_exponents(rows, widths):
+    """The scaling exponent of each time column of ``rows`` ((n, time, time, ...)), under columns of ``widths``."""
+    ns = [r[0] for r in rows]
+    print(f"{'scaling exponent k':>23}" + "".join(f" {exponent(ns, [r[i + 1] for r in rows]):>{w}.2f}"
+                                                  for i, w in enumerate(widths)))
 
 
 def controller_table():
@@ -71,9 +62,7 @@ def controller_table():
         n = lqg.system.dimension
         rows.append((n, dense, structured))
         print(f"{str((ts, l, Np)):>18} {n:>4} {dense:>11.2f} {structured:>16.2f} {dense / structured:>6.1f}x")
-    ns = [r[0] for r in rows]
-    print(f"{'scaling exponent k':>23} {exponent(ns, [r[1] for r in rows]):>11.2f} "
-          f"{exponent(ns, [r[2] for r in rows]):>16.2f}")
+    print_exponents(rows, (11, 16))
 
 
 def simulator_table(runs, steps):
@@ -106,9 +95,7 @@ def analysis_table():
         n = lqg.system.dimension
         rows.append((n, dense, structured))
         print(f"{str((ts, l, Np)):>18} {n:>4} {dense:>10.4f} {structured:>15.4f} {dense / structured:>6.1f}x")
-    ns = [r[0] for r in rows]
-    print(f"{'scaling exponent k':>23} {exponent(ns, [r[1] for r in rows]):>10.2f} "
-          f"{exponent(ns, [r[2] for r in rows]):>15.2f}")
+    print_exponents(rows, (10, 15))
 
 
 def tables(threads, runs, steps):

@@ -128,11 +128,6 @@ class Window:
         """``xh`` (a view)."""
         return self.buffer[self.head:self.head + self.n]
 
-    @property
-    def whole(self):
-        """``[xh; ya]`` (a view)."""
-        return self.buffer[self.head:self.head + self.n + self.m]
-
     def make_room(self):
         """Move the window back to the buffer's start if it cannot move on (once every ``S`` steps)."""
         if self.head == self.slack:
