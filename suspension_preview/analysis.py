@@ -105,8 +105,7 @@ def analyze(lqg, plant_delay=None, method="structured"):
 
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    blocks = None if method == "dense" else structured_analysis.split(
-        Aq, Wq, np.arange(truth.road_index, nt), nt + np.arange(ctrl.road_index, ctrl.dimension))
+    blocks = None if method == "dense" else _split(Aq, Wq, truth, ctrl)
     radius = spectral_radius_bound(Aq) if blocks is None else structured_analysis.spectral_radius_bound(blocks)
     try:
         if radius >= 1.0:
@@ -131,6 +130,22 @@ def closed_loop_matrix(lqg, plant_delay_steps):
     """``Aq`` of eq. 52 for the design ``lqg`` on a plant delayed by ``plant_delay_steps`` samples (the
     matrix whose :func:`spectral_radius_bound` is :func:`analyze`'s stability verdict)."""
     return _stacked(lqg, _truth(lqg, plant_delay_steps))
+
+
+def closed_loop_radius(lqg, plant_delay_steps):
+    """:func:`spectral_radius_bound` of :func:`closed_loop_matrix` (the stability verdict of :func:`analyze`,
+    < 1 when stable), through the structure of the loop when it has it (:mod:`.structured_analysis`)."""
+    truth = _truth(lqg, plant_delay_steps)
+    Aq = _stacked(lqg, truth)
+    blocks = _split(Aq, None, truth, lqg.system)
+    return spectral_radius_bound(Aq) if blocks is None else structured_analysis.spectral_radius_bound(blocks)
+
+
+def _split(Aq, Wq, truth, ctrl):
+    """The :class:`~.structured_analysis.Split` of the stacked loop of ``truth`` and ``ctrl``, or None."""
+    nt = truth.dimension
+    return structured_analysis.split(Aq, Wq, np.arange(truth.road_index, nt),
+                                     nt + np.arange(ctrl.road_index, ctrl.dimension))
 
 
 def _truth(lqg, plant_delay_steps):

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 from threadpoolctl import ThreadpoolController
 
-from .analysis import analyze, closed_loop_matrix, passive, spectral_radius_bound
+from .analysis import analyze, closed_loop_radius, passive
 from .errors import ParameterError
 from .scenario import MAX_AUGMENTED_DIMENSION
 
@@ -111,7 +111,7 @@ def not_searched(lqg):
 def stable_at(lqg, plant_delay_steps):
     """Whether the loop of ``lqg`` on a plant delayed by ``plant_delay_steps`` samples is stable (the
     spectral-radius bound of :func:`~.analysis.analyze`, without its covariance)."""
-    return spectral_radius_bound(closed_loop_matrix(lqg, plant_delay_steps)) < 1.0
+    return closed_loop_radius(lqg, plant_delay_steps) < 1.0
 
 
 def delay_margin(lqg, limit_steps=None):

@@ -54,8 +54,9 @@ class Split:
 
 
 def split(Aq, Wq, road_true, road_estimate):
-    """The :class:`Split` of ``Aq``, ``Wq`` with the road chains at the indices ``road_true`` and
-    ``road_estimate`` of ``p`` (oldest first, the same length), or None if the loop lacks the structure."""
+    """The :class:`Split` of ``Aq``, ``Wq`` (None: the blocks of ``Wq`` are None, enough for the stability bound)
+    with the road chains at the indices ``road_true`` and ``road_estimate`` of ``p`` (oldest first, the same
+    length), or None if the loop lacks the structure."""
     road_true, road_estimate = np.asarray(road_true), np.asarray(road_estimate)
     q = len(road_true)
     if len(road_estimate) != q or q == 0:
@@ -64,7 +65,7 @@ def split(Aq, Wq, road_true, road_estimate):
     core = np.setdiff1d(np.arange(Aq.shape[0]), road)
     order = np.concatenate([core, road])
     A = Aq[np.ix_(order, order)]
-    W = Wq[np.ix_(order, order)]
+    W = None if Wq is None else Wq[np.ix_(order, order)]
     c = len(core)
     if A[c:, :c].any():
         return None
@@ -74,8 +75,8 @@ def split(Aq, Wq, road_true, road_estimate):
     blocks[pairs, pairs + 1] = 0.0
     if blocks.any():
         return None
-    return Split(order=order, c=c, Ac=A[:c, :c], B=A[:c, c:], Wcc=W[:c, :c], Wcr=W[:c, c:], Wrr=W[c:, c:],
-                 shift=shift)
+    Wcc, Wcr, Wrr = (None, None, None) if W is None else (W[:c, :c], W[:c, c:], W[c:, c:])
+    return Split(order=order, c=c, Ac=A[:c, :c], B=A[:c, c:], Wcc=Wcc, Wcr=Wcr, Wrr=Wrr, shift=shift)
 
 
 def _times_shift_transposed(s, X):

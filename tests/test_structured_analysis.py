@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from suspension_preview import Scenario
-from suspension_preview.analysis import analyze
+from suspension_preview.analysis import analyze, closed_loop_matrix, closed_loop_radius, spectral_radius_bound
 from suspension_preview.errors import ParameterError
 from suspension_preview.lqg import design
 from suspension_preview import structured_analysis
@@ -65,3 +65,11 @@ def test_the_structured_path_is_taken_and_left_for_a_loop_without_the_structure(
 def test_unknown_method_is_refused():
     with pytest.raises(ParameterError, match="method must be one of structured, dense, got 'fast'"):
         analyze(design(Scenario()), method="fast")
+
+
+@pytest.mark.parametrize("l, Np, plant_steps", [(3, 10, 3), (3, 10, 9), (0, 0, 4), (30, 100, 34)])
+def test_stability_bound_of_the_delay_search_equals_dense(l, Np, plant_steps):
+    """The delay-margin search's bound (``closed_loop_radius``) is the dense bound of ``closed_loop_matrix``."""
+    lqg = design(grid_scenario(l, Np, True, "paper"))
+    dense = spectral_radius_bound(closed_loop_matrix(lqg, plant_steps))
+    assert abs(closed_loop_radius(lqg, plant_steps) - dense) <= RTOL * dense
