@@ -45,36 +45,39 @@ def structured_run(lqg, lt, draws, steps, names):
     limits = measurement_limits(lqg)
 
     step = _Step(lqg)
-    ranges, predictor = step.ranges, step.predictor
-    z = np.zeros((_ESTIMATE + len(step.columns), runs))
-    out = np.empty((predictor + len(step.full[0]), runs))
+    (rows_of_xh, Q), predictor = step.full, step.predictor
+    width, height = Q.shape[1], Q.shape[0]
+    # z of this step and of the next, used in turn: Q z is written into the next one's head, whose
+    # rows are then the plant's next state and, until they are filled again, the step's outputs.
+    z, following = np.zeros((max(width, height), runs)), np.zeros((max(width, height), runs))
     window = Window(n, 0, runs)
-    commands = np.zeros((lt, runs))  # u(k-lt) ... u(k-1) of the plant's actuator, a ring: u(j) in row j % lt
+    later = [(predictor + j, int(i)) for j, i in enumerate(rows_of_xh)][4:]  # Q z's rows after the car's
     minus_Kc = -np.asarray(lqg.Kc)
-    later = [(predictor + j, int(i)) for j, i in enumerate(step.full[0])][4:]
+    limit_list = limits.tolist()
     logged_commands = np.empty((steps, runs))
     logged_states = np.empty((steps, 2, runs))  # suspension travel, tire deflection
     logged_outputs = np.empty((steps, 1 + 2, runs))  # body acceleration, the two readings
     for k in range(steps):
         window.make_room()
         buffer, head = window.buffer, window.head
-        z[_FORCE] = commands[k % lt] if lt else z[_COMMAND]
+        # The force in effect: the command lt samples before (none yet: 0), or u(k) itself.
+        z[_FORCE] = logged_commands[k - lt] if k >= lt > 0 else (z[_COMMAND] if not lt else 0.0)
         z[_RATE] = rates_by_step[k]
         z[_NOISE:_NOISE + 2] = sensors_by_step[k]
         z[_PREVIEW] = preview_by_step[k]
         at = _ESTIMATE
-        for a, b in ranges:
+        for a, b in step.ranges:  # the ranges of xh that Q reads
             z[at:at + b - a] = buffer[head + a:head + b]
             at += b - a
-        np.matmul(step.full[1], z, out=out)
+        out = np.matmul(Q, z[:width], out=following[:height])
         logged_commands[k] = z[_COMMAND]
         logged_states[k] = z[:2]
         logged_outputs[k] = out[_ACCELERATION:_READINGS + 2]
         readings = out[_READINGS:_READINGS + m]
         late = None
-        if not (np.abs(readings).max(axis=1) <= limits).all():  # False for NaN
+        if not all(e <= limit for e, limit in zip(np.abs(readings).max(axis=1).tolist(), limit_list)):  # NaN: False
             arrived = plausible(readings.T, limits)
-            late = None if arrived.all() else step.with_dropouts(arrived, z)
+            late = None if arrived.all() else step.with_dropouts(arrived, z[:width])
         head += 1  # both chains shift
         buffer[head:head + 4] = out[predictor:predictor + 4]
         for j, i in later:
@@ -82,10 +85,8 @@ def structured_run(lqg, lt, draws, steps, names):
         for runs_, rows_, values in late or ():
             buffer[np.ix_(head + rows_, runs_)] = values
         window.head = head
-        if lt:
-            commands[k % lt] = z[_COMMAND]
-        z[:4] = out[:4]
-        np.matmul(minus_Kc, buffer[head:head + n], out=z[_COMMAND])
+        np.matmul(minus_Kc, buffer[head:head + n], out=following[_COMMAND])
+        z, following = following, z
     force = np.zeros_like(logged_commands)  # the commands, lt samples later
     force[lt:] = logged_commands[:max(steps - lt, 0)]
     signals = {"control_command": logged_commands, "control_force": force,
