@@ -26,6 +26,10 @@ from .structured_step import Window, column_ranges, predictor_rows
 _FORCE, _RATE, _NOISE, _PREVIEW, _COMMAND, _ESTIMATE = 4, 5, 6, 8, 9, 10
 #: Rows of ``Q z``: plant's next state, body acceleration, the readings of ``ya`` (m); the predictor's rows follow.
 _ACCELERATION, _READINGS = 4, 5
+#: The signals the loop logs, in the order of its block's rows; and the block's length (steps).
+_LOGGED = ("control_command", "suspension_travel", "tire_deflection", "body_acceleration",
+           "measured_suspension_travel", "measured_body_acceleration")
+_BLOCK = 64
 
 
 def structured_run(lqg, lt, draws, steps, names):
@@ -33,7 +37,7 @@ def structured_run(lqg, lt, draws, steps, names):
 
     Returns the look-ahead readings (runs, steps) and the signals ``names`` (of
     :data:`~.simulate.SIGNALS` but the road's and the look-ahead reading) as rows, name -> (steps, runs)
-    (views). The force in effect is the command ``lt`` samples before (0 before the first), as the
+    (transposed views of run-major arrays). The force in effect is the command ``lt`` samples before (0 before the first), as the
     plant's actuator applies it.
     """
     system = lqg.system
@@ -54,14 +58,15 @@ def structured_run(lqg, lt, draws, steps, names):
     later = [(predictor + j, int(i)) for j, i in enumerate(rows_of_xh)][4:]  # Q z's rows after the car's
     minus_Kc = -np.asarray(lqg.Kc)
     limit_list = limits.tolist()
-    logged_commands = np.empty((steps, runs))
-    logged_states = np.empty((steps, 2, runs))  # suspension travel, tire deflection
-    logged_outputs = np.empty((steps, 1 + 2, runs))  # body acceleration, the two readings
+    commands = np.zeros((lt, runs))  # u(k-lt) ... u(k-1) of the plant's actuator, a ring: u(j) in row j % lt
+    # The signals are logged step-major into a block of _BLOCK steps, copied into the run-major results
+    # (runs, steps) once the block is full: each run's values are then written _BLOCK at a time.
+    logged = {name: np.empty((runs, steps)) for name in _LOGGED}
+    block = np.empty((_BLOCK, len(_LOGGED), runs))
     for k in range(steps):
         window.make_room()
         buffer, head = window.buffer, window.head
-        # The force in effect: the command lt samples before (none yet: 0), or u(k) itself.
-        z[_FORCE] = logged_commands[k - lt] if k >= lt > 0 else (z[_COMMAND] if not lt else 0.0)
+        z[_FORCE] = commands[k % lt] if lt else z[_COMMAND]
         z[_RATE] = rates_by_step[k]
         z[_NOISE:_NOISE + 2] = sensors_by_step[k]
         z[_PREVIEW] = preview_by_step[k]
@@ -70,9 +75,14 @@ def structured_run(lqg, lt, draws, steps, names):
             z[at:at + b - a] = buffer[head + a:head + b]
             at += b - a
         out = np.matmul(Q, z[:width], out=following[:height])
-        logged_commands[k] = z[_COMMAND]
-        logged_states[k] = z[:2]
-        logged_outputs[k] = out[_ACCELERATION:_READINGS + 2]
+        row = block[k % _BLOCK]
+        row[0] = z[_COMMAND]
+        row[1:3] = z[:2]
+        row[3:6] = out[_ACCELERATION:_READINGS + 2]
+        if k % _BLOCK == _BLOCK - 1 or k == steps - 1:
+            start = k - k % _BLOCK
+            for i, name in enumerate(_LOGGED):
+                logged[name][:, start:k + 1] = block[:k + 1 - start, i].T
         readings = out[_READINGS:_READINGS + m]
         late = None
         if not all(e <= limit for e, limit in zip(np.abs(readings).max(axis=1).tolist(), limit_list)):  # NaN: False
@@ -85,15 +95,13 @@ def structured_run(lqg, lt, draws, steps, names):
         for runs_, rows_, values in late or ():
             buffer[np.ix_(head + rows_, runs_)] = values
         window.head = head
+        if lt:
+            commands[k % lt] = z[_COMMAND]
         np.matmul(minus_Kc, buffer[head:head + n], out=following[_COMMAND])
         z, following = following, z
-    force = np.zeros_like(logged_commands)  # the commands, lt samples later
-    force[lt:] = logged_commands[:max(steps - lt, 0)]
-    signals = {"control_command": logged_commands, "control_force": force,
-               "suspension_travel": logged_states[:, 0], "tire_deflection": logged_states[:, 1],
-               "body_acceleration": logged_outputs[:, 0], "measured_suspension_travel": logged_outputs[:, 1],
-               "measured_body_acceleration": logged_outputs[:, 2]}
-    return preview, {name: signals[name] for name in names}
+    force = logged["control_force"] = np.zeros((runs, steps))  # the commands, lt samples later
+    force[:, lt:] = logged["control_command"][:, :max(steps - lt, 0)]
+    return preview, {name: logged[name].T for name in names}
 
 
 class _Step:
