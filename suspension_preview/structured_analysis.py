@@ -124,7 +124,8 @@ def covariance(s, steady_covariance):
 
 
 def spectral_radius_bound(s, squarings=20):
-    """:func:`~.analysis.spectral_radius_bound` of ``Aq`` (an upper bound of its spectral radius) on the blocks of ``s``."""
+    """:func:`~.analysis.spectral_radius_bound` of ``Aq`` (an upper bound of its spectral radius), computed on
+    the blocks of ``s``."""
     A1, X = np.array(s.Ac), np.array(s.B)
     A2 = np.array(s.shift)  # the blocks (i, i + shift) of Ar^(2^j), scaled
     step, q = 1, s.shift.shape[0] + 1

@@ -13,7 +13,8 @@ rows of ``xh(k+1)`` that are not a chain's shift (:func:`~.structured_step.predi
 estimates live on a :class:`~.structured_step.Window` that moves on by one per step, which shifts both
 chains; the one product that reads all of every run's ``xh`` is the next command ``-Kc xh(k+1)``.
 A run with a dropout (a reading beyond its plausible range) gets the rows of the channels that arrived.
-Arrays are state-major, ``(rows, runs)``: each operation runs along contiguous rows of ``runs`` values.
+Arrays are state-major, ``(rows, runs)``: each operation runs along contiguous rows of ``runs`` values;
+the signals are logged so into a block of 64 steps, copied into the run-major results when it is full.
 """
 
 import numpy as np
@@ -37,8 +38,8 @@ def structured_run(lqg, lt, draws, steps, names):
 
     Returns the look-ahead readings (runs, steps) and the signals ``names`` (of
     :data:`~.simulate.SIGNALS` but the road's and the look-ahead reading) as rows, name -> (steps, runs)
-    (transposed views of run-major arrays). The force in effect is the command ``lt`` samples before (0 before the first), as the
-    plant's actuator applies it.
+    (transposed views of run-major arrays). The force in effect is the command ``lt`` samples before (0
+    before the first), as the plant's actuator applies it.
     """
     system = lqg.system
     n, m, Np = system.dimension, len(system.channels), lqg.preview_steps
