@@ -14,7 +14,7 @@ estimates live on a :class:`~.structured_step.Window` that moves on by one per s
 chains; the one product that reads all of every run's ``xh`` is the next command ``-Kc xh(k+1)``.
 A run with a dropout (a reading beyond its plausible range) gets the rows of the channels that arrived.
 Arrays are state-major, ``(rows, runs)``: each operation runs along contiguous rows of ``runs`` values;
-the signals are logged so into a block of 64 steps, copied into the run-major results when it is full.
+the signals are logged so, step-major, and transposed into run-major results at the end.
 """
 
 import numpy as np
@@ -27,10 +27,9 @@ from .structured_step import Window, column_ranges, predictor_rows
 _FORCE, _RATE, _NOISE, _PREVIEW, _COMMAND, _ESTIMATE = 4, 5, 6, 8, 9, 10
 #: Rows of ``Q z``: plant's next state, body acceleration, the readings of ``ya`` (m); the predictor's rows follow.
 _ACCELERATION, _READINGS = 4, 5
-#: The signals the loop logs, in the order of its block's rows; and the block's length (steps).
+#: The signals the loop logs, in the order of its log's rows.
 _LOGGED = ("control_command", "suspension_travel", "tire_deflection", "body_acceleration",
            "measured_suspension_travel", "measured_body_acceleration")
-_BLOCK = 64
 
 
 def structured_run(lqg, lt, draws, steps, names):
@@ -60,10 +59,7 @@ def structured_run(lqg, lt, draws, steps, names):
     minus_Kc = -np.asarray(lqg.Kc)
     limit_list = limits.tolist()
     commands = np.zeros((lt, runs))  # u(k-lt) ... u(k-1) of the plant's actuator, a ring: u(j) in row j % lt
-    # The signals are logged step-major into a block of _BLOCK steps, copied into the run-major results
-    # (runs, steps) once the block is full: each run's values are then written _BLOCK at a time.
-    logged = {name: np.empty((runs, steps)) for name in _LOGGED}
-    block = np.empty((_BLOCK, len(_LOGGED), runs))
+    logged = np.empty((steps, len(_LOGGED), runs))  # step-major, rows of runs values
     for k in range(steps):
         window.make_room()
         buffer, head = window.buffer, window.head
@@ -76,14 +72,10 @@ def structured_run(lqg, lt, draws, steps, names):
             z[at:at + b - a] = buffer[head + a:head + b]
             at += b - a
         out = np.matmul(Q, z[:width], out=following[:height])
-        row = block[k % _BLOCK]
+        row = logged[k]
         row[0] = z[_COMMAND]
         row[1:3] = z[:2]
         row[3:6] = out[_ACCELERATION:_READINGS + 2]
-        if k % _BLOCK == _BLOCK - 1 or k == steps - 1:
-            start = k - k % _BLOCK
-            for i, name in enumerate(_LOGGED):
-                logged[name][:, start:k + 1] = block[:k + 1 - start, i].T
         readings = out[_READINGS:_READINGS + m]
         late = None
         if not all(e <= limit for e, limit in zip(np.abs(readings).max(axis=1).tolist(), limit_list)):  # NaN: False
@@ -100,9 +92,12 @@ def structured_run(lqg, lt, draws, steps, names):
             commands[k % lt] = z[_COMMAND]
         np.matmul(minus_Kc, buffer[head:head + n], out=following[_COMMAND])
         z, following = following, z
-    force = logged["control_force"] = np.zeros((runs, steps))  # the commands, lt samples later
-    force[:, lt:] = logged["control_command"][:, :max(steps - lt, 0)]
-    return preview, {name: logged[name].T for name in names}
+    signals = {name: np.ascontiguousarray(logged[:, i].T) for i, name in enumerate(_LOGGED)}  # run-major
+    del logged
+    force = signals["control_force"] = np.zeros((runs, steps))  # the commands, lt samples later
+    force[:, lt:] = signals["control_command"][:, :max(steps - lt, 0)]
+    return preview, {name: signals[name].T for name in names}
+
 
 
 class _Step:
