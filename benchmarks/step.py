@@ -77,7 +77,7 @@ def simulator_table(runs, steps):
             results[method] = simulate(lqg, steps, seeds, seeds, draws=draws, method=method)
         return run
 
-    dense, structured = best_of_interleaved([simulating("dense"), simulating("structured")], 2)
+    dense, structured = best_of_interleaved([simulating("dense"), simulating("structured")], 4)
     ref, ours = results["dense"], results["structured"]
     error = max(np.abs(ours[s] - ref[s]).max() / max(np.abs(ref[s]).max(), 1e-300) for s in SIGNALS)
     per = 1e9 / (runs * steps)
