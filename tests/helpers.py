@@ -76,6 +76,40 @@ def scenario_10s():
     return Scenario().replace({"controller.delay": 0.05, "controller.preview": 0.3, "simulation.duration": 10.0})
 
 
+#: Non-default weights, noises, roads and cars for the structured-design grids (each value inside its rule).
+STRUCTURE_VARIANTS = {
+    "paper": {},
+    "other": {"controller.weights.body_acceleration": 120.0, "controller.weights.suspension_travel": 9.0,
+              "controller.weights.tire_deflection": 0.5, "controller.weights.control_force": 1.76e-3,
+              "noise.suspension_travel": 2e-3, "noise.body_acceleration": 0.04, "noise.preview": 3e-5,
+              "vehicle.sprung_mass": 410.0, "vehicle.unsprung_mass": 45.0, "vehicle.suspension_stiffness": 2.2e4,
+              "vehicle.suspension_damping": 1500.0, "road.speed": 12.0, "road.iso_class": "D"},
+    "undamped": {"vehicle.suspension_damping": 0.0, "controller.weights.control_force": 1e-3,
+                 "noise.preview": 1e-2, "road.speed": 30.0},
+}
+
+#: 44 designs (l, Np, lookahead, variant): l in {0, 1, 5, 30} x Np in {0, 1, 10, 100} with the look-ahead
+#: sensor, and each l without it.
+STRUCTURE_GRID = ([(l, Np, True, v) for l in (0, 1, 5, 30) for Np in (0, 1, 10, 100) for v in ("paper", "other")]
+                  + [(l, 0, False, v) for l in (0, 1, 5, 30) for v in STRUCTURE_VARIANTS])
+
+STRUCTURE_IDS = [f"l{l}-Np{Np}-{'la' if la else 'nola'}-{v}" for l, Np, la, v in STRUCTURE_GRID]
+
+
+def structure_scenario(l, Np, lookahead, variant):
+    """The scenario of a :data:`STRUCTURE_GRID` entry (Ts = 0.01 s)."""
+    from suspension_preview.scenario import Scenario
+
+    ts = 0.01
+    return Scenario().replace({**STRUCTURE_VARIANTS[variant], "controller.delay": l * ts,
+                               "controller.preview": Np * ts, "controller.lookahead": lookahead})
+
+
+def relative(a, b):
+    """Largest difference relative to ``b``'s largest element."""
+    return np.abs(np.asarray(a) - b).max() / np.abs(b).max()
+
+
 def signal_in_exchange(monkeypatch, signum, at):
     """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way)."""
     import suspension_preview.fmi.master as master

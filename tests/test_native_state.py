@@ -193,6 +193,10 @@ CASES = [
     ("road", {"controller.preview": 0.05}, lambda k: k, 0, 10**8, "road state: step_count must be within"),
     ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, lambda k: k, -1, INT64_MAX,
      "controller state: step_count must be within"),
+    ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, lambda k: k % 2, -1, 2,
+     "controller state: command_head must be within 0..1"),
+    ("controller", {"controller.delay": 0.02, "controller.preview": 0.03}, lambda k: k % 4, -1, -1,
+     "controller state: road_head must be within 0..3"),
 ]
 
 

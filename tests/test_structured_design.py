@@ -16,35 +16,10 @@ from suspension_preview.controller import one_matrix_step
 from suspension_preview.lqg import design, design_lqg, lqg_gains
 from suspension_preview.structured_design import structure_of
 
+from helpers import STRUCTURE_GRID, STRUCTURE_IDS, relative, structure_scenario
+
 GAIN_RTOL = 1e-9
 J_RTOL = 1e-10
-
-#: Non-default weights, noises, roads and cars (each value inside its rule).
-VARIANTS = {
-    "paper": {},
-    "other": {"controller.weights.body_acceleration": 120.0, "controller.weights.suspension_travel": 9.0,
-              "controller.weights.tire_deflection": 0.5, "controller.weights.control_force": 1.76e-3,
-              "noise.suspension_travel": 2e-3, "noise.body_acceleration": 0.04, "noise.preview": 3e-5,
-              "vehicle.sprung_mass": 410.0, "vehicle.unsprung_mass": 45.0, "vehicle.suspension_stiffness": 2.2e4,
-              "vehicle.suspension_damping": 1500.0, "road.speed": 12.0, "road.iso_class": "D"},
-    "undamped": {"vehicle.suspension_damping": 0.0, "controller.weights.control_force": 1e-3,
-                 "noise.preview": 1e-2, "road.speed": 30.0},
-}
-
-#: 44 designs: l in {0, 1, 5, 30} x Np in {0, 1, 10, 100} with the look-ahead sensor, and l without it.
-GRID = ([(l, Np, True, v) for l in (0, 1, 5, 30) for Np in (0, 1, 10, 100) for v in ("paper", "other")]
-        + [(l, 0, False, v) for l in (0, 1, 5, 30) for v in VARIANTS])
-
-
-def scenario(l, Np, lookahead, variant):
-    ts = 0.01
-    return Scenario().replace({**VARIANTS[variant], "controller.delay": l * ts, "controller.preview": Np * ts,
-                               "controller.lookahead": lookahead})
-
-
-def relative(a, b):
-    """Largest difference relative to ``b``'s largest element."""
-    return np.abs(np.asarray(a) - b).max() / np.abs(b).max()
 
 
 def subsets(m):
@@ -52,10 +27,9 @@ def subsets(m):
     return [np.array(mask) for mask in itertools.product((False, True), repeat=m) if any(mask)]
 
 
-@pytest.mark.parametrize("l, Np, lookahead, variant", GRID,
-                         ids=[f"l{l}-Np{Np}-{'la' if la else 'nola'}-{v}" for l, Np, la, v in GRID])
+@pytest.mark.parametrize("l, Np, lookahead, variant", STRUCTURE_GRID, ids=STRUCTURE_IDS)
 def test_structured_equals_dense(l, Np, lookahead, variant):
-    sc = scenario(l, Np, lookahead, variant)
+    sc = structure_scenario(l, Np, lookahead, variant)
     ours, ref = design_lqg(sc), design_lqg(sc, method="dense")
     assert (ours.method, ref.method) == ("structured", "dense")
     for name in ("Kc", "Ke", "Pc", "Pe"):
@@ -75,7 +49,7 @@ def test_structured_equals_dense(l, Np, lookahead, variant):
 def test_filter_covariance_has_the_structured_form(l, Np, lookahead):
     """Pe (dense) = diag(Pxx, 0 on the commands, c .. c Wa on the road chain), c = Wa Veta / (Wa + Veta),
     and c = Wa without the look-ahead sensor; every other element of the dense Pe is below 1e-12 of its largest."""
-    sc = scenario(l, Np, lookahead, "paper")
+    sc = structure_scenario(l, Np, lookahead, "paper")
     Pe = design_lqg(sc, method="dense").Pe
     s = design(sc).system
     Wa = s.Wa
@@ -93,7 +67,7 @@ def test_a_system_without_the_layout_is_solved_dense():
     structure is refused and lqg_gains gives the dense gains exactly."""
     import dataclasses
 
-    s = design(scenario(2, 3, True, "paper")).system
+    s = design(structure_scenario(2, 3, True, "paper")).system
     Va = s.Va.copy()
     Va[0, 2] = Va[2, 0] = 0.3 * np.sqrt(Va[0, 0] * Va[2, 2])
     changed = dataclasses.replace(s, Va=Va)

@@ -1,7 +1,10 @@
-/* The controller FMU's model: the whole design in C at initialization (sp_design_create:
- * discretization, augmentation, both Riccati equations, Kc, Ke, J of eq. 51), then one
- * sp_preview_controller_step per communication step (the one-matrix step W, or the precomputed
- * gain of the channels that arrived when a measurement is not finite).
+/* The controller FMU's model: the whole design in C at initialization (sp_design_create_with:
+ * discretization, augmentation, both Riccati equations through the structure, Kc, Ke, J of eq. 51),
+ * then one sp_preview_controller_step per communication step (the ring-buffer step, O(n), with the
+ * precomputed gain of the channels that arrived when a measurement is not finite).
+ * SP_CONTROLLER_METHOD (SP_METHOD_STRUCTURED unless defined at compile time) selects the design and
+ * the step; -DSP_CONTROLLER_METHOD=SP_METHOD_DENSE builds the dense reference (n x n DAREs, the
+ * one-matrix step W), which the benchmarks compare against.
  *
  * At t_k it shows control_command = u(k) = -Kc xh(k), from measurements up to k-1, and the
  * performance index J of the design (fixed after initialization).
@@ -11,6 +14,10 @@
 
 #include "fmu_config.h"
 #include "fmu_models.h"
+
+#ifndef SP_CONTROLLER_METHOD
+#define SP_CONTROLLER_METHOD SP_METHOD_STRUCTURED
+#endif
 
 typedef struct controller_model {
     sp_design design;
@@ -103,8 +110,8 @@ static fmu_model_status create(const sp_allocator *allocator, const fmu_value *v
         fmu_text_append(message, "out of memory");
         return FMU_MODEL_FAILED;
     }
-    if (sp_design_create(&in, allocator, &m->design, &error) != SP_OK ||
-        sp_preview_controller_create(&m->controller, &m->design, allocator, &error) != SP_OK) {
+    if (sp_design_create_with(&in, SP_CONTROLLER_METHOD, allocator, &m->design, &error) != SP_OK ||
+        sp_preview_controller_create(&m->controller, &m->design, SP_CONTROLLER_METHOD, allocator, &error) != SP_OK) {
         fmu_text_clear(message);
         fmu_text_append(message, "the design failed: ");
         fmu_append_core_error(message, &error);
@@ -189,13 +196,22 @@ static fmu_model_status step(void *model, const fmu_value *v, fmu_text *message)
     return FMU_MODEL_WARNING;
 }
 
-/* The evolving state: this record, then the estimate xh (n doubles). */
+/* The evolving state: this record, then the estimate as the controller stores it (n doubles,
+ * sp_preview_controller_save: the car's states, then the command ring and the road ring from
+ * index 0; the dense step's xh in order). */
 typedef struct controller_state {
     double command;
     int64_t step_count;                /* the FMU's count of completed steps */
     int64_t dropouts[SP_MAX_CHANNELS]; /* each 0..step_count, 0 for a channel the design lacks */
     int64_t warned;                    /* channels whose first dropout was logged: a mask of the design's */
+    int64_t command_head;              /* where u(k-l) is in the command ring: 0..l-1 (0 without a ring) */
+    int64_t road_head;                 /* where w1(k) is in the road ring: 0..Np (0 without a ring) */
 } controller_state;
+
+static int64_t last_head(size_t length)
+{
+    return length > 0 ? (int64_t)length - 1 : 0;
+}
 
 static size_t state_size(const void *model)
 {
@@ -207,7 +223,7 @@ static void save_state(const void *model, unsigned char *blob)
 {
     const controller_model *m = (const controller_model *)model;
     controller_state s;
-    size_t c;
+    size_t c, heads[2];
     memset(&s, 0, sizeof s);
     s.command = m->controller.command;
     s.step_count = m->controller.step_count;
@@ -215,8 +231,10 @@ static void save_state(const void *model, unsigned char *blob)
         s.dropouts[c] = m->controller.dropouts[c];
     }
     s.warned = m->warned;
+    sp_preview_controller_save(&m->controller, blob + sizeof s, heads);
+    s.command_head = (int64_t)heads[0];
+    s.road_head = (int64_t)heads[1];
     memcpy(blob, &s, sizeof s);
-    memcpy(blob + sizeof s, m->controller.z, m->controller.n * sizeof(double));
 }
 
 static int check_state(const void *model, const unsigned char *blob, long steps, fmu_text *message)
@@ -229,7 +247,11 @@ static int check_state(const void *model, const unsigned char *blob, long steps,
     if (fmu_check_range(message, "controller state", "step_count", s.step_count, steps, steps,
                         " (the FMU's count of completed steps)") != 0 ||
         fmu_check_range(message, "controller state", "warned", s.warned, 0, ((int64_t)1 << channels) - 1,
-                        " (a mask of the design's channels)") != 0) {
+                        " (a mask of the design's channels)") != 0 ||
+        fmu_check_range(message, "controller state", "command_head", s.command_head, 0,
+                        last_head(m->controller.ring_length[0]), " (an index into the command ring)") != 0 ||
+        fmu_check_range(message, "controller state", "road_head", s.road_head, 0,
+                        last_head(m->controller.ring_length[1]), " (an index into the road ring)") != 0) {
         return -1;
     }
     for (c = 0; c < SP_MAX_CHANNELS; ++c) {
@@ -246,7 +268,7 @@ static void restore_state(void *model, const unsigned char *blob)
 {
     controller_model *m = (controller_model *)model;
     controller_state s;
-    size_t c;
+    size_t c, heads[2];
     memcpy(&s, blob, sizeof s);
     m->controller.command = s.command;
     m->controller.step_count = (long)s.step_count;
@@ -254,7 +276,9 @@ static void restore_state(void *model, const unsigned char *blob)
         m->controller.dropouts[c] = (long)s.dropouts[c];
     }
     m->warned = (unsigned)s.warned;
-    memcpy(m->controller.z, blob + sizeof s, m->controller.n * sizeof(double));
+    heads[0] = (size_t)s.command_head;
+    heads[1] = (size_t)s.road_head;
+    sp_preview_controller_load(&m->controller, blob + sizeof s, heads);
 }
 
 const fmu_model fmu_controller_model = {create, destroy, outputs, step, state_size, save_state, check_state,

@@ -23,6 +23,9 @@ CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-
 
 ROAD_KINDS = {"random": 0, "bump": 1, "measured": 2}
 
+#: sp_method, in the order of its values: how a design is solved and how a controller steps.
+METHODS = ("structured", "dense")
+
 _d = ctypes.c_double
 _dp = ctypes.POINTER(ctypes.c_double)
 _int = ctypes.c_int
@@ -90,7 +93,7 @@ class NativeCore:
             "shim_status_message": (_cp, [_int]),
             "shim_discretize": (_int, [_dp, _dp, _d, _int, _dp, _cp, _size]),
             "shim_solve_dare": (_int, [_size, _size, _dp, _dp, _dp, _dp, _dp, _dp, _ip]),
-            "shim_design_create": (_vp, [_dp, _int, _int, _int, _ip, _cp, _size]),
+            "shim_design_create": (_vp, [_dp, _int, _int, _int, _int, _int, _ip, _cp, _size]),
             "shim_design_free": (ctypes.c_long, [_vp]),
             "shim_design_allocations": (ctypes.c_long, [_vp]),
             "shim_design_size": (ctypes.c_long, [_vp, _int]),
@@ -162,12 +165,18 @@ class NativeCore:
 
     # -- design and controller --------------------------------------------------------------------
 
-    def design(self, parameters, delay_steps, preview_steps, lookahead=1):
-        """A :class:`NativeDesign` (design and controller) for the shim's 15 parameters."""
+    def design(self, parameters, delay_steps, preview_steps, lookahead=1, method="structured", step=None):
+        """A :class:`NativeDesign` (design and controller) for the shim's 15 parameters.
+
+        ``method``: how the design's DAREs are solved, one of :data:`METHODS` (sp_design_create_with);
+        ``step``: how the controller steps (default: as ``method``; sp_preview_controller_create).
+        """
         status = ctypes.c_int(0)
         message = ctypes.create_string_buffer(256)
+        step = method if step is None else step
         handle = self.lib.shim_design_create(_ptr(_array(parameters)), delay_steps, preview_steps, lookahead,
-                                             ctypes.byref(status), message, 256)
+                                             METHODS.index(method), METHODS.index(step), ctypes.byref(status),
+                                             message, 256)
         self._check(status.value, message.value)
         return NativeDesign(self, handle)
 
@@ -235,6 +244,16 @@ class NativeDesign(_Handle):
     def iterations(self):
         """Doubling steps of the control and the filter DARE."""
         return self.lib.shim_design_size(self.handle, 2), self.lib.shim_design_size(self.handle, 3)
+
+    @property
+    def method(self):
+        """How the design was solved: "structured", or "dense" (asked for, or a 4 x 4 DARE failed)."""
+        return METHODS[self.lib.shim_design_size(self.handle, 4)]
+
+    @property
+    def step_method(self):
+        """How the controller steps: "structured" (the rings) or "dense" (the one-matrix step W)."""
+        return METHODS[self.lib.shim_design_size(self.handle, 5)]
 
     @property
     def allocations(self):

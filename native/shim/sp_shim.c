@@ -128,11 +128,14 @@ typedef struct shim_design {
     sp_allocator allocator;
     sp_design design;
     sp_preview_controller controller;
+    double *W;  /* the dense step matrix, built when asked for */
 } shim_design;
 
-/* p: ms mu ks cs kt | rho1 rho2 rho3 rho4 | Ts roughness speed | Rv1 Rv2 R_eta (15 doubles). */
+/* p: ms mu ks cs kt | rho1 rho2 rho3 rho4 | Ts roughness speed | Rv1 Rv2 R_eta (15 doubles).
+ * design_method, step_method: sp_method of the design and of the controller's step. */
 SHIM_EXPORT shim_design *shim_design_create(const double *p, int delay_steps, int preview_steps, int lookahead,
-                                            int *status, char *message, size_t message_size)
+                                            int design_method, int step_method, int *status, char *message,
+                                            size_t message_size)
 {
     shim_design *h = (shim_design *)calloc(1, sizeof *h);
     sp_design_inputs inputs;
@@ -155,9 +158,9 @@ SHIM_EXPORT shim_design *shim_design_create(const double *p, int delay_steps, in
     inputs.delay_steps = delay_steps;
     inputs.preview_steps = preview_steps;
     inputs.lookahead = lookahead;
-    s = sp_design_create(&inputs, &h->allocator, &h->design, &error);
+    s = sp_design_create_with(&inputs, (sp_method)design_method, &h->allocator, &h->design, &error);
     if (s == SP_OK) {
-        s = sp_preview_controller_create(&h->controller, &h->design, &h->allocator, &error);
+        s = sp_preview_controller_create(&h->controller, &h->design, (sp_method)step_method, &h->allocator, &error);
         if (s != SP_OK) {
             sp_design_free(&h->design, &h->allocator);
         }
@@ -178,6 +181,7 @@ SHIM_EXPORT long shim_design_free(shim_design *h)
     sp_preview_controller_free(&h->controller, &h->allocator);
     sp_design_free(&h->design, &h->allocator);
     live = h->count.live;
+    free(h->W);
     free(h);
     return live;
 }
@@ -187,7 +191,7 @@ SHIM_EXPORT long shim_design_allocations(const shim_design *h)
     return h->count.calls;
 }
 
-/* which: 0 n, 1 m, 2 control iterations, 3 filter iterations. */
+/* which: 0 n, 1 m, 2 control iterations, 3 filter iterations, 4 the design's method, 5 the step's. */
 SHIM_EXPORT long shim_design_size(const shim_design *h, int which)
 {
     switch (which) {
@@ -195,13 +199,15 @@ SHIM_EXPORT long shim_design_size(const shim_design *h, int which)
     case 1: return (long)h->design.system.m;
     case 2: return h->design.control_riccati.iterations;
     case 3: return h->design.filter_riccati.iterations;
+    case 4: return (long)h->design.method;
+    case 5: return (long)h->controller.method;
     default: return -1;
     }
 }
 
 /* Copy a named array into out; returns the number of doubles, or -1 for an unknown name.
  * "scalars" = J, Rw, Wa, Ra, force_direct. */
-SHIM_EXPORT long shim_design_get(const shim_design *h, const char *name, double *out)
+SHIM_EXPORT long shim_design_get(shim_design *h, const char *name, double *out)
 {
     const sp_design *d = &h->design;
     const sp_augmented_system *s = &d->system;
@@ -220,7 +226,22 @@ SHIM_EXPORT long shim_design_get(const shim_design *h, const char *name, double 
     else if (strcmp(name, "Ke") == 0) { src = d->Ke; count = n * m; }
     else if (strcmp(name, "Pc") == 0) { src = d->Pc; count = n * n; }
     else if (strcmp(name, "Pe") == 0) { src = d->Pe; count = n * n; }
-    else if (strcmp(name, "W") == 0) { src = h->controller.W; count = (n + 1) * (n + m); }
+    else if (strcmp(name, "W") == 0) {
+        if (h->W == NULL) {  /* outside the counting allocator: the controller's allocations stay as they were */
+            double *scratch = (double *)malloc(m * n * sizeof(double));
+            h->W = (double *)malloc((n + 1) * (n + m) * sizeof(double));
+            if (h->W == NULL || scratch == NULL) {
+                free(scratch);
+                free(h->W);
+                h->W = NULL;
+                return -1;
+            }
+            sp_step_matrix(d, h->W, scratch);
+            free(scratch);
+        }
+        src = h->W;
+        count = (n + 1) * (n + m);
+    }
     else if (strcmp(name, "scalars") == 0) {
         out[0] = d->performance_index;
         out[1] = d->road_intensity;
@@ -259,7 +280,7 @@ SHIM_EXPORT int shim_controller_step(shim_design *h, const double *y, unsigned *
 
 SHIM_EXPORT void shim_controller_estimate(const shim_design *h, double *out)
 {
-    memcpy(out, sp_preview_controller_estimate(&h->controller), h->controller.n * sizeof(double));
+    sp_preview_controller_estimate(&h->controller, out);
 }
 
 SHIM_EXPORT void shim_controller_dropouts(const shim_design *h, long *out)

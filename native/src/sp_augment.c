@@ -7,6 +7,16 @@ size_t sp_augmented_dimension(int delay_steps, int preview_steps)
     return (size_t)(4 + delay_steps + preview_steps + 1);
 }
 
+size_t sp_channel_count(unsigned mask)
+{
+    size_t count = 0;
+    while (mask) {
+        count += mask & 1u;
+        mask >>= 1;
+    }
+    return count;
+}
+
 size_t sp_road_index(const sp_augmented_system *system)
 {
     return (size_t)(4 + system->delay_steps);

@@ -47,6 +47,9 @@ typedef struct sp_augmented_system {
 /* n = 4 + l + Np + 1. */
 size_t sp_augmented_dimension(int delay_steps, int preview_steps);
 
+/* The number of channels in a mask of channels (bit c: channel c of ya). */
+size_t sp_channel_count(unsigned mask);
+
 /* Index of w1(k) in xa (4 + l); the preview block runs from here to the end. */
 size_t sp_road_index(const sp_augmented_system *system);
 

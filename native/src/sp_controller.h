@@ -2,14 +2,26 @@
  * controller FMU's core).
  *
  * At t_k it shows u(k) = -Kc xh(k), computed from measurements up to k-1 (no direct feedthrough).
- * sp_preview_controller_step takes ya(k) and advances the predictor (eq. 46) to xh(k+1). With every
- * measurement present the whole step is one matrix-vector product: u = -Kc xh and the innovation
- * ya - Ca xh - Dy u are linear in xh, so xh(k+1) = M xh(k) + Ke ya(k) with
- * M = Fa - Ga Kc - Ke (Ca - Dy Kc), and the next command is -Kc xh(k+1); stacking both gives
- * [xh(k+1); u(k+1)] = W [xh(k); ya(k)]. A non-finite measurement (a sensor dropout) is left out of
- * that step's update: the gain is that of the steady-state predictor for the channels that did
- * arrive (controller._partial_gain), precomputed at creation for every subset, so a step never
- * allocates.
+ * sp_preview_controller_step takes ya(k) and advances the predictor (eq. 46) to xh(k+1):
+ * xh(k+1) = Fa xh + Ga u + K (ya - Ca xh - Dy u) with K the predictor gain of the channels that
+ * arrived (Ke for all, Design.predictor_gain of a subset otherwise; a non-finite measurement is a
+ * sensor dropout, left out of that step's update). Every subset's gain is computed at creation, so
+ * a step never allocates. Two ways to step give the same commands (to rounding):
+ *
+ * SP_METHOD_STRUCTURED (the default for a structured design): xh = [x; u(k-l) .. u(k-1);
+ * w1(k) .. w1(k+Np)] kept as the car's four states and two ring buffers, the command chain and the
+ * road chain; a step moves each ring's head by one (no data copied) and writes one value into each.
+ * A structured gain has non-zero rows only for x and for w1(k+Np-1) (structured_design.predictor_gain;
+ * the look-ahead reading updates the element it was read into), so the update is 4 x 4 plus those
+ * five rows, and the next command -Kc xh(k+1) one dot product over n: O(n) per step.
+ * Each ring of length L holds its L values twice, at i and i + L, so the window from its head is
+ * one contiguous run of L values.
+ *
+ * SP_METHOD_DENSE (a dense design, or when asked): as controller.PreviewController, with every
+ * measurement present the whole step is one matrix-vector product: u = -Kc xh and the innovation are
+ * linear in xh, so xh(k+1) = M xh(k) + Ke ya(k) with M = Fa - Ga Kc - Ke (Ca - Dy Kc), and stacking
+ * the next command gives [xh(k+1); u(k+1)] = W [xh(k); ya(k)] (controller.one_matrix_step), O(n^2);
+ * a dropout steps by sp_predict_step (controller.predict_step).
  */
 #ifndef SP_CONTROLLER_H
 #define SP_CONTROLLER_H
@@ -26,10 +38,16 @@
 typedef struct sp_preview_controller {
     const sp_design *design;   /* must outlive the controller */
     size_t n, m;
-    double *W;                 /* (n + 1) x (n + m) */
-    double *z, *spare;         /* [xh; ya] buffers used in turn (n + m each) */
+    sp_method method;          /* how it steps */
+    double *W;                 /* dense: (n + 1) x (n + m); NULL when structured */
+    double *z, *spare;         /* dense: [xh; ya] buffers used in turn (n + m each) */
+    double *x;                 /* structured: the car's 4 estimated states */
+    double *commands;          /* structured: 2 l, u(k-l) .. u(k-1) from commands[command_head] */
+    double *road;              /* structured: 2 (Np + 1), w1(k) .. w1(k+Np) from road[road_head] */
+    size_t command_head, road_head;
+    size_t ring_length[2];     /* the rings' lengths l and Np + 1 (dense: 0 and 0, no rings) */
     double *gains[SP_CHANNEL_SUBSETS]; /* n x popcount(mask) for 0 < mask < full; NULL otherwise */
-    double *next;              /* n: scratch of the dropout path */
+    double *next;              /* n: scratch of the dense dropout path */
     double command;            /* u(k) = -Kc xh(k) (N) */
     double rejected_command;   /* the non-finite command of the last step refused with SP_ERROR_DIVERGED (N) */
     long step_count;
@@ -38,8 +56,9 @@ typedef struct sp_preview_controller {
 } sp_preview_controller;
 
 /* Predictor gain Fa Pe Cs'(Cs Pe Cs' + Vs)^-1 (n x popcount(mask), row-major) for the channels in
- * mask (Cs, Vs: the rows and block of Ca, Va of those channels). scratch: at least
- * 2 n m + m m doubles. mask must be nonzero and within the design's m channels. */
+ * mask (Cs, Vs: the rows and block of Ca, Va of those channels; Design.predictor_gain): O(n) through
+ * the structure of Pe for a structured design (sp_structured_predictor_gain), dense otherwise.
+ * scratch: at least 2 n m + m m doubles. mask must be nonzero and within the design's m channels. */
 sp_status sp_partial_gain(const sp_design *design, unsigned mask, double *gain, double *scratch);
 
 /* One step of eq. 46 for one estimate, using the shift structure of Fa (controller.predict_step):
@@ -48,9 +67,16 @@ sp_status sp_partial_gain(const sp_design *design, unsigned mask, double *gain, 
 void sp_predict_step(const sp_design *design, const double *xh, double command, const double *y, unsigned mask,
                      const double *gain, double *next);
 
-/* Build the controller of a design: W, the buffers and the partial gains. Starts at xh(0) = 0. */
+/* W = [[M, Ke], [-Kc M, -Kc Ke]] of the dense step ((n + 1) x (n + m), row-major;
+ * controller.one_matrix_step with every channel). scratch: m n doubles. */
+void sp_step_matrix(const sp_design *design, double *W, double *scratch);
+
+/* Build the controller of a design: the buffers and the partial gains, and W when it steps dense.
+ * method SP_METHOD_STRUCTURED steps through the rings when the gains have the structured rows only
+ * (every structured design's do), else dense; SP_METHOD_DENSE always steps with W. Starts at
+ * xh(0) = 0. */
 sp_status sp_preview_controller_create(sp_preview_controller *controller, const sp_design *design,
-                                       const sp_allocator *allocator, sp_error *error);
+                                       sp_method method, const sp_allocator *allocator, sp_error *error);
 
 void sp_preview_controller_free(sp_preview_controller *controller, const sp_allocator *allocator);
 
@@ -65,7 +91,14 @@ void sp_preview_controller_reset(sp_preview_controller *controller);
  * (controller.PreviewController.step raises EstimateError there). */
 sp_status sp_preview_controller_step(sp_preview_controller *controller, const double *y, unsigned *dropped);
 
-/* xh(k) (n entries, read-only view). */
-const double *sp_preview_controller_estimate(const sp_preview_controller *controller);
+/* xh(k) into out (n entries, in the order of xa). */
+void sp_preview_controller_estimate(const sp_preview_controller *controller, double *out);
+
+/* The estimate as stored (n doubles, copied bytewise so storage needs no alignment: dense xh(k);
+ * structured x, then each ring's L values from index 0, not from its head) and the heads, for a
+ * saved state; load puts back what save gave (the heads within 0..L-1, 0 for a ring of length 0),
+ * the other fields are the caller's. */
+void sp_preview_controller_save(const sp_preview_controller *controller, void *storage, size_t heads[2]);
+void sp_preview_controller_load(sp_preview_controller *controller, const void *storage, const size_t heads[2]);
 
 #endif

@@ -13,6 +13,7 @@
  *   sp_augment     augment.py      augment (and the controller without a look-ahead sensor)
  *   sp_riccati     scipy.linalg.solve_discrete_are, by structure-preserving doubling
  *   sp_lqg         lqg.py          lqg_gains, performance_index, design (sp_design_create)
+ *   sp_structured  structured_design.py  control, filter_covariance, road_variances, predictor_gain
  *   sp_controller  controller.py   _partial_gain, predict_step, PreviewController
  *   sp_noise       noise.py        generator (xoshiro256**, its own streams)
  *   sp_plant       plant.py        QuarterCarPlant
@@ -35,6 +36,7 @@
 #include "sp_plant.h"
 #include "sp_riccati.h"
 #include "sp_road.h"
+#include "sp_structured.h"
 #include "sp_vehicle.h"
 
 #endif

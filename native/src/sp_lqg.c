@@ -4,6 +4,7 @@
 
 #include "sp_linalg.h"
 #include "sp_road.h"
+#include "sp_structured.h"
 
 sp_design_inputs sp_paper_design_inputs(void)
 {
@@ -176,14 +177,37 @@ double sp_performance_index(const sp_augmented_system *system, const double *Kc,
 sp_status sp_design_create(const sp_design_inputs *inputs, const sp_allocator *allocator, sp_design *out,
                            sp_error *error)
 {
-    double ca[SP_NX];
+    return sp_design_create_with(inputs, SP_METHOD_STRUCTURED, allocator, out, error);
+}
+
+/* lqg._dense_gains: both n x n DAREs with their own workspace. */
+static sp_status dense_gains(sp_design *out, const sp_allocator *allocator, sp_error *error)
+{
     sp_lqg_workspace workspace;
+    sp_status status = sp_lqg_workspace_create(out->system.n, out->system.m, allocator, &workspace);
+    if (status != SP_OK) {
+        return sp_fail(error, status, "design workspace", (double)out->system.n);
+    }
+    status = sp_lqg_gains(&out->system, out->Kc, out->Ke, out->Pc, out->Pe, &workspace, &out->control_riccati,
+                          &out->filter_riccati, error);
+    sp_lqg_workspace_free(&workspace, allocator);
+    out->method = SP_METHOD_DENSE;
+    return status;
+}
+
+sp_status sp_design_create_with(const sp_design_inputs *inputs, sp_method method, const sp_allocator *allocator,
+                                sp_design *out, sp_error *error)
+{
+    double ca[SP_NX];
     sp_status status;
     size_t n, m;
     double *p;
 
     if (allocator == NULL || out == NULL) {
         return sp_fail(error, SP_ERROR_NULL_ARGUMENT, "design", 0.0);
+    }
+    if (method != SP_METHOD_STRUCTURED && method != SP_METHOD_DENSE) {
+        return sp_fail(error, SP_ERROR_SIZE, "design method", (double)method);
     }
     memset(out, 0, sizeof *out);
     if ((status = sp_check_design_inputs(inputs, error)) != SP_OK) {
@@ -216,14 +240,16 @@ sp_status sp_design_create(const sp_design_inputs *inputs, const sp_allocator *a
     out->Pc = p; p += n * n;
     out->Pe = p;
 
-    status = sp_lqg_workspace_create(n, m, allocator, &workspace);
-    if (status != SP_OK) {
-        sp_design_free(out, allocator);
-        return sp_fail(error, status, "design workspace", (double)n);
+    status = SP_ERROR_RICCATI_NOT_CONVERGED;
+    if (method == SP_METHOD_STRUCTURED) {
+        out->method = SP_METHOD_STRUCTURED;
+        status = sp_structured_gains(&out->system, out->Kc, out->Ke, out->Pc, out->Pe, allocator,
+                                     &out->control_riccati, &out->filter_riccati, error);
+        /* A 4 x 4 DARE that fails in floating point: the dense one may still be solvable. */
     }
-    status = sp_lqg_gains(&out->system, out->Kc, out->Ke, out->Pc, out->Pe, &workspace, &out->control_riccati,
-                          &out->filter_riccati, error);
-    sp_lqg_workspace_free(&workspace, allocator);
+    if (status != SP_OK && status != SP_ERROR_OUT_OF_MEMORY) {
+        status = dense_gains(out, allocator, error);
+    }
     if (status != SP_OK) {
         sp_design_free(out, allocator);
         return status;

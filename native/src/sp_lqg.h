@@ -5,6 +5,14 @@
  * sp_design_create is lqg.design(): discretize, augment, both DAREs, the gains and J, all at once
  * (what the native FMUs do at fmi2ExitInitializationMode). Its scratch is allocated and released
  * inside; the sp_design it fills owns its arrays until sp_design_free.
+ *
+ * Two methods give the same design (lqg.METHODS): SP_METHOD_STRUCTURED (the default) solves the
+ * car's 4 x 4 DAREs and the recursions along the command and road chains (sp_structured,
+ * structured_design.control / .filter_covariance / .predictor_gain), O(l^3 + (4 + l)(Np + 1)) plus
+ * O(n^2) to write out Pc and Pe; SP_METHOD_DENSE solves both n x n DAREs (sp_lqg_gains), O(n^3), the
+ * reference it is tested against. When a 4 x 4 DARE cannot be solved in floating point the
+ * structured design solves the dense ones instead (lqg._gains does the same); sp_design.method says
+ * which was used.
  */
 #ifndef SP_LQG_H
 #define SP_LQG_H
@@ -33,6 +41,12 @@ typedef struct sp_design_inputs {
     double preview_intensity;    /* R_eta (m^2/s) */
 } sp_design_inputs;
 
+/* How the design's DAREs are solved (lqg.METHODS), and how a controller steps (sp_controller). */
+typedef enum sp_method {
+    SP_METHOD_STRUCTURED = 0,    /* the structure: 4 x 4 DAREs and chain recursions; ring-buffer step */
+    SP_METHOD_DENSE = 1          /* the n x n DAREs; the one-matrix step W */
+} sp_method;
+
 /* A designed controller. */
 typedef struct sp_design {
     sp_design_inputs inputs;
@@ -44,7 +58,8 @@ typedef struct sp_design {
     double *Pe;                  /* n x n: filter DARE solution */
     double performance_index;    /* J of eq. 51 (cost units per second) */
     double road_intensity;       /* Rw (m^2/s) */
-    sp_riccati_info control_riccati, filter_riccati;
+    sp_riccati_info control_riccati, filter_riccati; /* of the 4 x 4 DAREs when structured */
+    sp_method method;            /* how the DAREs were solved */
     void *block_;
 } sp_design;
 
@@ -80,9 +95,14 @@ sp_status sp_lqg_gains(const sp_augmented_system *system, double *Kc, double *Ke
 double sp_performance_index(const sp_augmented_system *system, const double *Kc, const double *Pc,
                             const double *Pe);
 
-/* Design the delay-aware preview LQG for inputs (lqg.design). On failure out is left empty. */
+/* Design the delay-aware preview LQG for inputs (lqg.design), structured. On failure out is left empty. */
 sp_status sp_design_create(const sp_design_inputs *inputs, const sp_allocator *allocator, sp_design *out,
                            sp_error *error);
+
+/* The same by method (lqg.design_lqg(..., method=)): SP_METHOD_DENSE always solves the n x n DAREs;
+ * SP_METHOD_STRUCTURED solves them only when a 4 x 4 one fails. */
+sp_status sp_design_create_with(const sp_design_inputs *inputs, sp_method method, const sp_allocator *allocator,
+                                sp_design *out, sp_error *error);
 
 /* Release what sp_design_create allocated (safe on a zeroed struct). */
 void sp_design_free(sp_design *design, const sp_allocator *allocator);
