@@ -1,12 +1,18 @@
 /* Timing of the native controller FMU in a C host (benchmarks/native.py compiles and runs it).
  *
- * usage: native_step BINARY GUID DELAY_VR PREVIEW_VR INPUT_VR0 INPUT_VR1 INPUT_VR2 COMMAND_VR N ROWS COLS
+ * usage: native_step BINARY GUID TS_VR DELAY_VR PREVIEW_VR INPUT_VR0 INPUT_VR1 INPUT_VR2 COMMAND_VR N
+ *                    SAMPLE_TIME DELAY PREVIEW L NP
+ * (controller.sample_time, .delay, .preview in s; L and NP the delay and preview in samples)
  * Prints, in seconds:
- *   init T         fmi2ExitInitializationMode at controller.delay = 0.3 s, controller.preview = 1.0 s
- *   step T         best of 7 blocks of 10,000 steps, per step: set 3 inputs, fmi2DoStep, get the command
- *   bare T         the same blocks of a bare loop: y = W z with W of ROWS x COLS (the controller's W),
- *                  four rows at a time as the core's sp_gemv, z swapped with y each step, as the
- *                  controller's one-matrix step does
+ *   init T         fmi2ExitInitializationMode at those settings (the whole design)
+ *   step T         best of 35 blocks of 2,000 steps, per step: set 3 inputs, fmi2DoStep, get the command
+ *   bare T         the same blocks of a bare loop: y = W z with W of (n + 1) x (n + 3) (the dense
+ *                  step's W, n = 4 + L + NP + 1), four rows at a time as the core's sp_gemv, z swapped
+ *                  with y each step, as the dense one-matrix step does
+ *   rings T        the same blocks of a bare loop of the structured step's operations: the car's
+ *                  4 x 4 update with the innovation of 3 channels through 5 gain rows, one value
+ *                  written into each of two mirrored rings (L and NP + 1 long) whose heads move, and
+ *                  the next command as the dot product of the gain over the 4 states and both windows
  *   worst T        the slowest single step of N steps (clock_gettime around each)
  */
 #include <dlfcn.h>
@@ -32,8 +38,72 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     fprintf(stderr, "%s %d %s\n", name, (int)status, message);
 }
 
-#define BLOCK 10000
-#define BLOCKS 7
+#define BLOCK 2000
+#define BLOCKS 35
+
+/* The structured step's operations on random data (sp_controller.c's structured_step, bare). */
+typedef struct rings {
+    long l, p;
+    double F[16], G[4], H[4], ca[4], K[5 * 3], Kx[4], *Ku, *Kw, x[4], *c, *w, u;
+    long ch, wh;
+} rings;
+
+static double rings_step(rings *r, const double *y)
+{
+    const double *c = r->c + r->ch, *w = r->w + r->wh;
+    const double applied = r->l ? c[0] : r->u;
+    double e[3], xn[4], newest, command;
+    long i, j;
+    e[0] = y[0] - r->x[0];
+    e[1] = y[1] - (r->ca[0] * r->x[0] + r->ca[1] * r->x[1] + r->ca[2] * r->x[2] + r->ca[3] * r->x[3] +
+                   applied * 0.004);
+    e[2] = y[2] - w[r->p - 1];
+    for (i = 0; i < 4; ++i) {
+        xn[i] = r->F[i * 4] * r->x[0] + r->F[i * 4 + 1] * r->x[1] + r->F[i * 4 + 2] * r->x[2] +
+                r->F[i * 4 + 3] * r->x[3] + applied * r->G[i] + w[0] * r->H[i] +
+                r->K[i * 3] * e[0] + r->K[i * 3 + 1] * e[1] + r->K[i * 3 + 2] * e[2];
+    }
+    newest = w[r->p - 1] + r->K[12] * e[0] + r->K[13] * e[1] + r->K[14] * e[2];
+    command = r->Kx[0] * xn[0] + r->Kx[1] * xn[1] + r->Kx[2] * xn[2] + r->Kx[3] * xn[3];
+    if (r->l) {
+        double sum = 0.0;
+        for (j = 0; j + 1 < r->l; ++j) {
+            sum += r->Ku[j] * c[j + 1];
+        }
+        command += sum + r->Ku[r->l - 1] * r->u;
+    }
+    if (r->p >= 2) {
+        double sum = 0.0;
+        for (j = 0; j + 2 < r->p; ++j) {
+            sum += r->Kw[j] * w[j + 1];
+        }
+        command += sum + r->Kw[r->p - 2] * newest;
+    }
+    command = -command;
+    memcpy(r->x, xn, sizeof xn);
+    if (r->l) {
+        r->c[r->ch] = r->u;
+        r->c[r->ch + r->l] = r->u;
+        r->ch = r->ch + 1 == r->l ? 0 : r->ch + 1;
+    }
+    {
+        const long head = r->wh, at = head == 0 ? r->p - 1 : head - 1;
+        r->w[head] = 0.0;
+        r->w[head + r->p] = 0.0;
+        r->wh = head + 1 == r->p ? 0 : head + 1;
+        if (r->p >= 2) {
+            r->w[at] = newest;
+            r->w[at + r->p] = newest;
+        }
+    }
+    r->u = command;
+    return command;
+}
+
+static double uniform(double scale)
+{
+    return ((double)rand() / RAND_MAX - 0.5) * scale;
+}
 
 int main(int argc, char **argv)
 {
@@ -48,12 +118,13 @@ int main(int argc, char **argv)
     fmi2DoStepTYPE *do_step;
     fmi2FreeInstanceTYPE *free_instance;
     fmi2Component c;
-    fmi2ValueReference delay_vr, preview_vr, inputs[3], command_vr;
+    fmi2ValueReference ts_vr, delay_vr, preview_vr, inputs[3], command_vr;
     long n, rows, cols, k, b, i, j;
-    double t0, init, best_step = 1e30, best_bare = 1e30, worst = 0.0, sink = 0.0;
+    double t0, init, best_step = 1e30, best_bare = 1e30, best_rings = 1e30, worst = 0.0, sink = 0.0;
     double *W, *z, *y, *input_rows;
-    const fmi2Real delay = 0.3, preview = 1.0;
-    if (argc != 12) {
+    fmi2Real ts, delay, preview;
+    rings r;
+    if (argc != 16) {
         fprintf(stderr, "usage: see the comment at the top\n");
         return 2;
     }
@@ -70,21 +141,28 @@ int main(int argc, char **argv)
     *(void **)&get_real = dlsym(lib, "fmi2GetReal");
     *(void **)&do_step = dlsym(lib, "fmi2DoStep");
     *(void **)&free_instance = dlsym(lib, "fmi2FreeInstance");
-    delay_vr = (fmi2ValueReference)atol(argv[3]);
-    preview_vr = (fmi2ValueReference)atol(argv[4]);
+    ts_vr = (fmi2ValueReference)atol(argv[3]);
+    delay_vr = (fmi2ValueReference)atol(argv[4]);
+    preview_vr = (fmi2ValueReference)atol(argv[5]);
     for (i = 0; i < 3; ++i) {
-        inputs[i] = (fmi2ValueReference)atol(argv[5 + i]);
+        inputs[i] = (fmi2ValueReference)atol(argv[6 + i]);
     }
-    command_vr = (fmi2ValueReference)atol(argv[8]);
-    n = atol(argv[9]);
-    rows = atol(argv[10]);
-    cols = atol(argv[11]);
+    command_vr = (fmi2ValueReference)atol(argv[9]);
+    n = atol(argv[10]);
+    ts = atof(argv[11]);
+    delay = atof(argv[12]);
+    preview = atof(argv[13]);
+    r.l = atol(argv[14]);
+    r.p = atol(argv[15]) + 1;
+    rows = 4 + r.l + r.p + 1;
+    cols = rows + 2;
 
     c = instantiate("bench", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
     if (c == NULL) {
         return 4;
     }
     setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    set_real(c, &ts_vr, 1, &ts);
     enter(c);
     set_real(c, &delay_vr, 1, &delay);
     set_real(c, &preview_vr, 1, &preview);
@@ -103,14 +181,40 @@ int main(int argc, char **argv)
     z = calloc((size_t)cols, sizeof(double));
     y = calloc((size_t)cols, sizeof(double));
     for (i = 0; i < rows * cols; ++i) {
-        W[i] = ((double)rand() / RAND_MAX - 0.5) * 0.01;
+        W[i] = uniform(0.01);
     }
+    r.Ku = malloc(sizeof(double) * (size_t)(r.l + 1));
+    r.Kw = malloc(sizeof(double) * (size_t)r.p);
+    r.c = calloc((size_t)(2 * r.l + 1), sizeof(double));
+    r.w = calloc((size_t)(2 * r.p), sizeof(double));
+    for (i = 0; i < 16; ++i) {
+        r.F[i] = uniform(0.5);  /* a contraction, so that the loop stays finite */
+    }
+    for (i = 0; i < 4; ++i) {
+        r.G[i] = uniform(1e-4);
+        r.H[i] = uniform(0.01);
+        r.ca[i] = uniform(10.0);
+        r.Kx[i] = uniform(100.0);
+        r.x[i] = 0.0;
+    }
+    for (i = 0; i < 15; ++i) {
+        r.K[i] = uniform(0.1);
+    }
+    for (i = 0; i < r.l; ++i) {
+        r.Ku[i] = uniform(1e-3);
+    }
+    for (i = 0; i < r.p; ++i) {
+        r.Kw[i] = uniform(10.0);
+    }
+    r.u = 0.0;
+    r.ch = 0;
+    r.wh = 0;
     for (b = 0; b < BLOCKS; ++b) {
         double start = now(), elapsed;
         for (k = 0; k < BLOCK; ++k) {
             fmi2Real u;
             set_real(c, inputs, 3, input_rows + 3 * k);
-            do_step(c, (double)(b * BLOCK + k) * 0.01, 0.01, fmi2True);
+            do_step(c, (double)(b * BLOCK + k) * ts, ts, fmi2True);
             get_real(c, &command_vr, 1, &u);
             sink += u;
         }
@@ -152,17 +256,29 @@ int main(int argc, char **argv)
         }
         elapsed = (now() - start) / BLOCK;
         best_bare = elapsed < best_bare ? elapsed : best_bare;
+
+        start = now();
+        for (k = 0; k < BLOCK; ++k) {
+            sink += rings_step(&r, input_rows + 3 * k);
+        }
+        elapsed = (now() - start) / BLOCK;
+        best_rings = elapsed < best_rings ? elapsed : best_rings;
     }
     for (k = 0; k < n; ++k) {
         const double *row = input_rows + 3 * (k % BLOCK);
         double start = now(), elapsed;
         set_real(c, inputs, 3, row);
-        do_step(c, (double)(BLOCKS * BLOCK + k) * 0.01, 0.01, fmi2True);
+        do_step(c, (double)(BLOCKS * BLOCK + k) * ts, ts, fmi2True);
         elapsed = now() - start;
         worst = elapsed > worst ? elapsed : worst;
     }
     free_instance(c);
-    printf("init %.9g\nstep %.9g\nbare %.9g\nworst %.9g\nsink %g\n", init, best_step, best_bare, worst, sink);
+    printf("init %.9g\nstep %.9g\nbare %.9g\nrings %.9g\nworst %.9g\nsink %g\n", init, best_step, best_bare,
+           best_rings, worst, sink);
+    free(r.Ku);
+    free(r.Kw);
+    free(r.c);
+    free(r.w);
     free(W);
     free(z);
     free(y);

@@ -160,15 +160,12 @@ double sp_performance_index(const sp_augmented_system *system, const double *Kc,
 {
     const size_t n = system->n;
     double weight = 0.0, quadratic = 0.0;
-    size_t i, j;
-    for (j = 0; j < n; ++j) {
-        double pg = 0.0, pk = 0.0;
-        for (i = 0; i < n; ++i) {
-            pg += system->Ga[i] * Pc[i * n + j];
-            pk += Kc[i] * Pe[i * n + j];
+    size_t i;
+    for (i = 0; i < n; ++i) {  /* by rows (Pc, Pe symmetric): Ga'Pc Ga over Ga's non-zeros, Kc Pe Kc' */
+        if (system->Ga[i] != 0.0) {
+            weight += system->Ga[i] * sp_dot(n, Pc + i * n, system->Ga);
         }
-        weight += pg * system->Ga[j];
-        quadratic += pk * Kc[j];
+        quadratic += Kc[i] * sp_dot(n, Pe + i * n, Kc);
     }
     weight += system->Ra;
     return (Pc[n * n - 1] * system->Wa + weight * quadratic) / system->sample_time;

@@ -5,6 +5,7 @@
 #include "sp_linalg.h"
 
 #define NX 4
+#define TILE 32 /* of the transposing copies */
 
 /* The car-sized pieces of a system (structured_design.Blocks), contiguous. */
 typedef struct blocks {
@@ -145,17 +146,26 @@ static sp_status control(const sp_augmented_system *s, const blocks *b, double *
         v = vn;
         vn = swap;
     }
-    /* Pww: first row a_j - r Kc_w[0] Kc_w[j], then Pww[i, j] = Pww[i-1, j-1] - r Kc_w[i] Kc_w[j]. */
+    /* Pww: first row a_j - r Kc_w[0] Kc_w[j], then Pww[i, j] = Pww[i-1, j-1] - r Kc_w[i] Kc_w[j] (the
+     * upper triangle row by row), then the lower triangle by symmetry, in tiles (rows of n apart). */
     for (jj = 0; jj < p; ++jj) {
         Pc[m * n + m + jj] -= r * Kc_w[0] * Kc_w[jj];
-        Pc[(m + jj) * n + m] = Pc[m * n + m + jj];
     }
     for (i = 1; i < p; ++i) {
         double *row = Pc + (m + i) * n + m;
         const double *above = Pc + (m + i - 1) * n + m;
         for (c = i; c < p; ++c) {
             row[c] = above[c - 1] - r * Kc_w[i] * Kc_w[c];
-            Pc[(m + c) * n + m + i] = row[c];
+        }
+    }
+    for (i = 0; i < p; i += TILE) {
+        for (jj = i; jj < p; jj += TILE) {
+            const size_t rows = i + TILE < p ? i + TILE : p, cols = jj + TILE < p ? jj + TILE : p;
+            for (a = i; a < rows; ++a) {
+                for (c = a + 1 > jj ? a + 1 : jj; c < cols; ++c) {
+                    Pc[(m + c) * n + m + a] = Pc[(m + a) * n + m + c];
+                }
+            }
         }
     }
     return SP_OK;
