@@ -6,7 +6,7 @@ the one-matrix step), then prints, all measured in this one run:
 
 * at n = 40, 135, 265, 555 ((l, Np) = (5, 30), (30, 100), (50, 210), (50, 500) at Ts = 1 ms; the last is
   scenarios/hil_1khz.toml), in a C host: the initialization (the whole design in C,
-  fmi2ExitInitializationMode) structured and dense, and their ratio; the controller's step (set three
+  fmi2ExitInitializationMode; best of 5 instances structured, one dense) and their ratio; the controller's step (set three
   inputs, fmi2DoStep, get the command; best of 35 blocks of 2,000) structured and dense, their ratio,
   and each against its bare C loop (the same operations without the FMU: the ring-buffer step's, and
   the product with W of (n + 1) x (n + 3)); the scaling exponent k of time ~ n^k over the four sizes
@@ -75,13 +75,13 @@ class CHost:
                         str(native.FRAMEWORK_DIR / "fmi2"), str(HERE / "native_step.c"), "-o", str(self.exe), "-ldl"],
                        check=True)
 
-    def figures(self, l, Np, binary=None, worst_steps=1000):
-        """init, step, bare, rings and worst (s) of native_step.c at (l, Np), Ts = SAMPLE_TIME."""
+    def figures(self, l, Np, binary=None, worst_steps=1000, inits=1):
+        """init (best of ``inits``), step, bare, rings and worst (s) of native_step.c at (l, Np), Ts = SAMPLE_TIME."""
         vr = self.vr
         out = subprocess.run([str(self.exe), str(binary or self.binary), self.guid, str(vr["controller.sample_time"]),
                               str(vr["controller.delay"]), str(vr["controller.preview"]), *(str(vr[c]) for c in CHANNELS),
                               str(vr["control_command"]), str(worst_steps), repr(SAMPLE_TIME), repr(l * SAMPLE_TIME),
-                              repr(Np * SAMPLE_TIME), str(l), str(Np)], check=True, capture_output=True,
+                              repr(Np * SAMPLE_TIME), str(l), str(Np), str(inits)], check=True, capture_output=True,
                              text=True).stdout
         return {k: float(v) for k, v in (line.split() for line in out.splitlines())}
 
@@ -134,7 +134,7 @@ def main():
         rows = []
         for l, Np in SIZES:
             last = (l, Np) == SIZES[-1]
-            structured = host.figures(l, Np, worst_steps=WORST_STEPS if last else 1000)
+            structured = host.figures(l, Np, worst_steps=WORST_STEPS if last else 1000, inits=5)
             dense = host.figures(l, Np, dense_binary)
             rows.append((4 + l + Np + 1, structured, dense))
         with threadpool_limits(1):

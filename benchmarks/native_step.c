@@ -1,10 +1,11 @@
 /* Timing of the native controller FMU in a C host (benchmarks/native.py compiles and runs it).
  *
  * usage: native_step BINARY GUID TS_VR DELAY_VR PREVIEW_VR INPUT_VR0 INPUT_VR1 INPUT_VR2 COMMAND_VR N
- *                    SAMPLE_TIME DELAY PREVIEW L NP
+ *                    SAMPLE_TIME DELAY PREVIEW L NP INITS
  * (controller.sample_time, .delay, .preview in s; L and NP the delay and preview in samples)
  * Prints, in seconds:
- *   init T         fmi2ExitInitializationMode at those settings (the whole design)
+ *   init T         fmi2ExitInitializationMode at those settings (the whole design), best of INITS
+ *                  instances (each instantiated, initialized and freed but the last)
  *   step T         best of 35 blocks of 2,000 steps, per step: set 3 inputs, fmi2DoStep, get the command
  *   bare T         the same blocks of a bare loop: y = W z with W of (n + 1) x (n + 3) (the dense
  *                  step's W, n = 4 + L + NP + 1), four rows at a time as the core's sp_gemv, z swapped
@@ -117,14 +118,15 @@ int main(int argc, char **argv)
     fmi2GetRealTYPE *get_real;
     fmi2DoStepTYPE *do_step;
     fmi2FreeInstanceTYPE *free_instance;
-    fmi2Component c;
+    fmi2Component c = NULL;
     fmi2ValueReference ts_vr, delay_vr, preview_vr, inputs[3], command_vr;
     long n, rows, cols, k, b, i, j;
     double t0, init, best_step = 1e30, best_bare = 1e30, best_rings = 1e30, worst = 0.0, sink = 0.0;
     double *W, *z, *y, *input_rows;
     fmi2Real ts, delay, preview;
     rings r;
-    if (argc != 16) {
+    long init_repeat;
+    if (argc != 17) {
         fprintf(stderr, "usage: see the comment at the top\n");
         return 2;
     }
@@ -154,23 +156,32 @@ int main(int argc, char **argv)
     preview = atof(argv[13]);
     r.l = atol(argv[14]);
     r.p = atol(argv[15]) + 1;
+    init_repeat = atol(argv[16]) > 0 ? atol(argv[16]) : 1;
     rows = 4 + r.l + r.p + 1;
     cols = rows + 2;
 
-    c = instantiate("bench", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
-    if (c == NULL) {
-        return 4;
+    init = 1e30;
+    for (i = 0; i < init_repeat; ++i) {  /* the instance of the last one steps */
+        double elapsed;
+        c = instantiate("bench", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
+        if (c == NULL) {
+            return 4;
+        }
+        setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+        set_real(c, &ts_vr, 1, &ts);
+        enter(c);
+        set_real(c, &delay_vr, 1, &delay);
+        set_real(c, &preview_vr, 1, &preview);
+        t0 = now();
+        if (exit_init(c) != fmi2OK) {
+            return 5;
+        }
+        elapsed = now() - t0;
+        init = elapsed < init ? elapsed : init;
+        if (i + 1 < init_repeat) {
+            free_instance(c);
+        }
     }
-    setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
-    set_real(c, &ts_vr, 1, &ts);
-    enter(c);
-    set_real(c, &delay_vr, 1, &delay);
-    set_real(c, &preview_vr, 1, &preview);
-    t0 = now();
-    if (exit_init(c) != fmi2OK) {
-        return 5;
-    }
-    init = now() - t0;
 
     input_rows = malloc(sizeof(double) * 3 * BLOCK);
     srand(1);

@@ -302,13 +302,14 @@ static sp_status structured_step(sp_preview_controller *controller, const double
     const double u = controller->command;
     const double applied = l ? c[0] : u; /* the force the model believes in effect on [t_k, t_k+1] */
     const double *gain = available == full ? design->Ke : controller->gains[available];
+    const double force_to_acceleration = l ? ca[4] : s->Dy[1]; /* 1/ms, as Ca and Dy hold it */
     double e[SP_MAX_CHANNELS], xn[4], newest = 0.0, command;
     size_t i, j, k = 0, row = 0;
     const int has_row = lookahead_row(s, &row);
 
     if (available) {  /* the innovation of the channels that arrived */
         const double predicted[SP_MAX_CHANNELS] = {
-            x[0], (ca[0] * x[0] + ca[1] * x[1] + ca[2] * x[2] + ca[3] * x[3]) + applied / design->inputs.car.sprung_mass,
+            x[0], (ca[0] * x[0] + ca[1] * x[1] + ca[2] * x[2] + ca[3] * x[3]) + applied * force_to_acceleration,
             w[p - 1]};
         for (j = 0; j < m; ++j) {
             if (available & (1u << j)) {
