@@ -47,10 +47,10 @@ SAMPLE_TIME = 0.001
 SIZES = ((5, 30), (30, 100), (50, 210), (50, 500))  # (l, Np): n = 40, 135, 265, 555
 
 
-def dense_controller_binary(tmp):
-    """The controller's binary built with the dense design and step (same sources and GUID)."""
+def dense_controller_binary(tmp, guid):
+    """The controller's binary built with the dense design and step (the same sources, the FMU's GUID)."""
     sources = tmp / "dense_sources"
-    native.write_sources("controller", sources, native.guid_of("controller", native.sources_digest()))
+    native.write_sources("controller", sources, guid)
     out = tmp / "controller_dense.so"
     subprocess.run(["gcc", *native.CFLAGS, "-fPIC", "-shared", "-DSP_CONTROLLER_METHOD=SP_METHOD_DENSE", "-I",
                     str(sources), *sorted(map(str, sources.glob("*.c"))), "-o", str(out), "-lm"], check=True)
@@ -130,7 +130,7 @@ def main():
         native_paths = native.build_all_native(tmp / "native", platforms=["linux64"])
         python_paths = build_all(tmp / "python")
         host = CHost(native_paths["controller"], tmp)
-        dense_binary = dense_controller_binary(tmp)
+        dense_binary = dense_controller_binary(tmp, host.guid)
         rows = []
         for l, Np in SIZES:
             last = (l, Np) == SIZES[-1]

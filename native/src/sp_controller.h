@@ -72,9 +72,8 @@ void sp_predict_step(const sp_design *design, const double *xh, double command, 
 void sp_step_matrix(const sp_design *design, double *W, double *scratch);
 
 /* Build the controller of a design: the buffers and the partial gains, and W when it steps dense.
- * method SP_METHOD_STRUCTURED steps through the rings when the gains have the structured rows only
- * (every structured design's do), else dense; SP_METHOD_DENSE always steps with W. Starts at
- * xh(0) = 0. */
+ * method SP_METHOD_STRUCTURED steps through the rings when the design is structured (its gains have
+ * the structured rows only), else dense; SP_METHOD_DENSE always steps with W. Starts at xh(0) = 0. */
 sp_status sp_preview_controller_create(sp_preview_controller *controller, const sp_design *design,
                                        sp_method method, const sp_allocator *allocator, sp_error *error);
 

@@ -14,7 +14,7 @@
  *   sp_riccati     scipy.linalg.solve_discrete_are, by structure-preserving doubling
  *   sp_lqg         lqg.py          lqg_gains, performance_index, design (sp_design_create)
  *   sp_structured  structured_design.py  control, filter_covariance, road_variances, predictor_gain
- *   sp_controller  controller.py   _partial_gain, predict_step, PreviewController
+ *   sp_controller  controller.py   one_matrix_step, predict_step, PreviewController
  *   sp_noise       noise.py        generator (xoshiro256**, its own streams)
  *   sp_plant       plant.py        QuarterCarPlant
  *   sp_road        road.py         road_rate_intensity, roughness_of_class, BumpRoad, MeasuredRoad,
