@@ -207,18 +207,27 @@ def test_out_of_range_field_is_refused_and_the_instance_unchanged(native_dir, fm
     """A state whose one field is out of range (the checksum valid) is refused with fmi2Error and a
     message naming the field; the instance then steps exactly as an untouched twin does."""
     source = _instance(native_dir, fmu, params, "source")
+    try:
+        blobs = _blobs_over_steps(source, 4, 12)
+    finally:
+        source.free()
+    offsets = _offsets(blobs, value_of)
+    assert offsets, "the field is not in the blob"
+    offset, width = offsets[which]
+    _refused_and_unchanged(native_dir, fmu, params, _patched(blobs[8], offset, width, value), message)
+
+
+def _refused_and_unchanged(native_dir, fmu, params, blob, message):
+    """Set ``blob`` on an instance 3 steps in: refused with fmi2Error and ``message`` logged; the instance
+    then steps exactly as an untouched twin does."""
     victim = _instance(native_dir, fmu, params, "victim")
     twin = _instance(native_dir, fmu, params, "twin")
     try:
-        blobs = _blobs_over_steps(source, 4, 12)
-        offsets = _offsets(blobs, value_of)
-        assert offsets, "the field is not in the blob"
-        offset, width = offsets[which]
         rng_v, rng_t = np.random.default_rng(9), np.random.default_rng(9)
         for k in range(3):
             random_step(victim, k, rng_v)
             random_step(twin, k, rng_t)
-        status, log = _refused(victim, _patched(blobs[8], offset, width, value))
+        status, log = _refused(victim, blob)
         assert status == FMI2_ERROR and message in log, log
         assert "the instance is unchanged" in log
         for k in range(3, 10):
@@ -226,8 +235,22 @@ def test_out_of_range_field_is_refused_and_the_instance_unchanged(native_dir, fm
             random_step(twin, k, rng_t)
             assert outputs(victim) == outputs(twin)
     finally:
-        for inst in (source, victim, twin):
-            inst.free()
+        victim.free()
+        twin.free()
+
+
+def test_non_finite_estimate_is_refused_and_the_instance_unchanged(native_dir):
+    """A controller state whose last stored estimate element (the road ring's last slot) is NaN, the
+    checksum valid: refused with fmi2Error naming the element; the instance then steps as its twin."""
+    params = {"controller.delay": 0.02, "controller.preview": 0.03}  # n = 4 + 2 + 3 + 1 = 10
+    source = _instance(native_dir, "controller", params, "source")
+    try:
+        blob = _blobs_over_steps(source, 6, 6)[6]
+    finally:
+        source.free()
+    blob[-8:] = np.array([np.nan]).tobytes()
+    _refused_and_unchanged(native_dir, "controller", params, _valid(blob),
+                           "controller state: estimate element 9 (as stored) must be finite, got nan")
 
 
 def _string_offset(blob, text):

@@ -261,6 +261,27 @@ static int check_state(const void *model, const unsigned char *blob, long steps,
             return -1;
         }
     }
+    for (c = 0; c <= (int64_t)m->controller.n; ++c) {  /* the command, then the estimate as stored */
+        double value;
+        if (c == 0) {
+            value = s.command;
+        } else {
+            memcpy(&value, blob + sizeof s + (size_t)(c - 1) * sizeof(double), sizeof value);
+        }
+        if (!isfinite(value)) {
+            fmu_text_append(message, "controller state: ");
+            if (c == 0) {
+                fmu_text_append(message, "the command");
+            } else {
+                fmu_text_append(message, "estimate element ");
+                fmu_text_append_integer(message, (long)(c - 1));
+                fmu_text_append(message, " (as stored)");
+            }
+            fmu_text_append(message, " must be finite, got ");
+            fmu_text_append_real(message, value);
+            return -1;
+        }
+    }
     return 0;
 }
 
