@@ -130,6 +130,13 @@ def grid_scenario(l, Np, lookahead, variant):
     return Scenario().replace({**DESIGN_VARIANTS[variant], "controller.delay": l * ts, "controller.preview": Np * ts,
                                "controller.lookahead": lookahead})
 
+DESIGN_IDS = [f"l{l}-Np{Np}-{'la' if la else 'nola'}-{v}" for l, Np, la, v in DESIGN_GRID]
+
+
+def relative(a, b):
+    """Largest difference relative to ``b``'s largest element."""
+    return np.abs(np.asarray(a) - b).max() / np.abs(b).max()
+
 
 def signal_in_exchange(monkeypatch, signum, at):
     """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way).

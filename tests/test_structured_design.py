@@ -16,14 +16,10 @@ from suspension_preview.controller import one_matrix_step
 from suspension_preview.lqg import design, design_lqg, lqg_gains
 from suspension_preview.structured_design import structure_of
 
-from helpers import DESIGN_GRID as GRID, grid_scenario as scenario
+from helpers import DESIGN_GRID, DESIGN_IDS, grid_scenario, relative
 
 GAIN_RTOL = 1e-9
 J_RTOL = 1e-10
-
-def relative(a, b):
-    """Largest difference relative to ``b``'s largest element."""
-    return np.abs(np.asarray(a) - b).max() / np.abs(b).max()
 
 
 def subsets(m):
@@ -31,10 +27,9 @@ def subsets(m):
     return [np.array(mask) for mask in itertools.product((False, True), repeat=m) if any(mask)]
 
 
-@pytest.mark.parametrize("l, Np, lookahead, variant", GRID,
-                         ids=[f"l{l}-Np{Np}-{'la' if la else 'nola'}-{v}" for l, Np, la, v in GRID])
+@pytest.mark.parametrize("l, Np, lookahead, variant", DESIGN_GRID, ids=DESIGN_IDS)
 def test_structured_equals_dense(l, Np, lookahead, variant):
-    sc = scenario(l, Np, lookahead, variant)
+    sc = grid_scenario(l, Np, lookahead, variant)
     ours, ref = design_lqg(sc), design_lqg(sc, method="dense")
     assert (ours.method, ref.method) == ("structured", "dense")
     for name in ("Kc", "Ke", "Pc", "Pe"):
@@ -54,7 +49,7 @@ def test_structured_equals_dense(l, Np, lookahead, variant):
 def test_filter_covariance_has_the_structured_form(l, Np, lookahead):
     """Pe (dense) = diag(Pxx, 0 on the commands, c .. c Wa on the road chain), c = Wa Veta / (Wa + Veta),
     and c = Wa without the look-ahead sensor; every other element of the dense Pe is below 1e-12 of its largest."""
-    sc = scenario(l, Np, lookahead, "paper")
+    sc = grid_scenario(l, Np, lookahead, "paper")
     Pe = design_lqg(sc, method="dense").Pe
     s = design(sc).system
     Wa = s.Wa
@@ -72,7 +67,7 @@ def test_a_system_without_the_layout_is_solved_dense():
     structure is refused and lqg_gains gives the dense gains exactly."""
     import dataclasses
 
-    s = design(scenario(2, 3, True, "paper")).system
+    s = design(grid_scenario(2, 3, True, "paper")).system
     Va = s.Va.copy()
     Va[0, 2] = Va[2, 0] = 0.3 * np.sqrt(Va[0, 0] * Va[2, 2])
     changed = dataclasses.replace(s, Va=Va)
