@@ -59,8 +59,8 @@ def _run(args, prelude="", timeout=300, **popen):
 
 # --- start-up ---------------------------------------------------------------------------------------
 
-#: A design that takes seconds (a preview of 3 s in steps of 5 ms: the analysis of eq. 52 is of size 1230, and
-#: takes about 5 s where the structured design takes milliseconds): every moment below falls inside the command.
+#: A design of a long augmented state (a preview of 3 s in steps of 5 ms, n = 615), so that the command lasts
+#: beyond its imports; the moments below are drawn within the time it takes here, measured first.
 SLOW_DESIGN = "[controller]\npreview = 3.0\nsample_time = 0.005\n"
 
 #: The child prints this once the package is imported, just before the console script calls its function;
@@ -74,19 +74,36 @@ def test_sigint_at_twenty_moments_of_the_start_up_exits_130_in_one_line(tmp_path
     the parser, the design): always exit 130, one line, never a traceback."""
     scenario = tmp_path / "slow.toml"
     scenario.write_text(SLOW_DESIGN)
-    delays = np.random.default_rng(20260110).uniform(0.0, 1.0, 20)
+    lasts = []
+    for _ in range(2):  # from "ready" to the end of the command, uninterrupted: the shorter of two runs
+        p = _start(["design", scenario], READY)
+        assert p.stdout.readline() == "ready\n"
+        start = time.monotonic()
+        complete, _ = p.communicate(timeout=300)
+        lasts.append(time.monotonic() - start)
+        assert p.returncode == 0
+    delays = np.random.default_rng(20260110).uniform(0.0, 0.7 * min(lasts), 20)
     outcomes = []
     for delay in delays:
         p = _start(["design", scenario], READY)
         assert p.stdout.readline() == "ready\n"
         time.sleep(delay)
+        if p.poll() is not None:  # this run was faster than the two measured: nothing left to interrupt
+            p.communicate()
+            outcomes.append("finished")
+            continue
         p.send_signal(signal.SIGINT)
         out, err = p.communicate(timeout=300)
+        if (p.returncode, out, err) == (0, complete, ""):  # the signal came once the work and its output were done
+            outcomes.append("finished")
+            continue
         assert (p.returncode, "Traceback" in err) == (130, False), (delay, err[-3000:])
         assert re.fullmatch(r"suspension-preview( design)?: interrupted\n", err), (delay, err[-3000:])
         outcomes.append(err.split(":")[0])
-    print(f"\n20 start-up interrupts: {outcomes.count('suspension-preview')} before the command was parsed, "
-          f"{outcomes.count('suspension-preview design')} after")
+    assert outcomes.count("finished") <= 5, outcomes
+    print(f"\n20 start-up interrupts within {0.7 * min(lasts):.2f} s: {outcomes.count('suspension-preview')} before the "
+          f"command was parsed, "
+          f"{outcomes.count('suspension-preview design')} after, {outcomes.count('finished')} after the command ended")
 
 
 def _signal_on_import(module, signum="SIGINT"):
