@@ -18,7 +18,7 @@ sys.path.insert(0, str(HERE))
 from pythonfmu import FmuBuilder  # noqa: E402
 
 from suspension_preview.fmi.build import build_all, complete_model_description  # noqa: E402
-from suspension_preview.fmi.master import FmuInstance  # noqa: E402
+from suspension_preview.fmi.instance import FmuInstance  # noqa: E402
 
 INPUTS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")
 

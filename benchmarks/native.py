@@ -78,7 +78,7 @@ def loop_plan(master, parameters):
             kind = KINDS[inst.variables[key].type]
             text = str(int(value)) if kind in "IB" else value if kind == "S" else repr(float(value))
             lines.append(f"param {i} {kind} {inst.vr(key)} {text}")
-    for call in master._calls:
+    for call in master.plan.calls:
         component, vrs, n, values = call.arguments
         fmu = index[component.value]
         if call.name == "fmi2GetReal":
@@ -89,7 +89,7 @@ def loop_plan(master, parameters):
         else:
             sources = [slot_of[(id(buffer), j)] for buffer, j in call.sources]
             lines.append(f"set {fmu} {n.value} {' '.join(map(str, vrs))} {' '.join(map(str, sources))}")
-    logged = [slot_of[(id(buffer), j)] for buffer, j in (master._slots[key] for key in master.log_variables)]
+    logged = [slot_of[(id(buffer), j)] for buffer, j in (master.plan.slots[key] for key in master.log_variables)]
     lines.append("log " + " ".join(map(str, logged)))
     return "\n".join(lines) + "\n"
 

@@ -174,7 +174,7 @@ class FakeClock:
 
 def initialized(path, params=None, name="n", logging_on=True):
     """An FmuInstance of the FMU at ``path`` through initialization, ``params`` set before its end."""
-    from suspension_preview.fmi.master import FmuInstance
+    from suspension_preview.fmi.instance import FmuInstance
 
     inst = FmuInstance(path, name, logging_on=logging_on)
     inst.slave.setupExperiment(startTime=0.0)
@@ -223,7 +223,7 @@ BAD_PARAMETERS = [
 BAD_PARAMETERS_HOST = textwrap.dedent("""
     import json, sys
     from fmpy.fmi1 import FMICallException
-    from suspension_preview.fmi.master import FmuInstance
+    from suspension_preview.fmi.instance import FmuInstance
     cases = json.loads(sys.argv[1])
     out = []
     for path, values in cases:

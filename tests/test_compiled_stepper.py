@@ -13,7 +13,7 @@ import pytest
 
 from suspension_preview import load_scenario
 from suspension_preview.cli import main
-from suspension_preview.fmi import master as master_module, stepper
+from suspension_preview.fmi import master as master_module, plan, stepper
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.master import CosimError, Master
 from suspension_preview.fmi.native import native_paths
@@ -91,7 +91,7 @@ def failing(monkeypatch, instance, function, call, status=3, then=None):
     """Make ``instance``'s FMI ``function`` (fmi2DoStep or fmi2GetReal) return ``status`` at its ``call``-th
     call (1 = the first) instead of calling the FMU, as the master looks its functions up; ``then``: called
     there instead of failing (return None to call the FMU). Both loops call the same function objects."""
-    real = master_module._function
+    real = plan.fmi_function
     kept = []
 
     def function_of(slave, name):
@@ -114,7 +114,7 @@ def failing(monkeypatch, instance, function, call, status=3, then=None):
         kept.append(prototype(wrapper))
         return kept[-1]
 
-    monkeypatch.setattr(master_module, "_function", function_of)
+    monkeypatch.setattr(plan, "fmi_function", function_of)
 
 
 def outcome(paths, parameters, steps, how):

@@ -23,7 +23,8 @@ from fmpy.fmi1 import FMICallException
 
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.fmi.master import FmuInstance, Master
+from suspension_preview.fmi.instance import FmuInstance
+from suspension_preview.fmi.master import Master
 from suspension_preview.fmi.parameters import start_values
 from suspension_preview.controller import PreviewController
 from suspension_preview.fmi.system import cosimulate

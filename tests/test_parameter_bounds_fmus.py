@@ -10,7 +10,7 @@ import sys
 from suspension_preview.errors import ParameterError, ScenarioError
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.fmi.master import FmuInstance
+from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.scenario import PARAMETERS, fmu_parameters, load_scenario
 from suspension_preview.schema import Number, Seed, check
 

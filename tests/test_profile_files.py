@@ -22,7 +22,7 @@ from fmpy.fmi1 import FMICallException
 from suspension_preview.errors import ParameterError
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.fmi.master import FmuInstance
+from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.fmi.parameters import start_values
 from suspension_preview.fmi.ssp import write_loop
 from suspension_preview.road import MAX_PROFILE_BYTES, MAX_PROFILE_ROWS, MeasuredRoad, RoadWithLookahead
@@ -218,7 +218,7 @@ def _leaks(text):
 _FMU_HOST = textwrap.dedent("""
     import json, sys
     from fmpy.fmi1 import FMICallException
-    from suspension_preview.fmi.master import FmuInstance
+    from suspension_preview.fmi.instance import FmuInstance
     fmu, paths = sys.argv[1], json.loads(sys.argv[2])
     out = []
     for path in paths:

@@ -17,7 +17,7 @@ from fmpy.validation import validate_fmu
 
 from suspension_preview import design, simulate
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.fmi.master import FmuInstance
+from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.fmi.parameters import start_values
 from suspension_preview.fmi.system import cosimulate
 from suspension_preview.simulate import SIGNALS
@@ -342,7 +342,7 @@ def test_instances_of_one_file_share_its_folder_until_the_file_changes(fmu_dir, 
 #: and removes only its own at exit.
 FORK_SCRIPT = """
 import os, sys
-from suspension_preview.fmi.master import FmuInstance
+from suspension_preview.fmi.instance import FmuInstance
 inst = FmuInstance(sys.argv[1], "parent")
 inst.free()
 read, write = os.pipe()

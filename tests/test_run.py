@@ -14,7 +14,8 @@ from fmpy.util import read_csv
 
 from suspension_preview import analyze, design, load_scenario
 from suspension_preview.cli import main
-from suspension_preview.fmi.master import AlgebraicLoopError, CosimError, Master
+from suspension_preview.errors import AlgebraicLoopError
+from suspension_preview.fmi.master import CosimError, Master
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.system import cosimulate
 from suspension_preview.metrics import ride_metrics

@@ -23,9 +23,10 @@ from suspension_preview import design, simulate
 from suspension_preview.cli import main
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.native import native_paths
-from suspension_preview.fmi.master import connections_by_name
+from suspension_preview.fmi.plan import connections_by_name
 from suspension_preview.fmi.parameters import start_values
-from suspension_preview.fmi.ssp import COMPONENTS, LOOP_NAME, loop_of, read_system, ssv_values, write_loop, write_ssp
+from suspension_preview.fmi.ssp import (COMPONENTS, LOOP_NAME, SystemOptions, loop_of, read_system, ssv_values, write_loop,
+                                        write_ssp)
 from suspension_preview.run import run_scenario
 from suspension_preview.scenario import Scenario, flatten, load_scenario, paper_bump
 
@@ -256,8 +257,8 @@ def test_another_plant_mapped_in_the_ssd_equals_the_core(fmu_dir, tmp_path):
                    (("plant", n["measured_body_acceleration"]), ("controller", "measured_body_acceleration"))]
     parameters = start_values(sc)
     path = write_ssp(tmp_path / "other.ssp", {"road": paths["road"], "controller": paths["controller"], "plant": plant},
-                     parameters, name="OtherPlantLoop", parameter_set=sc.name, start_time=0.0, stop_time=2.0,
-                     step_size=0.01, connections=connections)
+                     parameters, SystemOptions("OtherPlantLoop", sc.name, start_time=0.0, stop_time=2.0,
+                                               step_size=0.01, connections=connections))
     out = tmp_path / "out"
     assert main(["run", "--system", str(path), "--out", str(out), "--real-time", "4"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["result.csv", "summary.json"]

@@ -87,13 +87,13 @@ def test_an_ssp_of_the_previous_layout_still_runs(fmu_dir, tmp_path):
     files written before): still the project's loop, with the scenario back."""
     from suspension_preview.fmi.build import fmu_paths
     from suspension_preview.fmi.parameters import start_values
-    from suspension_preview.fmi.ssp import loop_of, read_system, write_ssp
+    from suspension_preview.fmi.ssp import SystemOptions, loop_of, read_system, write_ssp
     from suspension_preview.scenario import paper_bump
 
     scenario = paper_bump().replace({"vehicle.rattle_space": 0.1})
-    path = write_ssp(tmp_path / "before.ssp", fmu_paths(fmu_dir), start_values(scenario), name="SuspensionPreviewLoop",
-                     parameter_set=scenario.name, start_time=0.0, stop_time=scenario.duration, step_size=0.01,
-                     scenario_values={"vehicle.rattle_space": 0.1})
+    path = write_ssp(tmp_path / "before.ssp", fmu_paths(fmu_dir), start_values(scenario),
+                     SystemOptions("SuspensionPreviewLoop", scenario.name, start_time=0.0, stop_time=scenario.duration,
+                                   step_size=0.01, scenario_values={"vehicle.rattle_space": 0.1}))
     with zipfile.ZipFile(path) as z:
         members = {n: z.read(n) for n in z.namelist()}
     ssd = members["SystemStructure.ssd"].decode().replace(f' type="{FMU_TYPE}"', "")
@@ -135,14 +135,14 @@ def test_an_fmu_enumeration_is_declared_in_the_ssd_and_set_as_an_integer(fmu_dir
     ssv:Integer or an ssv:Enumeration item name, set by the master as an Integer. The run is the bump's."""
     from suspension_preview.fmi.build import fmu_paths
     from suspension_preview.fmi.parameters import start_values
-    from suspension_preview.fmi.ssp import read_system, ssv_values, write_ssp
+    from suspension_preview.fmi.ssp import SystemOptions, read_system, ssv_values, write_ssp
     from suspension_preview.scenario import paper_bump
 
     scenario = paper_bump().replace({"simulation.duration": 1.5})
     paths = {**fmu_paths(fmu_dir), "road": enumeration_road(fmu_paths(fmu_dir)["road"], tmp_path / "Road.fmu")}
     parameters = {role: ssv_values(values) for role, values in start_values(scenario).items()}
-    path = write_ssp(tmp_path / "enum.ssp", paths, parameters, name="EnumerationLoop", parameter_set=scenario.name,
-                     start_time=0.0, stop_time=1.5, step_size=0.01)
+    path = write_ssp(tmp_path / "enum.ssp", paths, parameters,
+                     SystemOptions("EnumerationLoop", scenario.name, start_time=0.0, stop_time=1.5, step_size=0.01))
     with zipfile.ZipFile(path) as z:
         members = {n: z.read(n) for n in z.namelist()}
     ssd = ET.fromstring(members["SystemStructure.ssd"])

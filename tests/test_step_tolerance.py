@@ -13,7 +13,7 @@ from fmpy.fmi1 import FMICallException
 
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.fmi.master import FmuInstance
+from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.scenario import REMAINDER_FRACTION, STEP_TOLERANCE
 
 TS = 0.01  # s, the FMUs' default controller.sample_time

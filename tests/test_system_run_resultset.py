@@ -11,7 +11,7 @@ import signal
 from suspension_preview.cli import main
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.parameters import start_values
-from suspension_preview.fmi.ssp import write_ssp
+from suspension_preview.fmi.ssp import SystemOptions, write_ssp
 from suspension_preview.resultset import lock_path, sha256
 from suspension_preview.scenario import paper_bump
 from suspension_preview.system_run import run_system
@@ -25,8 +25,8 @@ def passive_car(fmu_dir, path, step_size=0.01, stop_time=1.0):
     sc = paper_bump()
     paths, values = fmu_paths(fmu_dir), start_values(sc)
     return write_ssp(path, {"road": paths["road"], "plant": paths["plant"]},
-                     {"road": values["road"], "plant": values["plant"]}, name="PassiveCar", parameter_set=sc.name,
-                     start_time=0.0, stop_time=stop_time, step_size=step_size)
+                     {"road": values["road"], "plant": values["plant"]},
+                     SystemOptions("PassiveCar", sc.name, start_time=0.0, stop_time=stop_time, step_size=step_size))
 
 
 def check_says(folder, capsys):

@@ -157,7 +157,7 @@ def _address(function):
 class CompiledLoop:
     """The master's plan as ``stepper.c`` takes it.
 
-    ``calls``: the exchange's :class:`~.master._Call` objects in order (their buffers are shared:
+    ``calls``: the exchange's :class:`~.plan.FmiCall` objects in order (their buffers are shared:
     the C loop reads into and sets from them, as the Python loop does); ``steppers``: (instance
     name, fmi2DoStep function, component) in the order they are stepped; ``logged``: the
     ``(buffer, index)`` of each logged value, in column order; ``run``: the loaded ``sp_run``.
