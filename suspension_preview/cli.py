@@ -81,7 +81,17 @@ def _parser():
     parser.add_argument("--version", action=_Version, help="show program's version number and exit")
     _list_option(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _design_command(sub)
+    _run_command(sub)
+    _reproduce_command(sub)
+    _sweep_command(sub)
+    _export_command(sub)
+    _check_command(sub)
+    return parser
 
+
+def _design_command(sub):
+    """The ``design`` command's arguments."""
     p = sub.add_parser("design", help="design the controller and print its performance index and RMS",
                        description="Design the LQG preview controller of a scenario (default: paper_bump, the "
                                    "paper's bump test, Figure 2) and print its performance index (eq. 51) and "
@@ -94,6 +104,10 @@ def _parser():
     p.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
     p.set_defaults(handler=_design)
 
+
+
+def _run_command(sub):
+    """The ``run`` command's arguments."""
     p = sub.add_parser("run", help="co-simulate a scenario with the FMUs, controlled and passive",
                        description="Co-simulate a scenario (default: the paper's bump test, Figure 2) with the "
                                    "controller, plant and road FMUs, controlled and passive, and write result.csv, "
@@ -119,6 +133,10 @@ def _parser():
                         "are restored after")
     p.set_defaults(handler=_run)
 
+
+
+def _reproduce_command(sub):
+    """The ``reproduce`` command's arguments."""
     p = sub.add_parser("reproduce", help="reproduce the paper's Tables 1-4 and Figure 2",
                        description="Recompute every row of the paper's Tables 1-4 and Figure 2 (co-simulated runs, "
                                    "peak bands over many seeds, steady-state RMS) and write tables.json, report.md "
@@ -135,6 +153,10 @@ def _parser():
                         "1: all in this process); the results are the same for any number")
     p.set_defaults(handler=_reproduce)
 
+
+
+def _sweep_command(sub):
+    """The ``sweep`` command's arguments."""
     p = sub.add_parser("sweep", help="run a design-space sweep on a Dask cluster (local by default)",
                        description="Compute every cell of a sweep file (a base scenario and axes over its keys; "
                                    "mode analytic, montecarlo or cosim) on a local Dask cluster or an existing "
@@ -151,6 +173,10 @@ def _parser():
     p.add_argument("--fmu-dir", metavar="DIR", help=f"cosim mode: {FMU_DIR_HELP}")
     p.set_defaults(handler=_sweep)
 
+
+
+def _export_command(sub):
+    """The ``export`` command's arguments."""
     p = sub.add_parser("export", help="write the loop as an SSP 1.0 file",
                        description="Write the controller, plant and road FMUs, their connections and a scenario's "
                                    "parameter values (default: paper_bump, the paper's bump test) as an SSP 1.0 "
@@ -164,6 +190,10 @@ def _parser():
     p.add_argument("--fmu-dir", metavar="DIR", help=FMU_DIR_HELP)
     p.set_defaults(handler=_export)
 
+
+
+def _check_command(sub):
+    """The ``check`` command's arguments."""
     p = sub.add_parser("check", help="check that a results folder holds one consistent result set",
                        description="Check that a folder written by run or reproduce holds one run's files (every "
                                    "file listed in its manifest, summary.json or manifest.json, with a matching "
@@ -172,7 +202,6 @@ def _parser():
                                    "per problem and exit 1 if not.")
     p.add_argument("folder", metavar="DIR")
     p.set_defaults(handler=_check)
-    return parser
 
 
 #: What ``--fmu-dir`` says of the default folder.
