@@ -28,13 +28,13 @@ class CostWeights(Settings):
     TABLE = "controller.weights"
 
     body_acceleration: float = parameter(300.0, "s4/m2", "Cost weight rho1 on the squared body acceleration",
-                                         _WEIGHT, fmus=("controller",))
+                                         _WEIGHT)
     suspension_travel: float = parameter(2.0, "1/m2", "Cost weight rho2 on the squared suspension travel",
-                                         _WEIGHT, fmus=("controller",))
+                                         _WEIGHT)
     tire_deflection: float = parameter(2.0, "1/m2", "Cost weight rho3 on the squared tire deflection",
-                                       _WEIGHT, fmus=("controller",))
+                                       _WEIGHT)
     control_force: float = parameter(1.0e-4, "1/N2", "Cost weight rho4 on the squared control force",
-                                     Number(1e-12, False, 1e12), fmus=("controller",))
+                                     Number(1e-12, False, 1e12))
 
 
 def cost_matrices(car, weights):

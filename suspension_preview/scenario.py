@@ -3,9 +3,9 @@
 Every parameter is declared once in its settings class (see :mod:`.schema`); its key is its
 dotted path (``controller.weights.control_force``). From the declarations come the TOML reading
 (every key optional, defaulting to the paper's value; unknown keys and wrong types are errors
-that name the file and the key), :func:`flatten` / :func:`unflatten` between a Scenario and its
-keys, and the FMUs' parameter tables (:func:`fmu_parameters`, :func:`fmu_start_values`,
-:func:`scenario_of_fmu`). The file format is described in docs/formats.md.
+that name the file and the key) and :func:`flatten` / :func:`unflatten` between a Scenario and its
+keys. Which FMU has which of them is :mod:`.fmi.parameters`' table. The file format is described in
+docs/formats.md.
 """
 
 import tomllib
@@ -42,8 +42,6 @@ REMAINDER_FRACTION = 1e-6
 #: paper's in between.
 _INTENSITY = Number(1e-12, False, 1e6)
 
-_ROAD_FMUS = ("road",)
-_DESIGN = ("controller", "road")  # what the design assumes of the road, and the road itself
 
 
 @dataclass(frozen=True)
@@ -56,23 +54,23 @@ class RoadSettings(Settings):
     TABLE = "road"
 
     profile: str = parameter("random", None, "Road profile: random (ISO 8608), bump (eq. 53) or file (CSV of "
-                             "distance, height)", Choice(PROFILES), fmus=_ROAD_FMUS)
-    speed: float = parameter(20.0, "m/s", "Vehicle speed (the design assumes it too)", Number(0.1, False, 100.0),
-                             fmus=_DESIGN)  # from walking pace to 360 km/h
+                             "distance, height)", Choice(PROFILES))
+    speed: float = parameter(20.0, "m/s", "Vehicle speed (the design assumes it too)",
+                             Number(0.1, False, 100.0))  # from walking pace to 360 km/h
     iso_class: str = parameter("C", None, "ISO 8608 class A-H of the random road (used when roughness is unset)",
-                               Choice(tuple(ISO_8608_ROUGHNESS), fold_case=True, shown="A-H"), fmus=_DESIGN)
+                               Choice(tuple(ISO_8608_ROUGHNESS), fold_case=True, shown="A-H"))
     roughness: Optional[float] = parameter(None, "m3", "Road roughness Gd(n0) at n0 = 0.1 cycle/m; unset (in an "
-                                           "FMU: 0) means the iso_class value", Number(1e-7, False, 1.0), fmus=_DESIGN,
+                                           "FMU: 0) means the iso_class value", Number(1e-7, False, 1.0),
                                            fmu_none=0.0)  # ISO 8608 spans 1.6e-5 (A) to 0.26 (H)
-    seed: int = parameter(1, None, "Seed of the random road", Seed(), fmus=_ROAD_FMUS)
-    bump_height: float = parameter(0.1, "m", "Bump height Am (profile = bump)", Number(0.0, False, 1.0),
-                                   fmus=_ROAD_FMUS)  # a speed bump is 0.1 m, a kerb 0.15 m
-    bump_length: float = parameter(5.0, "m", "Bump length L (profile = bump)", Number(0.1, False, 1e3),
-                                   fmus=_ROAD_FMUS)  # a pothole edge to a long swell
+    seed: int = parameter(1, None, "Seed of the random road", Seed())
+    bump_height: float = parameter(0.1, "m", "Bump height Am (profile = bump)",
+                                   Number(0.0, False, 1.0))  # a speed bump is 0.1 m, a kerb 0.15 m
+    bump_length: float = parameter(5.0, "m", "Bump length L (profile = bump)",
+                                   Number(0.1, False, 1e3))  # a pothole edge to a long swell
     bump_start: float = parameter(1.0, "s", "Time of flat road before the bump (profile = bump)",
-                                  Number(0.0, False, MAX_DURATION), fmus=_ROAD_FMUS)
+                                  Number(0.0, False, MAX_DURATION))
     path: str = parameter("", None, "CSV file of distance (m), height (m) for profile = file (relative to the "
-                          "scenario file; in an FMU, to its resources)", Text(path=True), fmus=_ROAD_FMUS)
+                          "scenario file; in an FMU, to its resources)", Text(path=True))
 
     def __post_init__(self):
         super().__post_init__()
@@ -104,11 +102,11 @@ class MeasurementRange(Settings):
     TABLE = "controller.measurement_range"
 
     suspension_travel: float = parameter(100.0, "m", "Largest plausible |measured_suspension_travel|; a reading "
-                                         "beyond it is a dropout", Number(0.0, True), fmus=("controller",))
+                                         "beyond it is a dropout", Number(0.0, True))
     body_acceleration: float = parameter(1.0e4, "m/s2", "Largest plausible |measured_body_acceleration|; a "
-                                         "reading beyond it is a dropout", Number(0.0, True), fmus=("controller",))
+                                         "reading beyond it is a dropout", Number(0.0, True))
     preview: float = parameter(1.0e3, "m/s", "Largest plausible |preview_measurement|; a reading beyond it is a "
-                               "dropout", Number(0.0, True), fmus=("controller",))
+                               "dropout", Number(0.0, True))
 
     @property
     def limits(self):
@@ -131,16 +129,14 @@ class ControllerSettings(Settings):
     # From 0.1 ms (a 10 kHz controller, beyond any suspension's) to 1 s (slower than a body mode): at both,
     # the fastest and the slowest car of the vehicle bounds design and run finite.
     sample_time: float = parameter(0.01, "s", "Sample time Ts; the communication step must equal it",
-                                   Number(1e-4, False, 1.0), fmus=("controller", "plant", "road"))
+                                   Number(1e-4, False, 1.0))
     delay: float = parameter(0.05, "s", "Actuator delay the design assumes (a whole number of samples)",
-                             Number(0.0, False, 10.0), fmus=("controller",), on_grid=True)
+                             Number(0.0, False, 10.0), on_grid=True)
     preview: float = parameter(0.3, "s", "Preview time Tp of the look-ahead sensor (a whole number of samples); "
-                               "the road's and the controller's must be equal", Number(0.0, False, 10.0),
-                               fmus=("controller", "road"), on_grid=True)
+                               "the road's and the controller's must be equal", Number(0.0, False, 10.0), on_grid=True)
     lookahead: bool = parameter(True, None, "Whether the controller has the look-ahead sensor; false: an LQG on "
                                 "the two measured outputs with the road rate as unmeasured process noise (the "
-                                "controller then ignores preview_measurement, and preview must be 0)", Flag(),
-                                fmus=("controller",))
+                                "controller then ignores preview_measurement, and preview must be 0)", Flag())
     weights: CostWeights = table(CostWeights)
     measurement_range: MeasurementRange = table(MeasurementRange)
 
@@ -169,13 +165,12 @@ class NoiseSettings(Settings):
     TABLE = "noise"
 
     suspension_travel: float = parameter(4.76e-4, "m2.s", "White-noise intensity of the suspension travel sensor",
-                                         _INTENSITY, fmus=("controller", "plant"))
+                                         _INTENSITY)
     body_acceleration: float = parameter(0.25, "m2/s3", "White-noise intensity of the body acceleration sensor",
-                                         _INTENSITY, fmus=("controller", "plant"))
-    preview: float = parameter(5.06e-4, "m2/s", "White-noise intensity of the look-ahead sensor", _INTENSITY,
-                               fmus=("controller", "road"))
+                                         _INTENSITY)
+    preview: float = parameter(5.06e-4, "m2/s", "White-noise intensity of the look-ahead sensor", _INTENSITY)
     seed: int = parameter(2, None, "Seed of the sensor noise streams (the plant's sensors and the look-ahead "
-                          "sensor)", Seed(), fmus=("plant", "road"))
+                          "sensor)", Seed())
 
 
 @dataclass(frozen=True)
@@ -186,7 +181,7 @@ class PlantSettings(Settings):
 
     delay: Optional[float] = parameter(None, "s", "True actuator delay lambda of the plant (a whole number of "
                                        "samples); the controller's delay is the one its design assumes",
-                                       Number(0.0, False, 10.0), fmus=("plant",), on_grid=True,
+                                       Number(0.0, False, 10.0), on_grid=True,
                                        fmu_none=Same("controller.delay"))
 
 
@@ -294,46 +289,6 @@ def unflatten(values, name="scenario"):
                 kwargs[f.name] = values[path]
         return cls(**kwargs) if cls is not Scenario else cls(name=name, **kwargs)
     return build(Scenario, "")
-
-
-def fmu_parameters(fmu):
-    """The :class:`~.schema.Parameter` s of the FMU ``fmu`` ("controller", "plant" or "road")."""
-    return [p for p in PARAMETERS.values() if fmu in p.fmus]
-
-
-def fmu_start_values(scenario, fmu):
-    """Key -> value for the FMU ``fmu`` to run ``scenario`` (unset optional ones encoded)."""
-    values = flatten(scenario)
-    out = {}
-    for p in fmu_parameters(fmu):
-        value = values[p.key]
-        if value is None:
-            value = values[p.fmu_none.key] if isinstance(p.fmu_none, Same) else p.fmu_none
-        out[p.key] = value
-    return out
-
-
-def scenario_of_fmu(values, fmu, source):
-    """The :class:`Scenario` that the parameter values of FMU ``fmu`` describe.
-
-    Parameters the FMU does not have take their defaults, except lengths of time on the sample
-    grid, which take the one value every grid holds (0, and one sample for the duration), so that
-    the FMU's own sample time is never judged against a value it cannot set. Raises
-    :class:`ScenarioError` naming ``source``, the parameter, its value and the rule.
-    """
-    data = {}
-    own = {p.key for p in fmu_parameters(fmu)}
-    sample_time = values.get("controller.sample_time", PARAMETERS["controller.sample_time"].default)
-    for p in PARAMETERS.values():
-        if p.key in own:
-            value = values.get(p.key, p.fmu_start())
-            data[p.key] = None if p.optional and not isinstance(p.fmu_none, Same) and value == p.fmu_none else value
-        elif p.on_grid and not p.optional:
-            data[p.key] = sample_time if p.key == "simulation.duration" else 0.0
-    try:
-        return unflatten(data, name=source)
-    except ParameterError as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
 
 
 # --- reading TOML ------------------------------------------------------------------------------

@@ -8,9 +8,11 @@ Its key is its dotted path in a :class:`~suspension_preview.scenario.Scenario`
 * the validation of every settings object (:class:`Settings`), with messages that name the key,
   the value and the rule;
 * the TOML reading (types and keys) and the flatten/unflatten pair of :mod:`.scenario`;
-* the FMUs' parameters: names (the keys), start values, units, descriptions and causality.
+* the FMUs' parameters: names (the keys), start values, units, descriptions and causality, for
+  the keys that :data:`suspension_preview.fmi.parameters.FMUS_OF` gives to an FMU.
 
-Adding a parameter is one edit: a field with :func:`parameter`.
+Adding a parameter is a field with :func:`parameter`, and, for an FMU to have it, its line in
+that table.
 """
 
 import dataclasses
@@ -178,7 +180,6 @@ class Parameter:
     unit : str or None      FMI unit string of a real parameter
     description : str
     rule : Rule
-    fmus : tuple of str     the FMUs that have this parameter ("controller", "plant", "road")
     on_grid : bool          a length of time that must be a whole number of samples
     optional : bool         None is allowed (and is the default)
     fmu_none : object       what an FMU shows for None: a value, or :class:`Same`
@@ -189,7 +190,6 @@ class Parameter:
     unit: Optional[str]
     description: str
     rule: Rule
-    fmus: tuple = ()
     on_grid: bool = False
     optional: bool = False
     fmu_none: object = None
@@ -213,9 +213,9 @@ class Parameter:
         return self.fmu_none
 
 
-def parameter(default, unit, description, rule, *, fmus=(), on_grid=False, fmu_none=None):
+def parameter(default, unit, description, rule, *, on_grid=False, fmu_none=None):
     """A dataclass field that is a parameter of the schema (see :class:`Parameter`)."""
-    spec = dict(unit=unit, description=description, rule=rule, fmus=tuple(fmus), on_grid=on_grid,
+    spec = dict(unit=unit, description=description, rule=rule, on_grid=on_grid,
                 optional=default is None, fmu_none=fmu_none)
     return field(default=default, metadata={_SPEC: spec})
 

@@ -19,7 +19,6 @@ from .schema import Number, Settings, parameter
 #: Order of the plant state, for readers of index arithmetic.
 STATE_NAMES = ("suspension_travel", "tire_deflection", "body_velocity", "wheel_velocity")
 
-_FMUS = ("controller", "plant")  # the FMUs that model the car
 
 #: What the car's sensors measure (eq. 9), in the order of :meth:`QuarterCar.outputs` and of ``C``'s rows.
 SENSORS = ("suspension_travel", "body_acceleration")
@@ -39,13 +38,11 @@ class QuarterCar(Settings):
     # stays finite (tests/test_parameter_bounds.py designs and simulates at the corners); a mass of
     # 1e-300 kg, which "> 0" let through, made the sampled model overflow. An undamped suspension
     # (cs = 0) is allowed: the controller damps it.
-    sprung_mass: float = parameter(250.0, "kg", "Body (sprung) mass ms", Number(10.0, False, 1e4), fmus=_FMUS)
-    unsprung_mass: float = parameter(30.0, "kg", "Wheel (unsprung) mass mu", Number(1.0, False, 2e3), fmus=_FMUS)
-    suspension_stiffness: float = parameter(1.0e4, "N/m", "Suspension spring stiffness ks", Number(100.0, False, 1e7),
-                                            fmus=_FMUS)
-    suspension_damping: float = parameter(1000.0, "N.s/m", "Suspension damping cs", Number(0.0, False, 1e6),
-                                          fmus=_FMUS)
-    tire_stiffness: float = parameter(1.0e5, "N/m", "Tire stiffness kt", Number(1e4, False, 1e7), fmus=_FMUS)
+    sprung_mass: float = parameter(250.0, "kg", "Body (sprung) mass ms", Number(10.0, False, 1e4))
+    unsprung_mass: float = parameter(30.0, "kg", "Wheel (unsprung) mass mu", Number(1.0, False, 2e3))
+    suspension_stiffness: float = parameter(1.0e4, "N/m", "Suspension spring stiffness ks", Number(100.0, False, 1e7))
+    suspension_damping: float = parameter(1000.0, "N.s/m", "Suspension damping cs", Number(0.0, False, 1e6))
+    tire_stiffness: float = parameter(1.0e5, "N/m", "Tire stiffness kt", Number(1e4, False, 1e7))
     # From 1 mm (a judged fraction stays finite) to 1 m each way (beyond any road vehicle's travel).
     rattle_space: float = parameter(0.08, "m", "Suspension travel available each way; used only to judge results",
                                     Number(1e-3, False, 1.0))

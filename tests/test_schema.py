@@ -1,4 +1,4 @@
-"""The one parameter schema: keys, round trips, the FMUs' tables, and a parameter added in one edit."""
+"""The one parameter schema: keys, round trips, the FMUs' tables, and a parameter added in two edits."""
 
 import json
 import math
@@ -14,9 +14,10 @@ import pytest
 
 from suspension_preview.errors import ParameterError, ScenarioError
 from suspension_preview.fmi.build import BASE_UNITS, fmu_paths, package_dir, source_dir
-from suspension_preview.fmi.parameters import FMU_NAMES, parameter_table
-from suspension_preview.scenario import (PARAMETERS, Scenario, flatten, fmu_parameters, fmu_start_values, load_scenario,
-                                         paper_bump, scenario_from_dict, scenario_of_fmu, unflatten)
+from suspension_preview.fmi.parameters import (FMU_NAMES, FMUS_OF, fmu_parameters, fmu_start_values, parameter_table,
+                                               scenario_of_fmu)
+from suspension_preview.scenario import (PARAMETERS, Scenario, flatten, load_scenario, paper_bump, scenario_from_dict,
+                                         unflatten)
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -79,7 +80,7 @@ def test_every_parameter_is_declared_completely():
         if p.default is not None:
             assert p.rule.check(p.key, p.default) == p.default, p.key
         assert p.default is not None or p.optional, p.key
-        assert set(p.fmus) <= set(FMU_NAMES), p.key
+        assert set(FMUS_OF.get(p.key, ())) <= set(FMU_NAMES), p.key
 
 
 def test_every_key_is_read_from_toml():
@@ -131,8 +132,9 @@ def test_model_descriptions_carry_the_schema(fmu_dir, fmu):
         assert params[name].get("description") == description
 
 
-def test_a_parameter_added_to_the_schema_alone(tmp_path):
-    """One edit (a field in a settings class) reaches TOML validation, the keys and the FMU model description."""
+def test_a_parameter_added_to_the_schema_and_the_fmu_table(tmp_path):
+    """Two edits (a field in a settings class, its line in ``fmi.parameters.FMUS_OF``) reach TOML validation,
+    the keys and the FMU model description."""
     shutil.copytree(package_dir(), tmp_path / "suspension_preview",
                     ignore=shutil.ignore_patterns("__pycache__", "fmu_src"))
     shutil.copytree(source_dir(), tmp_path / "fmu_src", ignore=shutil.ignore_patterns("__pycache__"))
@@ -141,7 +143,12 @@ def test_a_parameter_added_to_the_schema_alone(tmp_path):
     text = scenario_py.read_text()
     assert text.count(anchor) == 1
     scenario_py.write_text(text.replace(anchor, anchor + '\n    spare_gain: float = parameter(1.5, "1", "A throwaway '
-                                        'parameter", Number(0.0, True), fmus=("controller",))\n'))
+                                        'parameter", Number(0.0, True))\n'))
+    parameters_py = tmp_path / "suspension_preview" / "fmi" / "parameters.py"
+    anchor = '    "noise.seed": ("plant", "road"),\n'
+    text = parameters_py.read_text()
+    assert text.count(anchor) == 1
+    parameters_py.write_text(text.replace(anchor, anchor + '    "noise.spare_gain": ("controller",),\n'))
     code = textwrap.dedent("""
         import json, sys, zipfile
         from xml.etree import ElementTree as ET

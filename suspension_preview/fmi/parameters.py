@@ -22,10 +22,58 @@ from dataclasses import dataclass
 from xml.etree import ElementTree as ET
 
 from ..errors import ParameterError, ScenarioError, shown
-from ..scenario import PARAMETERS, fmu_parameters, fmu_start_values, scenario_of_fmu
-from ..schema import Choice
+from ..scenario import PARAMETERS, flatten, unflatten
+from ..schema import Choice, Same
 
 FMU_NAMES = ("controller", "plant", "road")
+
+_CAR = ("controller", "plant")  # the FMUs that model the car
+_ROAD = ("road",)
+_DESIGN = ("controller", "road")  # what the design assumes of the road, and the road itself
+
+#: Scenario key -> the FMUs that have it as a parameter of that name, in the schema's order. The keys
+#: that no FMU has (``vehicle.rattle_space``, ``simulation.duration``) judge or bound a run in the host.
+FMUS_OF = {
+    "vehicle.sprung_mass": _CAR,
+    "vehicle.unsprung_mass": _CAR,
+    "vehicle.suspension_stiffness": _CAR,
+    "vehicle.suspension_damping": _CAR,
+    "vehicle.tire_stiffness": _CAR,
+    "road.profile": _ROAD,
+    "road.speed": _DESIGN,
+    "road.iso_class": _DESIGN,
+    "road.roughness": _DESIGN,
+    "road.seed": _ROAD,
+    "road.bump_height": _ROAD,
+    "road.bump_length": _ROAD,
+    "road.bump_start": _ROAD,
+    "road.path": _ROAD,
+    "controller.sample_time": ("controller", "plant", "road"),
+    "controller.delay": ("controller",),
+    "controller.preview": ("controller", "road"),
+    "controller.lookahead": ("controller",),
+    "controller.weights.body_acceleration": ("controller",),
+    "controller.weights.suspension_travel": ("controller",),
+    "controller.weights.tire_deflection": ("controller",),
+    "controller.weights.control_force": ("controller",),
+    "controller.measurement_range.suspension_travel": ("controller",),
+    "controller.measurement_range.body_acceleration": ("controller",),
+    "controller.measurement_range.preview": ("controller",),
+    "noise.suspension_travel": _CAR,
+    "noise.body_acceleration": _CAR,
+    "noise.preview": _DESIGN,
+    "noise.seed": ("plant", "road"),
+    "plant.delay": ("plant",),
+}
+#: The scenario keys that no FMU has, but the duration (the host's stop time): an SSP keeps them in an
+#: annotation of its own.
+HOST_KEYS = tuple(k for k in PARAMETERS if k not in FMUS_OF and k != "simulation.duration")
+
+
+def fmu_parameters(fmu):
+    """The :class:`~suspension_preview.schema.Parameter` s of the FMU ``fmu`` ("controller", "plant" or
+    "road"), in the schema's order."""
+    return [p for p in PARAMETERS.values() if fmu in FMUS_OF.get(p.key, ())]
 
 
 @dataclass(frozen=True)
@@ -74,7 +122,7 @@ def _enumeration(p):
 
 
 #: String parameter key -> its :class:`Enumeration` twin, for every Choice parameter an FMU has.
-ENUMERATIONS = {p.key: _enumeration(p) for p in PARAMETERS.values() if isinstance(p.rule, Choice) and p.fmus}
+ENUMERATIONS = {p.key: _enumeration(p) for p in PARAMETERS.values() if isinstance(p.rule, Choice) and p.key in FMUS_OF}
 #: Twin name -> :class:`Enumeration`.
 TWINS = {e.name: e for e in ENUMERATIONS.values()}
 
@@ -146,6 +194,18 @@ def enumerated(values):
     return out
 
 
+def fmu_start_values(scenario, fmu):
+    """Key -> value for the FMU ``fmu`` to run ``scenario`` (unset optional ones encoded)."""
+    values = flatten(scenario)
+    out = {}
+    for p in fmu_parameters(fmu):
+        value = values[p.key]
+        if value is None:
+            value = values[p.fmu_none.key] if isinstance(p.fmu_none, Same) else p.fmu_none
+        out[p.key] = value
+    return out
+
+
 def start_values(scenario):
     """FMU name -> {parameter: value} to run ``scenario`` (Choices as Strings)."""
     return {fmu: fmu_start_values(scenario, fmu) for fmu in FMU_NAMES}
@@ -155,3 +215,27 @@ def scenario_of(values, fmu, source):
     """The Scenario that an FMU's parameter values describe (validated as scenario files are;
     the Enumeration twins applied, :func:`resolved`)."""
     return scenario_of_fmu({**values, **resolved(values, source)}, fmu, source)
+
+
+def scenario_of_fmu(values, fmu, source):
+    """The :class:`~suspension_preview.scenario.Scenario` that the parameter values of FMU ``fmu`` describe
+    (the Strings as given: :func:`scenario_of` applies the Enumeration twins first).
+
+    Parameters the FMU does not have take their defaults, except lengths of time on the sample
+    grid, which take the one value every grid holds (0, and one sample for the duration), so that
+    the FMU's own sample time is never judged against a value it cannot set. Raises
+    :class:`ScenarioError` naming ``source``, the parameter, its value and the rule.
+    """
+    data = {}
+    own = {p.key for p in fmu_parameters(fmu)}
+    sample_time = values.get("controller.sample_time", PARAMETERS["controller.sample_time"].default)
+    for p in PARAMETERS.values():
+        if p.key in own:
+            value = values.get(p.key, p.fmu_start())
+            data[p.key] = None if p.optional and not isinstance(p.fmu_none, Same) and value == p.fmu_none else value
+        elif p.on_grid and not p.optional:
+            data[p.key] = sample_time if p.key == "simulation.duration" else 0.0
+    try:
+        return unflatten(data, name=source)
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None

@@ -19,10 +19,10 @@ from xml.etree import ElementTree as ET
 from fmpy.ssp.ssd import read_ssd
 
 from ...errors import ArchiveError, SspError, shown_name, steps_of
-from ...scenario import PARAMETERS
 from .. import archive
 from ..archive import Archive, XmlError, check_xml, member_name_problem
 from ..instance import discard, unpack
+from ..parameters import HOST_KEYS
 from .names import KINDS, NS, OSP_ANNOTATION, PROXY_SCHEME, SCENARIO_ANNOTATION, SSD, TYPES, q
 
 
@@ -205,7 +205,7 @@ def _scenario_values(where, root):
     path = f"ssd:Annotations/ssc:Annotation[@type='{SCENARIO_ANNOTATION}']/sp:Scenario/sp:Parameter"
     for p in root.findall(f"ssd:System/{path}", NS) or root.findall(path, NS):  # the root's: SSPs written before
         key = p.get("name")
-        if key not in PARAMETERS or PARAMETERS[key].fmus or key == "simulation.duration":
+        if key not in HOST_KEYS:
             raise SspError(f"{where}: the scenario annotation's {shown_name(key)!r} is not a scenario key that no "
                            f"FMU has")
         values[key] = parameter_value(f"{where}: the scenario annotation", key, "Real", p.get("value"))

@@ -8,7 +8,7 @@ from xml.etree import ElementTree as ET
 import fmpy
 
 from ...scenario import PARAMETERS, flatten
-from ..parameters import enumerated, start_values
+from ..parameters import HOST_KEYS, enumerated, start_values
 from ..plan import connections_by_name
 from .names import (COMPONENTS, FMU_TYPE, KINDS, LOOP_NAME, LOOP_ORDER, OMS_ANNOTATION, OSP_ANNOTATION,
                     PROXY_SCHEME, SCENARIO_ANNOTATION, SSD, q)
@@ -49,7 +49,7 @@ def write_loop(path, scenario, fmu_paths, proxyfmu=False):
     .fmu), the scenario's parameter values, its duration and sample time."""
     parameters = start_values(scenario)
     values = flatten(scenario)
-    judging = {k: values[k] for k, p in PARAMETERS.items() if not p.fmus and k != "simulation.duration"}
+    judging = {k: values[k] for k in HOST_KEYS}
     options = SystemOptions(LOOP_NAME, scenario.name, start_time=0.0, stop_time=scenario.duration,
                             step_size=scenario.controller.sample_time, proxyfmu=proxyfmu, scenario_values=judging)
     return write_ssp(path, {COMPONENTS[role]: fmu_paths[role] for role in LOOP_ORDER},
