@@ -80,6 +80,8 @@ nav:
       - sweep_file: api/sweep_file.md
       - reproduce: api/reproduce.md
       - errors: api/errors.md
+      - fmi.instance: api/fmi.instance.md
+      - fmi.plan: api/fmi.plan.md
       - fmi.master: api/fmi.master.md
       - fmi.pacing: api/fmi.pacing.md
       - fmi.system: api/fmi.system.md
