@@ -142,10 +142,10 @@ def signal_in_exchange(monkeypatch, signum, at):
     """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way).
 
     The masters made meanwhile step in Python (``master.STEPPER``): every step of theirs goes through
-    ``Master._exchange``, where the compiled loop makes a block of steps in one call."""
+    ``Master.exchange``, where the compiled loop makes a block of steps in one call."""
     import suspension_preview.fmi.master as master
 
-    real, calls = master.Master._exchange, []
+    real, calls = master.Master.exchange, []
     monkeypatch.setattr(master, "STEPPER", "python")
 
     def exchange(self):
@@ -154,7 +154,7 @@ def signal_in_exchange(monkeypatch, signum, at):
             os.kill(os.getpid(), signum)
         return real(self)
 
-    monkeypatch.setattr(master.Master, "_exchange", exchange)
+    monkeypatch.setattr(master.Master, "exchange", exchange)
 
 
 class FakeClock:

@@ -134,8 +134,8 @@ def test_a_cpu_the_system_does_not_permit_is_refused(monkeypatch, tmp_path, caps
 
 def scheduling_in_exchanges(monkeypatch):
     """Record, from inside every exchange of the master, how many FMUs it runs and the thread's policy,
-    priority and CPUs (the masters step in Python, whose every step goes through ``Master._exchange``)."""
-    real, seen = master_module.Master._exchange, []
+    priority and CPUs (the masters step in Python, whose every step goes through ``Master.exchange``)."""
+    real, seen = master_module.Master.exchange, []
     monkeypatch.setattr(master_module, "STEPPER", "python")
 
     def exchange(self):
@@ -143,7 +143,7 @@ def scheduling_in_exchanges(monkeypatch):
                      frozenset(os.sched_getaffinity(0))))
         return real(self)
 
-    monkeypatch.setattr(master_module.Master, "_exchange", exchange)
+    monkeypatch.setattr(master_module.Master, "exchange", exchange)
     return seen
 
 

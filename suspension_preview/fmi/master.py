@@ -181,7 +181,7 @@ class Master:
                 raise WiringError(f"connection {src}.{out} -> {dst}.{inp} names an unknown variable")
         return list(connections)
 
-    def _exchange(self):
+    def exchange(self):
         """Read every output in dependency order, setting connected inputs on the way."""
         for call in self.plan.calls:
             call()
@@ -252,7 +252,7 @@ class Master:
             inst.slave.enterInitializationMode()
             inst.set(self.parameters.get(name, {}))
         run.where = (None, "initial exchange", None)
-        self._exchange()
+        self.exchange()
         for name, inst in self.instances.items():
             run.where = (name, "exitInitializationMode", None)
             inst.slave.exitInitializationMode()
@@ -269,7 +269,7 @@ class Master:
             t = run.start_time + k * h
             run.where = (None, "exchange", t)
             if k:
-                self._exchange()
+                self.exchange()
             run.rows.add([buffer[i] for buffer, i in run.slots])
             if paced:
                 pacer.mark()
@@ -318,7 +318,7 @@ class Master:
             raise KeyboardInterrupt
         run.where = (None, "exchange", run.start_time + steps * self.step_size)
         if steps:
-            self._exchange()
+            self.exchange()
         run.rows.add([buffer[i] for buffer, i in run.slots])  # the state at the stop time
         for name, inst in self.instances.items():
             run.where = (name, "terminate", None)
