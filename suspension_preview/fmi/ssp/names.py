@@ -28,7 +28,7 @@ SCENARIO_ANNOTATION = "org.suspension-preview.scenario"
 PROXY_SCHEME = "proxyfmu://localhost?file="
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 KINDS = {"input": "input", "output": "output", "parameter": "parameter", "calculatedParameter": "calculatedParameter"}
-#: Component order of the loop: the order the master reads and steps them in :mod:`.system`.
+#: Component order of the loop: the order the master reads and steps them in :mod:`..system`.
 LOOP_ORDER = ("road", "controller", "plant")
 #: The loop's component names in an SSP, by role. No parameter key starts with one of them and a dot
 #: (keys start with vehicle, road, controller, noise, plant, simulation): OMSimulator reads a parameter

@@ -101,8 +101,8 @@ def read_system(path):
     of the archive (absolute, a URI, with a ``..`` that leaves it, or missing).
 
     Raises :class:`~suspension_preview.errors.ArchiveError` for an archive (the SSP or an FMU in
-    it) that :mod:`.archive` refuses, XML with a DTD included, and the FMUs of the system together
-    over :data:`~.archive.MAX_TOTAL_BYTES` unpacked; :class:`~suspension_preview.errors.FmuLoadError`
+    it) that :mod:`..archive` refuses, XML with a DTD included, and the FMUs of the system together
+    over :data:`~..archive.MAX_TOTAL_BYTES` unpacked; :class:`~suspension_preview.errors.FmuLoadError`
     for an FMU without a model description or a loadable binary for this platform. Each FMU is
     copied to ``<temporary folder>/<index>/<file name>`` (component names are never paths); the
     folder is removed on any failure.
@@ -149,7 +149,7 @@ def _member(where, what, source, files):
 
 def _documents(where, root, ssp):
     """Member -> parsed XML of every document the SSD refers to but a component's FMU (parameter sets,
-    mappings, signal dictionaries), each checked by :func:`~.archive.check_xml` before fmpy reads it."""
+    mappings, signal dictionaries), each checked by :func:`~..archive.check_xml` before fmpy reads it."""
     documents = {}
     for element in root.iter():
         source = element.get("source")
