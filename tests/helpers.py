@@ -142,10 +142,10 @@ def signal_in_exchange(monkeypatch, signum, at):
     """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way).
 
     The masters made meanwhile step in Python (``master.STEPPER``): every step of theirs goes through
-    ``Master._exchange``, where the compiled loop makes a block of steps in one call."""
+    ``Master.exchange``, where the compiled loop makes a block of steps in one call."""
     import suspension_preview.fmi.master as master
 
-    real, calls = master.Master._exchange, []
+    real, calls = master.Master.exchange, []
     monkeypatch.setattr(master, "STEPPER", "python")
 
     def exchange(self):
@@ -154,7 +154,7 @@ def signal_in_exchange(monkeypatch, signum, at):
             os.kill(os.getpid(), signum)
         return real(self)
 
-    monkeypatch.setattr(master.Master, "_exchange", exchange)
+    monkeypatch.setattr(master.Master, "exchange", exchange)
 
 
 class FakeClock:
@@ -174,7 +174,7 @@ class FakeClock:
 
 def initialized(path, params=None, name="n", logging_on=True):
     """An FmuInstance of the FMU at ``path`` through initialization, ``params`` set before its end."""
-    from suspension_preview.fmi.master import FmuInstance
+    from suspension_preview.fmi.instance import FmuInstance
 
     inst = FmuInstance(path, name, logging_on=logging_on)
     inst.slave.setupExperiment(startTime=0.0)
@@ -223,7 +223,7 @@ BAD_PARAMETERS = [
 BAD_PARAMETERS_HOST = textwrap.dedent("""
     import json, sys
     from fmpy.fmi1 import FMICallException
-    from suspension_preview.fmi.master import FmuInstance
+    from suspension_preview.fmi.instance import FmuInstance
     cases = json.loads(sys.argv[1])
     out = []
     for path, values in cases:
