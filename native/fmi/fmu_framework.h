@@ -167,8 +167,8 @@ extern const fmu_description fmu_this;
 
 /* --- helpers for models and tests ------------------------------------------------------------- */
 
-/* errors.steps_of: duration / sample_time as a whole number of samples (to 1e-9 relative, to the
- * ratio or to one sample). Returns 0 and sets *steps, or writes Python's message
+/* errors.steps_of: duration / sample_time as a whole number of samples, by sp_steps_of (to 1e-9
+ * relative, to the ratio or to one sample). Returns 0 and sets *steps, or writes Python's message
  * "<name> must be a whole number of samples of sample_time=0.01 s, got 0.055 s (5.5 samples)". */
 int fmu_steps_of(const char *name, double duration, double sample_time, long *steps, fmu_text *message);
 

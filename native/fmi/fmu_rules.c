@@ -3,7 +3,9 @@
  * The rules and their order are generated into each FMU's fmu_variables.h.
  */
 #include "fmu_framework.h"
+#include "sp_errors.h"
 
+#include <limits.h>
 #include <math.h>
 #include <string.h>
 
@@ -52,28 +54,26 @@ static int check_nonnegative(const char *name, double value, fmu_text *message)
 
 int fmu_steps_of(const char *name, double duration, double sample_time, long *steps, fmu_text *message)
 {
-    double ratio, nearest;
-    if (check_nonnegative(name, duration, message) != 0) {
+    /* The verdict is sp_steps_of's (the one definition, native/src/sp_errors.c); the message is Python's. */
+    const sp_status status = sp_steps_of(name, duration, sample_time, LONG_MAX, steps, NULL);
+    double ratio;
+    if (status == SP_OK) {
+        return 0;
+    }
+    if (status != SP_ERROR_OFF_GRID && check_nonnegative(name, duration, message) != 0) {
         return 1;
     }
     ratio = duration / sample_time;
-    /* Python's round() takes ties to even, C's round() away from zero: a tie is off the grid
-     * either way, so the verdict is the same. */
-    nearest = floor(ratio + 0.5);
-    if (fabs(ratio - nearest) > 1e-9 * (ratio > 1.0 ? ratio : 1.0)) {
-        fmu_text_clear(message);
-        fmu_text_append(message, name);
-        fmu_text_append(message, " must be a whole number of samples of sample_time=");
-        fmu_text_append_real(message, sample_time);
-        fmu_text_append(message, " s, got ");
-        fmu_text_append_real(message, duration);
-        fmu_text_append(message, " s (");
-        fmu_text_append_real(message, ratio);
-        fmu_text_append(message, " samples)");
-        return 1;
-    }
-    *steps = (long)nearest;
-    return 0;
+    fmu_text_clear(message);
+    fmu_text_append(message, name);
+    fmu_text_append(message, " must be a whole number of samples of sample_time=");
+    fmu_text_append_real(message, sample_time);
+    fmu_text_append(message, " s, got ");
+    fmu_text_append_real(message, duration);
+    fmu_text_append(message, " s (");
+    fmu_text_append_real(message, ratio);
+    fmu_text_append(message, " samples)");
+    return 1;
 }
 
 static char ascii_upper(char c)
