@@ -59,7 +59,7 @@ KINDS = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
 def compile_host(tmp):
     exe = tmp / "native_step"
     if not exe.exists():
-        subprocess.run(["gcc", "-std=c99", "-O2", "-D_POSIX_C_SOURCE=200809L", "-I",
+        subprocess.run(["gcc", *native.PORTABLE_CFLAGS, "-O2", "-D_POSIX_C_SOURCE=200809L", "-I",
                         str(native.FRAMEWORK_DIR / "fmi2"), str(HERE / "native_step.c"), "-o", str(exe), "-ldl"],
                        check=True)
     return exe

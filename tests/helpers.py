@@ -290,7 +290,10 @@ HOST_SOURCE = Path(__file__).resolve().parent / "native_host" / "host.c"
 
 def compile_host(compiler, out, extra=()):
     """The C host built with ``compiler`` into ``out``."""
-    cmd = [compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-D_POSIX_C_SOURCE=200809L",
+    from suspension_preview.fmi.native import PORTABLE_CFLAGS
+
+    # A host converts dlsym's and GetProcAddress's pointers to functions: ISO C, but not -Wpedantic.
+    cmd = [compiler, *PORTABLE_CFLAGS, "-O2", "-Wall", "-Wextra", "-Werror", "-D_POSIX_C_SOURCE=200809L",
            "-I", str(ROOT / "native" / "fmi" / "fmi2"), str(HOST_SOURCE), "-o", str(out), *extra]
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr

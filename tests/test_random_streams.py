@@ -18,6 +18,7 @@ import scipy.special
 import scipy.stats
 
 from suspension_preview import noise
+from suspension_preview.fmi.native import STRICT_CFLAGS
 from suspension_preview.noise import (PREVIEW_STREAM, ROAD_STREAM, SENSOR_STREAM, Stream, normal_of_bits,
                                       normals_of_bits, philox4x64, portable_log, raw_words, sample_bits,
                                       standard_normals, uniform_of_bits)
@@ -142,14 +143,14 @@ int main(void)
 
 @pytest.mark.external
 def test_win64_gives_the_same_bits(tmp_path):
-    """sp_noise.c built for win64 (x86_64-w64-mingw32-gcc -std=c99 -O2 -ffp-contract=off) and run under
+    """sp_noise.c built for win64 (x86_64-w64-mingw32-gcc with the project's flags, STRICT_CFLAGS) and run under
     wine: 20000 normals of each stream of three seeds, bit for bit those of noise.py."""
     from helpers import need
 
     need("x86_64-w64-mingw32-gcc", "wine")
     (tmp_path / "streams.c").write_text(_WIN64_PROGRAM)
     exe = tmp_path / "streams.exe"
-    subprocess.run(["x86_64-w64-mingw32-gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-ffp-contract=off", "-I",
+    subprocess.run(["x86_64-w64-mingw32-gcc", *STRICT_CFLAGS, "-I",
                     str(ROOT / "native" / "src"), str(tmp_path / "streams.c"), str(ROOT / "native" / "src" / "sp_noise.c"),
                     "-o", str(exe), "-lm"], check=True, capture_output=True)
     out = subprocess.run(["wine", str(exe)], capture_output=True, text=True, timeout=300, cwd=tmp_path).stdout

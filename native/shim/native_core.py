@@ -13,13 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
+from suspension_preview.fmi.native import STRICT_CFLAGS
+
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ROOT / "src"
 SHIM = Path(__file__).resolve().with_name("sp_shim.c")
 
-#: The project's required flags, plus what a shared library needs. -ffp-contract=off is gcc's default
-#: in ISO mode (-std=c99); it is spelled out because the generator's platform independence relies on it.
-CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off")
+#: The project's flags (``suspension_preview.fmi.native.STRICT_CFLAGS``; every symbol stays visible for
+#: ctypes). -ffp-contract=off is gcc's default in ISO mode (-std=c99); it is spelled out because the
+#: generator's platform independence relies on it.
+CFLAGS = STRICT_CFLAGS
 
 ROAD_KINDS = {"random": 0, "bump": 1, "measured": 2}
 

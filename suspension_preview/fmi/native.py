@@ -57,10 +57,15 @@ FRAMEWORK_DIR = NATIVE_DIR / "fmi"
 FRAMEWORK_FILES = ("fmu_framework.h", "fmu_models.h", "fmu_framework.c", "fmu_rules.c", "fmu_text.c", "fmu_uri.c")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
-#: The flags every native binary is built with: C99, warnings as errors, no fused multiply-add (the
-#: same rounding on every platform), only the fmi2 functions exported.
-CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off",
-          "-fvisibility=hidden")
+#: The flags that fix the numbers: ISO C99 and no fused multiply-add, so every platform rounds alike
+#: (the generated sources/CMakeLists.txt passes the same, :data:`CMAKE_LISTS`).
+PORTABLE_CFLAGS = ("-std=c99", "-ffp-contract=off")
+#: The project's C flags: the portable ones, optimized, warnings as errors. Every build of the C sources
+#: uses them (the FMUs, the core's shim ``native/shim``, the compiled stepper, the tests' sanitized and
+#: cross builds).
+STRICT_CFLAGS = (*PORTABLE_CFLAGS, "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
+#: The flags every native binary is built with: the strict ones, and only the fmi2 functions exported.
+CFLAGS = (*STRICT_CFLAGS, "-fvisibility=hidden")
 #: Platform folder -> (compiler, extra flags, library suffix).
 PLATFORMS = {
     "linux64": ("gcc", ("-fPIC",), ".so"),
@@ -296,7 +301,7 @@ def source_files(fmu):
 #: ``sources/CMakeLists.txt`` of a native FMU; {model} is its model identifier.
 CMAKE_LISTS = """\
 # Builds binaries/<platform>/{model}.so|.dll|.dylib of this FMU from the C99 files beside this file,
-# from any folder, with the options of the shipped binaries (C99, -ffp-contract=off: the same rounding)
+# from any folder, with the options of the shipped binaries (C99, {portable}: the same rounding)
 # and libm linked (a host that has not loaded libm can load the binary):
 #
 #   unzip {model}.fmu -d {model}
@@ -329,7 +334,7 @@ set_target_properties({model} PROPERTIES PREFIX "" C_STANDARD 99 C_STANDARD_REQU
                       C_VISIBILITY_PRESET hidden)
 target_include_directories({model} PRIVATE "${{CMAKE_CURRENT_SOURCE_DIR}}")
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options({model} PRIVATE -ffp-contract=off)
+  target_compile_options({model} PRIVATE {portable})
 endif()
 if(UNIX)
   target_link_libraries({model} PRIVATE m)  # log2, exp, sqrt, ...: the binary names libm itself
@@ -404,6 +409,13 @@ def model_description(fmu, guid):
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
+def cmake_lists(model):
+    """``sources/CMakeLists.txt`` of the FMU ``model``: :data:`CMAKE_LISTS` with the portable flags
+    (:data:`PORTABLE_CFLAGS`; C99 is CMake's C_STANDARD)."""
+    portable = " ".join(flag for flag in PORTABLE_CFLAGS if not flag.startswith("-std="))
+    return CMAKE_LISTS.format(model=model, portable=portable)
+
+
 # --- building ---------------------------------------------------------------------------------------
 
 def sources_digest():
@@ -415,7 +427,8 @@ def sources_digest():
     for fmu in MODELS:
         digest.update(config_header(fmu).encode())
         digest.update(variables_source(fmu, "").encode())
-    digest.update(CMAKE_LISTS.encode())
+    digest.update(cmake_lists("{model}").encode())
+    digest.update(" ".join(CFLAGS).encode())
     return digest.hexdigest()
 
 
@@ -435,7 +448,7 @@ def write_sources(fmu, folder, guid):
     for name in FMI_HEADERS:
         shutil.copy2(FRAMEWORK_DIR / "fmi2" / name, folder / name)
     (folder / "fmu_config.h").write_text(config_header(fmu))
-    (folder / "CMakeLists.txt").write_text(CMAKE_LISTS.format(model=INTERFACES[fmu].model_name))
+    (folder / "CMakeLists.txt").write_text(cmake_lists(INTERFACES[fmu].model_name))
     (folder / "fmu_variables.c").write_text(variables_source(fmu, guid))
 
 

@@ -29,12 +29,13 @@ from ctypes import POINTER, Structure, c_double, c_int, c_int64, c_size_t, c_voi
 from pathlib import Path
 
 from .build import announced, cache_dir
+from .native import STRICT_CFLAGS
 
 SOURCE = Path(__file__).with_name("stepper.c")
 COMPILER = "gcc"
-#: C99, warnings as errors, no fused multiply-add: t_k = start_time + k h rounds as Python's does.
-CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-fPIC",
-          "-shared")
+#: The project's flags (C99, warnings as errors, no fused multiply-add: t_k = start_time + k h rounds as
+#: Python's does), for a shared library.
+CFLAGS = (*STRICT_CFLAGS, "-fPIC", "-shared")
 #: Steps per call into C when the run is not paced: a deferred Ctrl-C or SIGTERM is acted on between
 #: two blocks, so at most this many steps after it arrives (a paced run calls C once per step).
 BLOCK = 256
