@@ -53,6 +53,8 @@ MAX_ROAD_DISTANCE = 1.0e9
 
 #: Largest profile file (bytes): 16 MiB, read and checked in well under a second.
 MAX_PROFILE_BYTES = 16 * 1024 * 1024
+#: The limit as the messages of both families show it: "16777216 bytes (16 MiB)".
+MAX_PROFILE_BYTES_SHOWN = f"{MAX_PROFILE_BYTES} bytes ({MAX_PROFILE_BYTES / 2**20:g} MiB)"
 
 #: Most rows (lines of the file: data, header, comments and empty ones) a profile file may have.
 MAX_PROFILE_ROWS = 500_000
@@ -200,7 +202,7 @@ def _read_profile_file(name):
     finally:
         os.close(fd)
     if size > MAX_PROFILE_BYTES:
-        raise ParameterError(f"road profile {name} is larger than {MAX_PROFILE_BYTES} bytes (16 MiB), the limit")
+        raise ParameterError(f"road profile {name} is larger than {MAX_PROFILE_BYTES_SHOWN}, the limit")
     return b"".join(chunks)
 
 

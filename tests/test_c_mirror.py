@@ -230,3 +230,53 @@ def test_steps_of_has_one_c_definition():
     assert body is not None and "sp_steps_of(" in body
     rounding = [p.relative_to(ROOT) for p in NATIVE.rglob("*.c") if "floor(ratio + 0.5)" in without_comments(p.read_text())]
     assert rounding == [Path("native/src/sp_errors.c")]
+
+
+# --- the limits of the generated tables ------------------------------------------------------------------------
+
+#: Each limit fmu_config.h defines -> the Python constant it is written from.
+GENERATED_LIMITS = {
+    "FMU_MAX_AUGMENTED_DIMENSION": "suspension_preview.scenario.MAX_AUGMENTED_DIMENSION",
+    "FMU_MAX_STEPS": "suspension_preview.scenario.MAX_STEPS",
+    "FMU_STEP_TOLERANCE": "suspension_preview.scenario.STEP_TOLERANCE",
+    "FMU_REMAINDER_FRACTION": "suspension_preview.scenario.REMAINDER_FRACTION",
+    "FMU_MAX_ROAD_HEIGHT": "suspension_preview.road.MAX_ROAD_HEIGHT",
+    "FMU_MAX_ROAD_DISTANCE": "suspension_preview.road.MAX_ROAD_DISTANCE",
+    "FMU_MAX_PROFILE_BYTES": "suspension_preview.road.MAX_PROFILE_BYTES",
+    "FMU_MAX_PROFILE_ROWS": "suspension_preview.road.MAX_PROFILE_ROWS",
+    "FMU_PROFILE_FIELD_SHOWN": "suspension_preview.road.PROFILE_FIELD_SHOWN",
+    "FMU_ROAD_HEIGHT_TOLERANCE": "suspension_preview.plant.ROAD_HEIGHT_TOLERANCE",
+    "FMU_PATH_SIZE": "suspension_preview.fmi.native.PATH_SIZE",
+}
+
+
+def test_generated_limits_equal_the_python_constants():
+    from suspension_preview.fmi import native
+
+    for fmu in native.MODELS:
+        defined = dict(re.findall(r"^#define (FMU_(?!HAS_)\w+) (.+)$", native.config_header(fmu), flags=re.M))
+        numbers = {name: value for name, value in defined.items() if not name.endswith("_TEXT")}
+        assert sorted(numbers) == sorted(GENERATED_LIMITS)
+        for name, constant in GENERATED_LIMITS.items():
+            assert float(numbers[name].rstrip("L")) == resolve(constant), f"{fmu}: {name}"
+        assert defined["FMU_MAX_PROFILE_BYTES_TEXT"] == f'"{resolve("suspension_preview.road.MAX_PROFILE_BYTES_SHOWN")}"'
+
+
+def test_the_c_spells_no_limit_itself():
+    """The C code takes each limit from fmu_config.h: none of the distinctive values is written in it."""
+    values = [resolve(constant) for constant in GENERATED_LIMITS.values()]
+    spellings = {text for v in values if abs(v) >= 10_000
+                 for text in (repr(v), f"{v:g}", str(int(v)), f"{v / 2**20:g} MiB")}
+    spellings.add("16 MiB")
+    found = []
+    for path in sorted(NATIVE.rglob("*.[ch]")):
+        code = without_comments(path.read_text())
+        found += [f"{path.relative_to(ROOT)}: {s}" for s in spellings if re.search(rf"(?<![\w.]){re.escape(s)}(?![\w.])", code)]
+    assert found == []
+
+
+def test_the_core_admits_every_step_count_the_scenario_does():
+    """SP_MAX_STEPS bounds l and Np in the core: above what MAX_AUGMENTED_DIMENSION = 5 + l + Np leaves."""
+    from suspension_preview.scenario import MAX_AUGMENTED_DIMENSION
+
+    assert _define(NATIVE / "src" / "sp_errors.h", "SP_MAX_STEPS") >= MAX_AUGMENTED_DIMENSION - 5

@@ -321,7 +321,7 @@ static char *read_profile_file(const char *path, const sp_allocator *allocator, 
         return NULL;
     }
     if (length > FMU_MAX_PROFILE_BYTES) {
-        refuse_profile(message, path, " is larger than " FMU_MAX_PROFILE_BYTES_TEXT " bytes (16 MiB), the limit");
+        refuse_profile(message, path, " is larger than " FMU_MAX_PROFILE_BYTES_TEXT ", the limit");
         sp_release(allocator, bytes);
         return NULL;
     }

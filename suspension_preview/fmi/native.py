@@ -32,7 +32,8 @@ from xml.etree import ElementTree as ET
 
 from ..errors import FmuBuildError, ParameterError, unit_suffix
 from ..plant import ROAD_HEIGHT_TOLERANCE
-from ..road import MAX_PROFILE_BYTES, MAX_PROFILE_ROWS, MAX_ROAD_DISTANCE, MAX_ROAD_HEIGHT, PROFILE_FIELD_SHOWN
+from ..road import (MAX_PROFILE_BYTES, MAX_PROFILE_BYTES_SHOWN, MAX_PROFILE_ROWS, MAX_ROAD_DISTANCE, MAX_ROAD_HEIGHT,
+                    PROFILE_FIELD_SHOWN)
 from ..scenario import (MAX_AUGMENTED_DIMENSION, MAX_STEPS, PARAMETERS, REMAINDER_FRACTION, STEP_TOLERANCE,
                         RoadSettings)
 from ..schema import Choice, Flag, Number, Same, Seed, Text
@@ -226,7 +227,7 @@ def config_header(fmu):
               f"#define FMU_MAX_ROAD_DISTANCE {_c_real(MAX_ROAD_DISTANCE)}",
               f"#define FMU_MAX_ROAD_DISTANCE_TEXT \"{MAX_ROAD_DISTANCE:g}\"",
               f"#define FMU_MAX_PROFILE_BYTES {MAX_PROFILE_BYTES}",
-              f"#define FMU_MAX_PROFILE_BYTES_TEXT \"{MAX_PROFILE_BYTES}\"",
+              f"#define FMU_MAX_PROFILE_BYTES_TEXT {_c_string(MAX_PROFILE_BYTES_SHOWN)}",
               f"#define FMU_MAX_PROFILE_ROWS {MAX_PROFILE_ROWS}",
               f"#define FMU_MAX_PROFILE_ROWS_TEXT \"{MAX_PROFILE_ROWS}\"",
               f"#define FMU_PROFILE_FIELD_SHOWN {PROFILE_FIELD_SHOWN}",
