@@ -568,73 +568,29 @@ static const fmu_value *shown_value(const fmu_instance *inst, fmi2ValueReference
     return &inst->values[vr];
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-{
-    fmu_instance *inst = (fmu_instance *)c;
-    fmi2Status status;
-    size_t i;
-    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {
-        return fmi2Error;
+/* fmi2Get<Kind>: check the whole call, then value[i] = read(i) for each reference (one body for all four). */
+#define FMU_GETTER(Kind, TYPE, read)                                                                        \
+    fmi2Status fmi2Get##Kind(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2##Kind value[]) \
+    {                                                                                                       \
+        fmu_instance *inst = (fmu_instance *)c;                                                             \
+        fmi2Status status;                                                                                  \
+        size_t i;                                                                                           \
+        if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {                                   \
+            return fmi2Error;                                                                               \
+        }                                                                                                   \
+        if ((status = check_get(inst, vr, nvr, TYPE, "get " #Kind)) != fmi2OK) {                            \
+            return status;                                                                                  \
+        }                                                                                                   \
+        for (i = 0; i < nvr; ++i) {                                                                         \
+            value[i] = read;                                                                                \
+        }                                                                                                   \
+        return fmi2OK;                                                                                      \
     }
-    if ((status = check_get(inst, vr, nvr, FMU_REAL, "get Real")) != fmi2OK) {
-        return status;
-    }
-    for (i = 0; i < nvr; ++i) {
-        value[i] = shown_value(inst, vr[i])->real;
-    }
-    return fmi2OK;
-}
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-{
-    fmu_instance *inst = (fmu_instance *)c;
-    fmi2Status status;
-    size_t i;
-    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {
-        return fmi2Error;
-    }
-    if ((status = check_get(inst, vr, nvr, FMU_INTEGER, "get Integer")) != fmi2OK) {
-        return status;
-    }
-    for (i = 0; i < nvr; ++i) {
-        value[i] = shown_value(inst, vr[i])->integer;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-{
-    fmu_instance *inst = (fmu_instance *)c;
-    fmi2Status status;
-    size_t i;
-    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {
-        return fmi2Error;
-    }
-    if ((status = check_get(inst, vr, nvr, FMU_BOOLEAN, "get Boolean")) != fmi2OK) {
-        return status;
-    }
-    for (i = 0; i < nvr; ++i) {
-        value[i] = shown_value(inst, vr[i])->boolean ? fmi2True : fmi2False;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-{
-    fmu_instance *inst = (fmu_instance *)c;
-    fmi2Status status;
-    size_t i;
-    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {
-        return fmi2Error;
-    }
-    if ((status = check_get(inst, vr, nvr, FMU_STRING, "get String")) != fmi2OK) {
-        return status;
-    }
-    for (i = 0; i < nvr; ++i) {
-        value[i] = inst->values[vr[i]].string;
-    }
-    return fmi2OK;
-}
+FMU_GETTER(Real, FMU_REAL, shown_value(inst, vr[i])->real)
+FMU_GETTER(Integer, FMU_INTEGER, shown_value(inst, vr[i])->integer)
+FMU_GETTER(Boolean, FMU_BOOLEAN, shown_value(inst, vr[i])->boolean ? fmi2True : fmi2False)
+FMU_GETTER(String, FMU_STRING, inst->values[vr[i]].string)
 
 /* Check a whole set call before changing anything: every reference settable now. */
 static fmi2Status check_set(fmu_instance *inst, const fmi2ValueReference vr[], size_t nvr, fmu_type type,
@@ -671,59 +627,30 @@ static void after_set(fmu_instance *inst, const fmi2ValueReference vr[], size_t 
     inst->outputs_stale = 1;
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-{
-    fmu_instance *inst = (fmu_instance *)c;
-    fmi2Status status;
-    size_t i;
-    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {
-        return fmi2Error;
+/* fmi2Set<Kind> of the numbers: check the whole call, store each value, then after_set. */
+#define FMU_SETTER(Kind, TYPE, field, stored)                                                               \
+    fmi2Status fmi2Set##Kind(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,                    \
+                             const fmi2##Kind value[])                                                      \
+    {                                                                                                       \
+        fmu_instance *inst = (fmu_instance *)c;                                                             \
+        fmi2Status status;                                                                                  \
+        size_t i;                                                                                           \
+        if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {                                   \
+            return fmi2Error;                                                                               \
+        }                                                                                                   \
+        if ((status = check_set(inst, vr, nvr, TYPE, "set " #Kind)) != fmi2OK) {                            \
+            return status;                                                                                  \
+        }                                                                                                   \
+        for (i = 0; i < nvr; ++i) {                                                                         \
+            inst->values[vr[i]].field = stored;                                                             \
+        }                                                                                                   \
+        after_set(inst, vr, nvr);                                                                           \
+        return fmi2OK;                                                                                      \
     }
-    if ((status = check_set(inst, vr, nvr, FMU_REAL, "set Real")) != fmi2OK) {
-        return status;
-    }
-    for (i = 0; i < nvr; ++i) {
-        inst->values[vr[i]].real = value[i];
-    }
-    after_set(inst, vr, nvr);
-    return fmi2OK;
-}
 
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-{
-    fmu_instance *inst = (fmu_instance *)c;
-    fmi2Status status;
-    size_t i;
-    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {
-        return fmi2Error;
-    }
-    if ((status = check_set(inst, vr, nvr, FMU_INTEGER, "set Integer")) != fmi2OK) {
-        return status;
-    }
-    for (i = 0; i < nvr; ++i) {
-        inst->values[vr[i]].integer = value[i];
-    }
-    after_set(inst, vr, nvr);
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-{
-    fmu_instance *inst = (fmu_instance *)c;
-    fmi2Status status;
-    size_t i;
-    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {
-        return fmi2Error;
-    }
-    if ((status = check_set(inst, vr, nvr, FMU_BOOLEAN, "set Boolean")) != fmi2OK) {
-        return status;
-    }
-    for (i = 0; i < nvr; ++i) {
-        inst->values[vr[i]].boolean = value[i] ? 1 : 0;
-    }
-    after_set(inst, vr, nvr);
-    return fmi2OK;
-}
+FMU_SETTER(Real, FMU_REAL, real, value[i])
+FMU_SETTER(Integer, FMU_INTEGER, integer, value[i])
+FMU_SETTER(Boolean, FMU_BOOLEAN, boolean, value[i] ? 1 : 0)
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
