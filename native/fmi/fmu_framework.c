@@ -568,19 +568,24 @@ static const fmu_value *shown_value(const fmu_instance *inst, fmi2ValueReference
     return &inst->values[vr];
 }
 
-/* fmi2Get<Kind>: check the whole call, then value[i] = read(i) for each reference (one body for all four). */
+/* The start of every accessor (c, vr, nvr, value): the instance and the arrays there, then the whole call
+ * checked by check (check_get, check_set) as where; declares inst, status and i. */
+#define FMU_ACCESS_CHECKED(check, TYPE, where)                                                              \
+    fmu_instance *inst = (fmu_instance *)c;                                                                 \
+    fmi2Status status;                                                                                      \
+    size_t i;                                                                                               \
+    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {                                       \
+        return fmi2Error;                                                                                   \
+    }                                                                                                       \
+    if ((status = check(inst, vr, nvr, TYPE, where)) != fmi2OK) {                                           \
+        return status;                                                                                      \
+    }
+
+/* fmi2Get<Kind>: the whole call checked, then value[i] = read for each reference (one body for all four). */
 #define FMU_GETTER(Kind, TYPE, read)                                                                        \
     fmi2Status fmi2Get##Kind(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2##Kind value[]) \
     {                                                                                                       \
-        fmu_instance *inst = (fmu_instance *)c;                                                             \
-        fmi2Status status;                                                                                  \
-        size_t i;                                                                                           \
-        if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {                                   \
-            return fmi2Error;                                                                               \
-        }                                                                                                   \
-        if ((status = check_get(inst, vr, nvr, TYPE, "get " #Kind)) != fmi2OK) {                            \
-            return status;                                                                                  \
-        }                                                                                                   \
+        FMU_ACCESS_CHECKED(check_get, TYPE, "get " #Kind)                                                   \
         for (i = 0; i < nvr; ++i) {                                                                         \
             value[i] = read;                                                                                \
         }                                                                                                   \
@@ -627,20 +632,12 @@ static void after_set(fmu_instance *inst, const fmi2ValueReference vr[], size_t 
     inst->outputs_stale = 1;
 }
 
-/* fmi2Set<Kind> of the numbers: check the whole call, store each value, then after_set. */
+/* fmi2Set<Kind> of the numbers: the whole call checked, each value stored, then after_set. */
 #define FMU_SETTER(Kind, TYPE, field, stored)                                                               \
     fmi2Status fmi2Set##Kind(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,                    \
                              const fmi2##Kind value[])                                                      \
     {                                                                                                       \
-        fmu_instance *inst = (fmu_instance *)c;                                                             \
-        fmi2Status status;                                                                                  \
-        size_t i;                                                                                           \
-        if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {                                   \
-            return fmi2Error;                                                                               \
-        }                                                                                                   \
-        if ((status = check_set(inst, vr, nvr, TYPE, "set " #Kind)) != fmi2OK) {                            \
-            return status;                                                                                  \
-        }                                                                                                   \
+        FMU_ACCESS_CHECKED(check_set, TYPE, "set " #Kind)                                                   \
         for (i = 0; i < nvr; ++i) {                                                                         \
             inst->values[vr[i]].field = stored;                                                             \
         }                                                                                                   \
@@ -654,15 +651,7 @@ FMU_SETTER(Boolean, FMU_BOOLEAN, boolean, value[i] ? 1 : 0)
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    fmu_instance *inst = (fmu_instance *)c;
-    fmi2Status status;
-    size_t i;
-    if (inst == NULL || (nvr > 0 && (vr == NULL || value == NULL))) {
-        return fmi2Error;
-    }
-    if ((status = check_set(inst, vr, nvr, FMU_STRING, "set String")) != fmi2OK) {
-        return status;
-    }
+    FMU_ACCESS_CHECKED(check_set, FMU_STRING, "set String")
     for (i = 0; i < nvr; ++i) {
         char *copy = copy_string(&inst->allocator, value[i] != NULL ? value[i] : "");
         if (copy == NULL) {
