@@ -23,8 +23,8 @@ from suspension_preview.scenario import paper_bump
 from suspension_preview.stream import RunRecorder
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-#: Long enough to cross a recorder chunk (4096 rows) and to end inside a block of the compiled loop (s).
-LONGEST = 45.0
+#: Long enough to cross a recorder chunk (4096 rows) and to end inside a block of the compiled loop (steps).
+LONGEST = 4500
 
 
 @pytest.fixture
@@ -64,8 +64,8 @@ def csv_of(scenario, folder, family, out, passive, how, monkeypatch):
 def test_every_shipped_scenario_gives_the_same_csv_bytes_compiled_and_in_python(name, family, family_dirs,
                                                                                    tmp_path, monkeypatch):
     scenario = load_scenario(SCENARIOS / f"{name}.toml")
-    if scenario.duration > LONGEST:
-        scenario = scenario.replace({"simulation.duration": LONGEST})
+    if scenario.steps > LONGEST:
+        scenario = scenario.replace({"simulation.duration": LONGEST * scenario.controller.sample_time})
     blocks = counted_blocks(monkeypatch)
     for passive in (False, True):
         python = csv_of(scenario, family_dirs[family], family, tmp_path / "python.csv", passive, "python",

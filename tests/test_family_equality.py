@@ -22,6 +22,7 @@ from helpers import ROOT
 
 TOLERANCE = 1e-9          # of each column's peak
 LONGEST = 5.0             # s: longer shipped scenarios run shortened to this (about 10 s for both families)
+MOST_STEPS = 1000         # and to at most this many samples (a 1 kHz scenario: 1 s)
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 
 
@@ -48,7 +49,8 @@ def _shortened(path, folder):
     profile path made absolute."""
     data = tomllib.loads(path.read_text())
     simulation = data.setdefault("simulation", {})
-    simulation["duration"] = min(float(simulation.get("duration", load_scenario(path).duration)), LONGEST)
+    scenario = load_scenario(path)
+    simulation["duration"] = min(scenario.duration, LONGEST, MOST_STEPS * scenario.controller.sample_time)
     road = data.get("road", {})
     if "path" in road:
         road["path"] = str((path.parent / road["path"]).resolve())

@@ -10,8 +10,8 @@ model description lists that dependency) is, in fmusim's row k, offset by the ro
 comparison takes that offset off both. The plant's other outputs that list control_command do not see it within
 a step while ``plant.delay`` > 0 (0.05 s here).
 
-The pythonfmu FMUs in fmusim: 20 runs of each exit 0 with the same rows and no heap-corruption abort at exit
-(``suspension_preview.fmi.exit_guard``); fmusim embeds Python through the FMU, so it gets libpython and the
+The pythonfmu FMUs in fmusim: 20 runs of each (3 outside the stress tier) exit 0 with the same rows and no
+heap-corruption abort at exit (``suspension_preview.fmi.exit_guard``); fmusim embeds Python through the FMU, so it gets libpython and the
 site-packages as any such host (README, "Non-Python hosts").
 
 fmusim is built once by hand (docs/toolchains.md) and found through ``SP_FMUSIM`` or in
@@ -38,7 +38,7 @@ pytestmark = pytest.mark.external
 FMUS = ("road", "controller", "plant")
 #: Outputs that an input offsets within the step (output -> that input), as the model descriptions list them.
 OFFSET_BY = {"body_displacement": "road_height", "wheel_displacement": "road_height"}
-RUNS = 20  # runs of each pythonfmu FMU
+RUNS = 20  # runs of each pythonfmu FMU in the stress tier
 
 
 @pytest.fixture(scope="session")  # before the session's FMU builds: a missing tool skips at once
@@ -115,14 +115,26 @@ def test_native_fmu_alone_in_fmusim_gives_runs_outputs(fmusim, native_dir, defau
 
 
 @pytest.mark.parametrize("fmu", FMUS)
+def test_pythonfmu_fmu_in_fmusim_exits_cleanly(fmusim, fmu_dir, default_run, fmu, tmp_path):
+    """The pythonfmu FMU in fmusim, 3 runs of 20 steps (20 in the stress tier)."""
+    _exits_cleanly(fmusim, fmu_dir, default_run, fmu, tmp_path, runs=3)
+
+
+@pytest.mark.stress
+@pytest.mark.parametrize("fmu", FMUS)
 def test_pythonfmu_fmu_in_fmusim_exits_cleanly_20_times(fmusim, fmu_dir, default_run, fmu, tmp_path):
-    """The pythonfmu FMU in fmusim, 20 runs of 20 steps on run's inputs: each exits 0 (134 is the abort of a
-    corrupted heap at exit) with 21 rows, the same in every run."""
+    """The pythonfmu FMU in fmusim, 20 runs of 20 steps."""
+    _exits_cleanly(fmusim, fmu_dir, default_run, fmu, tmp_path, runs=RUNS)
+
+
+def _exits_cleanly(fmusim, fmu_dir, default_run, fmu, tmp_path, runs):
+    """``runs`` runs of 20 steps on run's inputs: each exits 0 (134 is the abort of a corrupted heap at exit)
+    with 21 rows, the same in every run."""
     scenario, result = default_run
     path = fmu_paths(fmu_dir)[fmu]
     env = embedding_environment()
     first = None
-    for _ in range(RUNS):
+    for _ in range(runs):
         proc, rows = _simulate(fmusim, path, fmu, scenario, result, tmp_path, steps=20, env=env)
         out = proc.stdout[-2000:] + proc.stderr[-2000:]
         assert proc.returncode == 0, out
