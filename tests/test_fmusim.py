@@ -11,8 +11,8 @@ comparison takes that offset off both. The plant's other outputs that list contr
 a step while ``plant.delay`` > 0 (0.05 s here).
 
 The pythonfmu FMUs in fmusim: 20 runs of each (3 outside the stress tier) exit 0 with the same rows and no
-heap-corruption abort at exit (``suspension_preview.fmi.exit_guard``); fmusim embeds Python through the FMU, so it gets libpython and the
-site-packages as any such host (README, "Non-Python hosts").
+heap-corruption abort at exit (``suspension_preview.fmi.exit_guard``); fmusim embeds Python through the FMU, so
+it gets libpython and the site-packages as any such host (docs/fmus.md, "Hosts").
 
 fmusim is built once by hand (docs/toolchains.md) and found through ``SP_FMUSIM`` or in
 ``helpers.TOOL_FOLDERS``; without it these tests skip, under CI too (no package registry has it).
