@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controller import METHODS, measurement_limits, plausible, predict_step
+from . import structured_loop
+from .controller import measurement_limits, plausible, predict_step
 from .errors import ParameterError, steps_of
 from .noise import PREVIEW_STREAM, ROAD_STREAM, SENSOR_STREAM, standard_normals_of_seeds
 from .readonly import freeze_arrays
@@ -27,6 +28,8 @@ from .structured_step import applies
 SIGNALS = SIMULATED
 #: The signals the step loop writes (the road and the look-ahead reading are known beforehand).
 _STEPPED = tuple(name for name in SIGNALS if name not in ("road_height", "road_rate", "preview_measurement"))
+#: How :func:`simulate` steps the closed loop.
+METHODS = ("structured", "structured-numpy", "dense")
 
 
 @dataclass(frozen=True)
@@ -189,13 +192,15 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
         The samples of these seeds, if already drawn (:func:`draw`) on this scenario's road and noise
         settings, for at least ``steps`` and this design's preview; the results are the same as
         without them.
-    method : {"structured", "dense"}
+    method : {"structured", "structured-numpy", "dense"}
         How the closed loop is stepped: through the shift structure (default,
         :mod:`.structured_simulation`: the plant, the sensors and the rows of the predictor that are
         not a chain's shift in one small product, the chains on a sliding window, the one O(n)
-        product per step the next command) or every element of every estimate moved (the
-        reference, :func:`_run`). They agree to 1e-12 of each signal's peak; an augmented system
-        without :func:`~.augment.augment`'s layout, and the passive car, are stepped by the reference.
+        product per step the next command), in compiled code (:mod:`.structured_loop`, compiled with
+        gcc at first use; without it, one line on stderr and the numpy loop) or in numpy
+        (``"structured-numpy"``); or every element of every estimate moved (the reference,
+        :func:`_run`). They agree to 1e-12 of each signal's peak; an augmented system without
+        :func:`~.augment.augment`'s layout, and the passive car, are stepped by the reference.
 
     Returns
     -------
@@ -213,8 +218,12 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
                              f"steps, {draws.count} road samples) for {steps} steps and a preview of {Np}")
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if method == "structured" and not passive and applies(lqg.system):
-        preview, rows = structured_run(lqg, lt, draws, steps, _STEPPED)
+    if method != "dense" and not passive and applies(lqg.system):
+        run = structured_loop.library() if method == "structured" else None
+        if run is not None:
+            preview, rows = structured_loop.compiled_run(run, lqg, lt, draws, steps, _STEPPED)
+        else:
+            preview, rows = structured_run(lqg, lt, draws, steps, _STEPPED)
         return _trajectories(lqg, draws, steps, preview, rows)
     return _run(lqg, lt, draws, steps, passive)
 

@@ -140,13 +140,19 @@ class _Step:
 
     def with_dropouts(self, arrived, z):
         """The predictor rows of the runs with a dropout, by pattern: [(runs, rows, (r, runs) values)]."""
-        lqg, late = self.lqg, []
+        late = []
         for pattern in np.unique(arrived[~arrived.all(axis=1)], axis=0):
             runs = np.flatnonzero((arrived == pattern).all(axis=1))
-            key = tuple(pattern.tolist())
-            if key not in self.partial:
-                rows, P = predictor_rows(lqg.system, lqg.predictor_gain(pattern), pattern, also=self.full[0])
-                self.partial[key] = (rows, self._predictor(P))
-            rows, Q = self.partial[key]
+            rows, Q = self.dropout(pattern)
             late.append((runs, rows, Q @ z[:, runs]))
         return late
+
+    def dropout(self, pattern):
+        """``(rows, Q)`` of the channels ``pattern`` (bool, (m,)) that arrived: the elements of ``xh(k+1)``
+        (the full step's and those this pattern's gain changes) and their rows of ``Q``."""
+        key = tuple(np.asarray(pattern, dtype=bool).tolist())
+        if key not in self.partial:
+            lqg = self.lqg
+            rows, P = predictor_rows(lqg.system, lqg.predictor_gain(np.array(key)), np.array(key), also=self.full[0])
+            self.partial[key] = (rows, self._predictor(P))
+        return self.partial[key]

@@ -424,3 +424,12 @@ def run_libcosim(paths, parameters, steps, step_ns=10_000_000):
                                                                   from_step=1, sample_count=steps)
         out[signal] = (np.asarray(step_numbers), np.asarray(values))
     return out
+
+
+def dropout_scenario():
+    """Narrow measurement ranges (l = 3, Np = 10): readings beyond them are dropouts, in every pattern of
+    channels (for the simulators' structured loops against the reference)."""
+    from suspension_preview import Scenario
+    return with_steps(Scenario().replace({"controller.measurement_range.suspension_travel": 0.004,
+                                          "controller.measurement_range.body_acceleration": 0.6,
+                                          "controller.measurement_range.preview": 0.35}), 3, 10)

@@ -11,7 +11,7 @@ from suspension_preview import Scenario, design, simulate
 from suspension_preview.errors import ParameterError
 from suspension_preview.simulate import SIGNALS
 
-from helpers import with_steps, without_lookahead
+from helpers import dropout_scenario, with_steps, without_lookahead
 
 RTOL = 1e-12
 
@@ -25,10 +25,7 @@ CASES = {
     "plant-slower": (with_steps(Scenario(), 2, 10), 0.05),
     "plant-faster": (with_steps(Scenario(), 5, 10), 0.0),
     "bump": (with_steps(Scenario().replace({"road.profile": "bump"}), 3, 20), None),
-    # Narrow ranges: readings beyond them are dropouts, in every pattern.
-    "dropouts": (with_steps(Scenario().replace({"controller.measurement_range.suspension_travel": 0.004,
-                                                "controller.measurement_range.body_acceleration": 0.6,
-                                                "controller.measurement_range.preview": 0.35}), 3, 10), None),
+    "dropouts": (dropout_scenario(), None),  # every pattern of channels
 }
 
 
@@ -74,5 +71,5 @@ def test_passive_runs_are_the_same_either_way():
 
 
 def test_unknown_method_is_refused():
-    with pytest.raises(ParameterError, match="method must be one of structured, dense, got 'fast'"):
+    with pytest.raises(ParameterError, match="method must be one of structured, structured-numpy, dense, got .fast."):
         simulate(design(Scenario()), steps=10, method="fast")

@@ -1,0 +1,200 @@
+/* The batched simulator's structured closed loop in C (structured_loop.py; the numpy loop is
+ * structured_simulation.py, whose step this is).
+ *
+ * Runs are stepped LANES at a time, each group through all its steps; its state is the estimates'
+ * window (n + SLACK rows of LANES values: xh(k) is rows head .. head + n - 1, moved on by one per step,
+ * which shifts both chains, and back to the start when head reaches SLACK), the commands' ring (lt rows:
+ * u(j) in row j % lt) and z's first rows. A step is
+ *
+ *   z = [x; f; w1(k); sensor noise (2); yw(k); u(k); the columns of xh that Q reads],
+ *   Q z (each row summed over Q's nonzero entries in column order, one product and one sum at a time),
+ *   the logged values, the plausibility of each run's readings (|reading| <= limit; NaN fails),
+ *   for a run with a dropout the rows of its pattern of channels (that pattern's matrix times z),
+ *   the window moved on and Q z's predictor rows written into it, then a dropout's rows over them,
+ *   u(k) into the ring, u(k+1) = sum_i (-Kc)_i xh(k+1)_i (in i order), x = Q z's first four rows.
+ *
+ * Compiled with -ffp-contract=off (no fused multiply-add): a lane's value does not depend on the
+ * vector width or the instruction set.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define LANES 16 /* as ADD_SCALED and STORE assume */
+/* Steps between two moves of the window back to the buffer's start: the buffer stays small (in L1). */
+#define SLACK 16
+/* Rows of z (as _FORCE .. _ESTIMATE of structured_simulation.py). */
+enum { FORCE = 4, RATE = 5, NOISE = 6, PREVIEW = 8, COMMAND = 9, ESTIMATE = 10 };
+/* Rows of Q z: the body acceleration, then the readings. */
+enum { ACCELERATION = 4, READINGS = 5 };
+/* Logged signals, in the order of structured_loop.LOGGED. */
+enum { LOG_COMMAND, LOG_TRAVEL, LOG_TIRE, LOG_ACCELERATION, LOG_MEASURED_TRAVEL, LOG_MEASURED_ACCELERATION,
+       LOG_FORCE, LOG_PREVIEW, LOGGED };
+
+struct sp_loop {
+    int64_t runs, steps, n, m, lt, preview_steps;
+    int64_t width, height, predictor;   /* Q is height x width; its predictor rows start at predictor */
+    const int64_t *entries_start;       /* Q's row j: entries entries_start[j] .. entries_start[j + 1] - 1 */
+    const int64_t *entries_column;      /* of Q's nonzero entries, row by row, columns ascending */
+    const double *entries_value;
+    int64_t estimated;                  /* z[ESTIMATE + j] = xh[columns[j]] */
+    const int64_t *columns;
+    int64_t rows_count;                 /* Q z's row predictor + j is xh(k+1)[rows[j]] */
+    const int64_t *rows;
+    const double *minus_Kc;             /* n */
+    const double *limits;               /* m */
+    /* Pattern p (bit i: channel i arrived): rows dropout_rows[start[p] .. start[p + 1]) of xh(k+1),
+     * their matrix dropout_Q (one row of width each); p = 2^m - 1 has none. */
+    const int64_t *dropout_start;
+    const int64_t *dropout_rows;
+    const double *dropout_Q;
+    const double *rates;                /* (steps + preview_steps, runs), m/s */
+    const double *sensors;              /* (steps, 2, runs), m and m/s^2 */
+    const double *preview_noise;        /* (runs, noise_steps), m/s */
+    int64_t noise_steps;
+    double *logged;                     /* (LOGGED, runs, steps) */
+};
+
+/* Four lanes' values (GCC's vector extension: one AVX2 register, or two SSE2 ones); a group's row is
+ * LANES / 4 of them, summed into four variables, which stay in registers. */
+typedef double quad_t __attribute__((vector_size(4 * sizeof(double))));
+
+#define ZERO quad_t acc0 = {0.0, 0.0, 0.0, 0.0}, acc1 = acc0, acc2 = acc0, acc3 = acc0
+#define EACH(op) op(0) op(1) op(2) op(3)
+#define ADD_QUAD(i) { quad_t v; memcpy(&v, at + 4 * (i), sizeof v); acc##i += g * v; }
+#define STORE_QUAD(i) memcpy(to + 4 * (i), &acc##i, sizeof acc##i);
+/* acc0 .. acc3 += the scalar times the LANES values at values. */
+#define ADD_SCALED(scalar, values) \
+    do { const double g = (scalar); const double *at = (values); EACH(ADD_QUAD) } while (0)
+/* The LANES values at values = acc0 .. acc3. */
+#define STORE(values) do { double *to = (values); EACH(STORE_QUAD) } while (0)
+
+/* The step loop is compiled twice on x86-64 Linux, for AVX2 and for any x86-64, and the first is taken
+ * where the processor has AVX2 (the same numbers either way: every lane's operations are the same). */
+#if defined(__x86_64__) && defined(__linux__)
+#define FOR_EACH_MACHINE __attribute__((target_clones("avx2", "default")))
+#else
+#define FOR_EACH_MACHINE
+#endif
+
+/* The lanes' values of a step-major row (those past the last run zero). */
+static void take(double *to, const double *row, int64_t lanes)
+{
+    if (lanes == LANES) {
+        memcpy(to, row, LANES * sizeof *to);  /* a fixed size: a few vector moves */
+        return;
+    }
+    memset(to, 0, LANES * sizeof *to);
+    memcpy(to, row, (size_t)lanes * sizeof *to);
+}
+
+FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64_t lanes, double *buffer, double *ring,
+                  double *head_rows, const double **z, double *out, double *late, int64_t *pattern)
+{
+    const int64_t n = s->n, m = s->m, lt = s->lt, runs = s->runs, steps = s->steps, signal = runs * steps;
+    const int64_t everything = ((int64_t)1 << m) - 1, room = s->dropout_start[everything];
+    const size_t row = LANES * sizeof(double);
+    double *preview = head_rows + PREVIEW * LANES;
+    int64_t head = 0;
+    memset(buffer, 0, (size_t)(n + SLACK) * row);
+    memset(ring, 0, (size_t)(lt ? lt : 1) * row);
+    memset(head_rows, 0, ESTIMATE * row);
+    for (int64_t k = 0; k < steps; k++) {
+        if (head == SLACK) {
+            memmove(buffer, buffer + head * LANES, (size_t)n * row);
+            head = 0;
+        }
+        memcpy(head_rows + FORCE * LANES, lt ? ring + (k % lt) * LANES : head_rows + COMMAND * LANES, row);
+        take(head_rows + RATE * LANES, s->rates + k * runs + first, lanes);
+        take(head_rows + NOISE * LANES, s->sensors + (2 * k) * runs + first, lanes);
+        take(head_rows + (NOISE + 1) * LANES, s->sensors + (2 * k + 1) * runs + first, lanes);
+        for (int64_t l = 0; l < lanes; l++)
+            preview[l] = s->rates[(k + s->preview_steps) * runs + first + l]
+                         + s->preview_noise[(first + l) * s->noise_steps + k];
+        for (int64_t j = 0; j < s->estimated; j++)
+            z[ESTIMATE + j] = buffer + (head + s->columns[j]) * LANES;
+        for (int64_t j = 0; j < s->height; j++) {
+            ZERO;
+            for (int64_t e = s->entries_start[j]; e < s->entries_start[j + 1]; e++)
+                ADD_SCALED(s->entries_value[e], z[s->entries_column[e]]);
+            STORE(out + j * LANES);
+        }
+
+        for (int64_t l = 0; l < lanes; l++) {
+            double *log = s->logged + (first + l) * steps + k;
+            log[LOG_COMMAND * signal] = head_rows[COMMAND * LANES + l];
+            log[LOG_TRAVEL * signal] = head_rows[l];
+            log[LOG_TIRE * signal] = head_rows[LANES + l];
+            log[LOG_ACCELERATION * signal] = out[ACCELERATION * LANES + l];
+            log[LOG_MEASURED_TRAVEL * signal] = out[READINGS * LANES + l];
+            log[LOG_MEASURED_ACCELERATION * signal] = out[(READINGS + 1) * LANES + l];
+            log[LOG_FORCE * signal] = head_rows[FORCE * LANES + l];
+            log[LOG_PREVIEW * signal] = preview[l];
+        }
+
+        int dropouts = 0;
+        for (int64_t l = 0; l < lanes; l++) {
+            int64_t p = 0;
+            for (int64_t i = 0; i < m; i++)
+                if (fabs(out[(READINGS + i) * LANES + l]) <= s->limits[i])
+                    p |= (int64_t)1 << i;
+            pattern[l] = p;
+            if (p == everything)
+                continue;
+            dropouts = 1;
+            for (int64_t j = s->dropout_start[p]; j < s->dropout_start[p + 1]; j++) {  /* before z's rows move */
+                const double *a = s->dropout_Q + j * s->width;
+                double acc = 0.0;
+                for (int64_t c = 0; c < s->width; c++)
+                    acc += a[c] * z[c][l];
+                late[l * room + (j - s->dropout_start[p])] = acc;
+            }
+        }
+        head += 1;  /* both chains shift */
+        for (int64_t j = 0; j < s->rows_count; j++)
+            memcpy(buffer + (head + s->rows[j]) * LANES, out + (s->predictor + j) * LANES, row);
+        for (int64_t l = 0; dropouts && l < lanes; l++) {
+            const int64_t p = pattern[l];
+            for (int64_t j = s->dropout_start[p]; j < s->dropout_start[p + 1]; j++)
+                buffer[(head + s->dropout_rows[j]) * LANES + l] = late[l * room + (j - s->dropout_start[p])];
+        }
+        if (lt)
+            memcpy(ring + (k % lt) * LANES, head_rows + COMMAND * LANES, row);
+        ZERO;  /* u(k+1) */
+        for (int64_t i = 0; i < n; i++)
+            ADD_SCALED(s->minus_Kc[i], buffer + (head + i) * LANES);
+        STORE(head_rows + COMMAND * LANES);
+        memcpy(head_rows, out, 4 * row);
+    }
+}
+
+/* Steps every run; returns 0, or 1 when memory for a group's state cannot be had. */
+int sp_structured_run(const struct sp_loop *s)
+{
+    const int64_t room = s->dropout_start[((int64_t)1 << s->m) - 1];
+    double *buffer = malloc((size_t)(s->n + SLACK) * LANES * sizeof(double));
+    double *ring = malloc((size_t)(s->lt ? s->lt : 1) * LANES * sizeof(double));
+    double *head_rows = malloc(ESTIMATE * LANES * sizeof(double));
+    double *out = malloc((size_t)s->height * LANES * sizeof(double));
+    double *late = malloc((size_t)(room ? room : 1) * LANES * sizeof(double));
+    const double **z = malloc((size_t)s->width * sizeof *z);
+    int64_t pattern[LANES];
+    int status = 1;
+    if (buffer && ring && head_rows && out && late && z) {
+        for (int64_t c = 0; c < ESTIMATE; c++)
+            z[c] = head_rows + c * LANES;
+        for (int64_t first = 0; first < s->runs; first += LANES) {
+            const int64_t lanes = s->runs - first < LANES ? s->runs - first : LANES;
+            group(s, first, lanes, buffer, ring, head_rows, z, out, late, pattern);
+        }
+        status = 0;
+    }
+    free(buffer);
+    free(ring);
+    free(head_rows);
+    free(out);
+    free(late);
+    free(z);
+    return status;
+}

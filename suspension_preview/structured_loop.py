@@ -1,0 +1,110 @@
+"""The batched simulator's structured loop in compiled code (``simulate(..., method="structured")``).
+
+``structured_loop.c`` makes the steps of :func:`~.structured_simulation.structured_run` (the numpy
+loop, ``method="structured-numpy"``) from the same matrices (:class:`~.structured_simulation._Step`:
+``Q``, the estimate's columns it reads, the predictor rows it gives, ``-Kc``, every dropout pattern's
+rows), LANES runs at a time through all their steps, and writes each signal run-major. Each sum is
+made term by term in column order with no fused multiply-add (``-ffp-contract=off``), while numpy's
+products sum in BLAS's order: the two loops agree to rounding (within 1e-12 of each signal's peak),
+not to the bit.
+
+The file is compiled with gcc at first use into the per-user cache (``$XDG_CACHE_HOME/suspension-preview/
+structured_loop``, the scheme and helpers of :mod:`~.fmi.stepper`) and loaded with ctypes; where it cannot
+be, one line on stderr says why, once per process, and the simulator steps in numpy.
+"""
+
+import ctypes
+import weakref
+from ctypes import POINTER, Structure, c_int, c_int64, c_void_p
+from pathlib import Path
+
+import numpy as np
+
+from .structured_simulation import _LOGGED, _Step
+
+SOURCE = Path(__file__).with_name("structured_loop.c")
+#: C99, warnings as errors, no fused multiply-add; -O3 for the loops over a group's runs.
+CFLAGS = ("-std=c99", "-O3", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-fPIC",
+          "-shared")
+#: What the C loop logs, in the order of its output's planes.
+LOGGED = (*_LOGGED, "control_force", "preview_measurement")
+
+
+class Loop(Structure):
+    """``struct sp_loop``: sizes, the step's matrices, the samples and the output."""
+
+    _fields_ = [(name, c_int64) for name in ("runs", "steps", "n", "m", "lt", "preview_steps", "width", "height",
+                                              "predictor")] + [
+        ("entries_start", c_void_p), ("entries_column", c_void_p), ("entries_value", c_void_p), ("estimated", c_int64), ("columns", c_void_p), ("rows_count", c_int64), ("rows", c_void_p),
+        ("minus_Kc", c_void_p), ("limits", c_void_p), ("dropout_start", c_void_p), ("dropout_rows", c_void_p),
+        ("dropout_Q", c_void_p), ("rates", c_void_p), ("sensors", c_void_p), ("preview_noise", c_void_p),
+        ("noise_steps", c_int64), ("logged", c_void_p)]
+
+
+def library():
+    """The compiled ``sp_structured_run``, or None (the reason said on stderr once)."""
+    from .fmi.stepper import compiled  # the build helpers; fmi imports nothing at package level
+    return compiled(SOURCE, CFLAGS, "sp_structured_run", ((POINTER(Loop),), c_int),
+                    "the compiled simulator loop", "the simulator steps in numpy", progress=True)
+
+
+def compiled_run(run, lqg, lt, draws, steps, names):
+    """:func:`~.structured_simulation.structured_run` made by ``run`` (:func:`library`): the look-ahead
+    readings (runs, steps) and the signals ``names`` as rows, name -> (steps, runs) (transposed views of
+    run-major arrays)."""
+    logged = np.empty((len(LOGGED), draws.rates.shape[0], steps))
+    loop, _arrays = plan(lqg, lt, draws, steps, logged)
+    if run(ctypes.byref(loop)) != 0:
+        raise MemoryError("the compiled simulator loop could not allocate its state")
+    signals = dict(zip(LOGGED, logged))
+    return signals["preview_measurement"], {name: signals[name].T for name in names}
+
+
+def plan(lqg, lt, draws, steps, logged):
+    """The :class:`Loop` of ``steps`` steps of ``draws``' runs into ``logged`` (len(LOGGED), runs, steps),
+    and the arrays it points into (to be kept alive while it is used)."""
+    sizes, matrices = step_matrices(lqg)
+    samples = [np.ascontiguousarray(a) for a in (draws.rates_by_step, draws.sensors_by_step, draws.preview_noise)]
+    pointers = {name: array.ctypes.data for name, array in matrices.items()}
+    loop = Loop(runs=logged.shape[1], steps=steps, lt=lt, preview_steps=lqg.preview_steps, noise_steps=draws.steps,
+                logged=logged.ctypes.data, **sizes, **pointers,
+                **{name: a.ctypes.data for name, a in zip(("rates", "sensors", "preview_noise"), samples)})
+    return loop, (matrices, samples)
+
+
+_MATRICES = weakref.WeakKeyDictionary()  # design -> its step_matrices
+
+
+def step_matrices(lqg):
+    """The sizes (name -> int) and the arrays (name -> contiguous array) of :class:`Loop` that depend on the
+    design only: ``Q``'s nonzero entries, the estimate's columns, the predictor rows, ``-Kc``, the
+    readings' limits and every dropout pattern's rows (pattern p: bit i set when channel i arrived).
+    Kept for each design while it lives."""
+    found = _MATRICES.get(lqg)
+    if found is not None:
+        return found
+    from .controller import measurement_limits
+    step = _Step(lqg)
+    (rows, Q), m, n = step.full, step.m, step.n
+    dropouts = [step.dropout([(p >> i) & 1 for i in range(m)]) for p in range(2 ** m - 1)]
+    width = Q.shape[1]
+    entry_rows, entry_columns = np.nonzero(Q)  # row by row, columns ascending
+    integers = {"entries_start": np.searchsorted(entry_rows, np.arange(Q.shape[0] + 1)),
+                "entries_column": entry_columns, "columns": step.columns, "rows": rows,
+                "dropout_start": np.cumsum([0] + [len(r) for r, _ in dropouts] + [0]),
+                "dropout_rows": np.concatenate([r for r, _ in dropouts] + [np.zeros(1, dtype=int)])}  # never empty
+    reals = {"entries_value": Q[entry_rows, entry_columns], "minus_Kc": -np.asarray(lqg.Kc, dtype=float).ravel(),
+             "limits": measurement_limits(lqg),
+             "dropout_Q": np.vstack([q for _, q in dropouts] + [np.zeros((1, width))])}
+    matrices = {**{k: np.ascontiguousarray(v, dtype=np.int64) for k, v in integers.items()},
+                **{k: np.ascontiguousarray(v, dtype=np.float64) for k, v in reals.items()}}
+    sizes = {"n": n, "m": m, "width": width, "height": Q.shape[0], "predictor": step.predictor,
+             "estimated": len(step.columns), "rows_count": len(rows)}
+    _MATRICES[lqg] = found = (sizes, matrices)
+    return found
+
+
+def library_path():
+    """Where the compiled loop of this source, these flags and this machine is kept."""
+    from .fmi.stepper import library_path as path
+    return path(SOURCE, CFLAGS)
