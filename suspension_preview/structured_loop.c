@@ -20,10 +20,18 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #define LANES 16 /* as ADD_SCALED and STORE assume */
 /* Steps between two moves of the window back to the buffer's start: the buffer stays small (in L1). */
 #define SLACK 16
+/* How many steps ahead the samples are fetched into the cache. */
+#define AHEAD 8
+/* Steps of the logged values kept in a group's tile (one cache line of each signal of each run) before
+ * they are written into the runs' rows, with stores that bypass the cache where a line is whole. */
+#define TILE 8
 /* Rows of z (as _FORCE .. _ESTIMATE of structured_simulation.py). */
 enum { FORCE = 4, RATE = 5, NOISE = 6, PREVIEW = 8, COMMAND = 9, ESTIMATE = 10 };
 /* Rows of Q z: the body acceleration, then the readings. */
@@ -78,6 +86,26 @@ typedef double quad_t __attribute__((vector_size(4 * sizeof(double))));
 #define FOR_EACH_MACHINE
 #endif
 
+/* The tile's count steps from step start into the rows of the group's runs. */
+static void flush(const struct sp_loop *s, int64_t first, int64_t lanes, int64_t start, int64_t count,
+                  const double *tile)
+{
+    const int64_t signal = s->runs * s->steps;
+    for (int64_t i = 0; i < LOGGED; i++)
+        for (int64_t l = 0; l < lanes; l++) {
+            double *to = s->logged + i * signal + (first + l) * s->steps + start;
+            const double *from = tile + (i * LANES + l) * TILE;
+#if defined(__SSE2__)
+            if (count == TILE && (uintptr_t)to % 64 == 0) {
+                for (int j = 0; j < TILE; j += 2)
+                    _mm_stream_pd(to + j, _mm_loadu_pd(from + j));
+                continue;
+            }
+#endif
+            memcpy(to, from, (size_t)count * sizeof *to);
+        }
+}
+
 /* The lanes' values of a step-major row (those past the last run zero). */
 static void take(double *to, const double *row, int64_t lanes)
 {
@@ -90,9 +118,10 @@ static void take(double *to, const double *row, int64_t lanes)
 }
 
 FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64_t lanes, double *buffer, double *ring,
-                  double *head_rows, const double **z, double *out, double *late, int64_t *pattern)
+                  double *head_rows, const double **z, double *out, double *late, int64_t *pattern,
+                  double *tile)
 {
-    const int64_t n = s->n, m = s->m, lt = s->lt, runs = s->runs, steps = s->steps, signal = runs * steps;
+    const int64_t n = s->n, m = s->m, lt = s->lt, runs = s->runs, steps = s->steps;
     const int64_t everything = ((int64_t)1 << m) - 1, room = s->dropout_start[everything];
     const size_t row = LANES * sizeof(double);
     double *preview = head_rows + PREVIEW * LANES;
@@ -104,6 +133,15 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
         if (head == SLACK) {
             memmove(buffer, buffer + head * LANES, (size_t)n * row);
             head = 0;
+        }
+        if (k + AHEAD < steps) {  /* the samples of a later step, AHEAD steps ahead: rows far apart */
+            const int64_t later = k + AHEAD;
+            const double *rows_ahead[] = {s->rates + later * runs + first, s->sensors + (2 * later) * runs + first,
+                                          s->sensors + (2 * later + 1) * runs + first,
+                                          s->rates + (later + s->preview_steps) * runs + first};
+            for (size_t i = 0; i < sizeof rows_ahead / sizeof *rows_ahead; i++)
+                for (int64_t l = 0; l < lanes; l += 8)
+                    __builtin_prefetch(rows_ahead[i] + l);
         }
         memcpy(head_rows + FORCE * LANES, lt ? ring + (k % lt) * LANES : head_rows + COMMAND * LANES, row);
         take(head_rows + RATE * LANES, s->rates + k * runs + first, lanes);
@@ -121,17 +159,19 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
             STORE(out + j * LANES);
         }
 
-        for (int64_t l = 0; l < lanes; l++) {
-            double *log = s->logged + (first + l) * steps + k;
-            log[LOG_COMMAND * signal] = head_rows[COMMAND * LANES + l];
-            log[LOG_TRAVEL * signal] = head_rows[l];
-            log[LOG_TIRE * signal] = head_rows[LANES + l];
-            log[LOG_ACCELERATION * signal] = out[ACCELERATION * LANES + l];
-            log[LOG_MEASURED_TRAVEL * signal] = out[READINGS * LANES + l];
-            log[LOG_MEASURED_ACCELERATION * signal] = out[(READINGS + 1) * LANES + l];
-            log[LOG_FORCE * signal] = head_rows[FORCE * LANES + l];
-            log[LOG_PREVIEW * signal] = preview[l];
+        double *at = tile + k % TILE;
+        for (int64_t l = 0; l < LANES; l++, at += TILE) {
+            at[LOG_COMMAND * LANES * TILE] = head_rows[COMMAND * LANES + l];
+            at[LOG_TRAVEL * LANES * TILE] = head_rows[l];
+            at[LOG_TIRE * LANES * TILE] = head_rows[LANES + l];
+            at[LOG_ACCELERATION * LANES * TILE] = out[ACCELERATION * LANES + l];
+            at[LOG_MEASURED_TRAVEL * LANES * TILE] = out[READINGS * LANES + l];
+            at[LOG_MEASURED_ACCELERATION * LANES * TILE] = out[(READINGS + 1) * LANES + l];
+            at[LOG_FORCE * LANES * TILE] = head_rows[FORCE * LANES + l];
+            at[LOG_PREVIEW * LANES * TILE] = preview[l];
         }
+        if (k % TILE == TILE - 1 || k == steps - 1)
+            flush(s, first, lanes, k - k % TILE, k % TILE + 1, tile);
 
         int dropouts = 0;
         for (int64_t l = 0; l < lanes; l++) {
@@ -179,15 +219,19 @@ int sp_structured_run(const struct sp_loop *s)
     double *out = malloc((size_t)s->height * LANES * sizeof(double));
     double *late = malloc((size_t)(room ? room : 1) * LANES * sizeof(double));
     const double **z = malloc((size_t)s->width * sizeof *z);
+    double *tile = malloc(LOGGED * LANES * TILE * sizeof(double));
     int64_t pattern[LANES];
     int status = 1;
-    if (buffer && ring && head_rows && out && late && z) {
+    if (buffer && ring && head_rows && out && late && z && tile) {
         for (int64_t c = 0; c < ESTIMATE; c++)
             z[c] = head_rows + c * LANES;
         for (int64_t first = 0; first < s->runs; first += LANES) {
             const int64_t lanes = s->runs - first < LANES ? s->runs - first : LANES;
-            group(s, first, lanes, buffer, ring, head_rows, z, out, late, pattern);
+            group(s, first, lanes, buffer, ring, head_rows, z, out, late, pattern, tile);
         }
+#if defined(__SSE2__)
+        _mm_sfence();  /* the streamed stores done before the caller reads the rows */
+#endif
         status = 0;
     }
     free(buffer);
@@ -196,5 +240,6 @@ int sp_structured_run(const struct sp_loop *s)
     free(out);
     free(late);
     free(z);
+    free(tile);
     return status;
 }

@@ -52,12 +52,21 @@ def compiled_run(run, lqg, lt, draws, steps, names):
     """:func:`~.structured_simulation.structured_run` made by ``run`` (:func:`library`): the look-ahead
     readings (runs, steps) and the signals ``names`` as rows, name -> (steps, runs) (transposed views of
     run-major arrays)."""
-    logged = np.empty((len(LOGGED), draws.rates.shape[0], steps))
+    logged = aligned((len(LOGGED), draws.rates.shape[0], steps))
     loop, _arrays = plan(lqg, lt, draws, steps, logged)
     if run(ctypes.byref(loop)) != 0:
         raise MemoryError("the compiled simulator loop could not allocate its state")
     signals = dict(zip(LOGGED, logged))
     return signals["preview_measurement"], {name: signals[name].T for name in names}
+
+
+def aligned(shape):
+    """A new float64 array of ``shape`` that starts on a 64-byte boundary (a cache line: the C loop writes
+    whole lines past the cache)."""
+    size = int(np.prod(shape))
+    block = np.empty(size + 8)
+    start = (-block.ctypes.data % 64) // 8
+    return block[start:start + size].reshape(shape)
 
 
 def plan(lqg, lt, draws, steps, logged):
