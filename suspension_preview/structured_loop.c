@@ -106,6 +106,20 @@ static void flush(const struct sp_loop *s, int64_t first, int64_t lanes, int64_t
         }
 }
 
+/* Whether every lane's m readings (rows of LANES values from readings) are within +-limits (NaN is not). */
+static int plausible(const double *readings, int64_t m, const double *limits)
+{
+    typedef int64_t mask_t __attribute__((vector_size(4 * sizeof(int64_t))));
+    mask_t every = {-1, -1, -1, -1};
+    for (int64_t i = 0; i < m; i++)
+        for (int q = 0; q < LANES; q += 4) {
+            quad_t v;
+            memcpy(&v, readings + i * LANES + q, sizeof v);
+            every &= (v <= limits[i]) & (-v <= limits[i]);  /* |v| <= limit, false for NaN */
+        }
+    return (every[0] & every[1] & every[2] & every[3]) != 0;
+}
+
 /* The lanes' values of a step-major row (those past the last run zero). */
 static void take(double *to, const double *row, int64_t lanes)
 {
@@ -173,8 +187,9 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
         if (k % TILE == TILE - 1 || k == steps - 1)
             flush(s, first, lanes, k - k % TILE, k % TILE + 1, tile);
 
+        const int checked = !plausible(out + READINGS * LANES, m, s->limits);  /* then run by run */
         int dropouts = 0;
-        for (int64_t l = 0; l < lanes; l++) {
+        for (int64_t l = 0; checked && l < lanes; l++) {
             int64_t p = 0;
             for (int64_t i = 0; i < m; i++)
                 if (fabs(out[(READINGS + i) * LANES + l]) <= s->limits[i])
