@@ -8,8 +8,9 @@ Run ``python benchmarks/step.py [--runs 1000] [--steps 1000]``. With BLAS on one
   ``method="dense"`` (one (n + 1) x (n + 3) product) against ``"structured"`` (the rows of the step matrix
   that are not a chain's shift, on a sliding window), in microseconds per step;
 - the batched simulator, ``--runs`` seeds x ``--steps`` steps at (l, Np) = (30, 100), ``simulate(...,
-  method="dense")`` (the reference loop) against ``"structured"``, in nanoseconds per run and step, with the
-  largest difference of a signal relative to its peak;
+  method="dense")`` (the reference loop) against ``"structured-numpy"`` (the structured loop in numpy) and
+  ``"structured"`` (the structured loop compiled, :mod:`suspension_preview.structured_loop`), in nanoseconds
+  per run and step, with the largest difference of a signal relative to its peak;
 - the closed-loop analysis (``analyze``) at n = 40, 135, 265, dense against structured, in seconds,
 
 their ratios, and the scaling exponent k of each column (time ~ n^k, least squares on the logarithms).
@@ -77,13 +78,16 @@ def simulator_table(runs, steps):
             results[method] = simulate(lqg, steps, seeds, seeds, draws=draws, method=method)
         return run
 
-    dense, structured = best_of_interleaved([simulating("dense"), simulating("structured")], 4)
-    ref, ours = results["dense"], results["structured"]
-    error = max(np.abs(ours[s] - ref[s]).max() / max(np.abs(ref[s]).max(), 1e-300) for s in SIGNALS)
+    methods = ("dense", "structured-numpy", "structured")
+    times = dict(zip(methods, best_of_interleaved([simulating(method) for method in methods], 4)))
     per = 1e9 / (runs * steps)
-    print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {lqg.system.dimension}: "
-          f"dense {dense * per:.0f} ns, structured {structured * per:.0f} ns per run and step, "
-          f"{dense / structured:.1f}x; largest difference {error:.1e} of a signal's peak")
+    print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {lqg.system.dimension}:")
+    ref = results["dense"]
+    for method in methods:
+        ours = results[method]
+        error = max(np.abs(ours[s] - ref[s]).max() / max(np.abs(ref[s]).max(), 1e-300) for s in SIGNALS)
+        print(f"{method:>18} {times[method] * per:>6.0f} ns per run and step, {times['dense'] / times[method]:>5.1f}x"
+              f" the dense; largest difference {error:.1e} of a signal's peak")
 
 
 def analysis_table():
