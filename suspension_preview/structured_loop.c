@@ -8,8 +8,10 @@
  *
  *   z = [x; f; w1(k); sensor noise (2); yw(k); u(k); the columns of xh that Q reads],
  *   Q z (each row summed over Q's nonzero entries in column order, one product and one sum at a time),
- *   the logged values, the plausibility of each run's readings (|reading| <= limit; NaN fails),
- *   for a run with a dropout the rows of its pattern of channels (that pattern's matrix times z),
+ *   the logged values (into a tile of TILE steps, then into each run's rows),
+ *   the plausibility of the readings (|reading| <= limit; NaN fails), for the group at once and run by
+ *   run only when one fails: a run with a dropout gets the rows of its pattern of channels (that
+ *   pattern's matrix times z, summed over every column),
  *   the window moved on and Q z's predictor rows written into it, then a dropout's rows over them,
  *   u(k) into the ring, u(k+1) = sum_i (-Kc)_i xh(k+1)_i (in i order), x = Q z's first four rows.
  *
@@ -24,7 +26,7 @@
 #include <emmintrin.h>
 #endif
 
-#define LANES 16 /* as ADD_SCALED and STORE assume */
+#define LANES 32 /* as ADD_SCALED and STORE assume */
 /* Steps between two moves of the window back to the buffer's start: the buffer stays small (in L1). */
 #define SLACK 16
 /* How many steps ahead the samples are fetched into the cache. */
@@ -65,17 +67,18 @@ struct sp_loop {
 };
 
 /* Four lanes' values (GCC's vector extension: one AVX2 register, or two SSE2 ones); a group's row is
- * LANES / 4 of them, summed into four variables, which stay in registers. */
+ * LANES / 4 of them, summed into eight variables, which stay in registers. */
 typedef double quad_t __attribute__((vector_size(4 * sizeof(double))));
 
-#define ZERO quad_t acc0 = {0.0, 0.0, 0.0, 0.0}, acc1 = acc0, acc2 = acc0, acc3 = acc0
-#define EACH(op) op(0) op(1) op(2) op(3)
+#define ZERO quad_t acc0 = {0.0, 0.0, 0.0, 0.0}, acc1 = acc0, acc2 = acc0, acc3 = acc0, acc4 = acc0, acc5 = acc0, \
+    acc6 = acc0, acc7 = acc0
+#define EACH(op) op(0) op(1) op(2) op(3) op(4) op(5) op(6) op(7)
 #define ADD_QUAD(i) { quad_t v; memcpy(&v, at + 4 * (i), sizeof v); acc##i += g * v; }
 #define STORE_QUAD(i) memcpy(to + 4 * (i), &acc##i, sizeof acc##i);
-/* acc0 .. acc3 += the scalar times the LANES values at values. */
+/* acc0 .. acc7 += the scalar times the LANES values at values. */
 #define ADD_SCALED(scalar, values) \
     do { const double g = (scalar); const double *at = (values); EACH(ADD_QUAD) } while (0)
-/* The LANES values at values = acc0 .. acc3. */
+/* The LANES values at values = acc0 .. acc7. */
 #define STORE(values) do { double *to = (values); EACH(STORE_QUAD) } while (0)
 
 /* The step loop is compiled twice on x86-64 Linux, for AVX2 and for any x86-64, and the first is taken

@@ -3,14 +3,18 @@
 ``structured_loop.c`` makes the steps of :func:`~.structured_simulation.structured_run` (the numpy
 loop, ``method="structured-numpy"``) from the same matrices (:class:`~.structured_simulation._Step`:
 ``Q``, the estimate's columns it reads, the predictor rows it gives, ``-Kc``, every dropout pattern's
-rows), LANES runs at a time through all their steps, and writes each signal run-major. Each sum is
-made term by term in column order with no fused multiply-add (``-ffp-contract=off``), while numpy's
-products sum in BLAS's order: the two loops agree to rounding (within 1e-12 of each signal's peak),
-not to the bit.
+rows; kept per design, :func:`step_matrices`), 32 runs at a time through all their steps, and writes
+each signal run-major into one new array (:func:`aligned`). Each product is summed term by term in
+column order over ``Q``'s nonzero entries, with no fused multiply-add (``-ffp-contract=off``), while
+numpy's products sum every term in BLAS's order: the two loops agree to rounding (within 1e-12 of each
+signal's peak, ~2e-15 in the tests), not to the bit; the look-ahead readings are the same to the bit.
+The compiled numbers do not depend on the processor: on x86-64 Linux the loop is compiled for AVX2
+and for any x86-64 and picked at load time, with every lane's operations the same.
 
 The file is compiled with gcc at first use into the per-user cache (``$XDG_CACHE_HOME/suspension-preview/
-structured_loop``, the scheme and helpers of :mod:`~.fmi.stepper`) and loaded with ctypes; where it cannot
-be, one line on stderr says why, once per process, and the simulator steps in numpy.
+structured_loop``, the scheme and helpers of :mod:`~.fmi.stepper`; "building the compiled simulator loop
+into ... (about 1 s)" on stderr) and loaded with ctypes; where it cannot be, one line on stderr says why,
+once per process, and the simulator steps in numpy.
 """
 
 import ctypes

@@ -1,4 +1,5 @@
-"""The closed loop of many runs through the shift structure (``simulate(..., method="structured")``).
+"""The closed loop of many runs through the shift structure in numpy (``simulate(..., method="structured-numpy")``;
+:mod:`.structured_loop` makes the same steps in compiled code from this module's matrices, :class:`_Step`).
 
 The same loop as :func:`~.simulate._run` (the reference: the plant, its sensors, the predictor of eq. 46
 and ``u = -Kc xh``, at each ``t_k`` in the co-simulation's order), computed differently. Everything of a

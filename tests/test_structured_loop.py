@@ -42,7 +42,7 @@ def compiled_runs(monkeypatch):
 
 
 @pytest.mark.parametrize("case", CASES)
-@pytest.mark.parametrize("runs", [1, 21])  # fewer runs than a group of the C loop (16), and a part group
+@pytest.mark.parametrize("runs", [1, 37])  # fewer runs than a group of the C loop (32), and a group and a part
 def test_the_compiled_loop_equals_the_numpy_loop_and_the_reference(case, runs, monkeypatch):
     sc, plant_delay = CASES[case]
     lqg = design(sc)
@@ -64,7 +64,7 @@ def test_the_compiled_loop_equals_the_numpy_loop_and_the_reference(case, runs, m
 
 def test_dropouts_happen_in_every_channel_of_the_dropout_case():
     sc, _ = CASES["dropouts"]
-    ours = simulate(design(sc), steps=400, road_seeds=range(21), noise_seeds=range(10, 31))
+    ours = simulate(design(sc), steps=400, road_seeds=range(37), noise_seeds=range(10, 47))
     assert (np.abs(ours["measured_suspension_travel"]) > 0.004).any()
     assert (np.abs(ours["measured_body_acceleration"]) > 0.6).any()
     assert (np.abs(ours["preview_measurement"]) > 0.35).any()
