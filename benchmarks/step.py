@@ -79,7 +79,7 @@ def simulator_table(runs, steps):
         return run
 
     methods = ("dense", "structured-numpy", "structured")
-    times = dict(zip(methods, best_of_interleaved([simulating(method) for method in methods], 4)))
+    times = dict(zip(methods, best_of_interleaved([simulating(method) for method in methods], 8)))
     per = 1e9 / (runs * steps)
     print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {lqg.system.dimension}:")
     ref = results["dense"]
