@@ -281,9 +281,12 @@ def _run(lqg, lt, draws, steps, passive):
 
 
 def _trajectories(lqg, draws, steps, preview, rows):
-    """The :class:`Trajectories` of a step loop's ``rows`` (name -> (steps, runs), emptied) and the road's."""
-    out = {"road_height": np.array(draws.heights[:, :steps]), "road_rate": np.array(draws.rates[:, :steps]),
-           "preview_measurement": preview}
-    for name in _STEPPED:  # one at a time, so that the rows and their transpose coexist for one signal only
+    """The :class:`Trajectories` of a step loop's ``rows`` (name -> (steps, runs), emptied) and the road's
+    (copied from ``draws`` unless the loop logged them in ``rows`` too)."""
+    out = {"preview_measurement": preview}
+    for name, drawn in (("road_height", draws.heights), ("road_rate", draws.rates)):
+        if name not in rows:
+            out[name] = np.array(drawn[:, :steps])
+    for name in list(rows):  # one at a time, so that the rows and their transpose coexist for one signal only
         out[name] = np.ascontiguousarray(rows.pop(name).T)
     return Trajectories(time=lqg.sample_time * np.arange(steps), signals={name: out[name] for name in SIGNALS})

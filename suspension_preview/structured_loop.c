@@ -8,7 +8,7 @@
  *
  *   z = [x; f; w1(k); sensor noise (2); yw(k); u(k); the columns of xh that Q reads],
  *   Q z (each row summed over Q's nonzero entries in column order, one product and one sum at a time),
- *   the logged values (into a tile of TILE steps, then into each run's rows),
+ *   the logged values and the road's (into a tile of TILE steps, then into each run's rows),
  *   the plausibility of the readings (|reading| <= limit; NaN fails), for the group at once and run by
  *   run only when one fails: a run with a dropout gets the rows of its pattern of channels (that
  *   pattern's matrix times z, summed over every column),
@@ -40,7 +40,7 @@ enum { FORCE = 4, RATE = 5, NOISE = 6, PREVIEW = 8, COMMAND = 9, ESTIMATE = 10 }
 enum { ACCELERATION = 4, READINGS = 5 };
 /* Logged signals, in the order of structured_loop.LOGGED. */
 enum { LOG_COMMAND, LOG_TRAVEL, LOG_TIRE, LOG_ACCELERATION, LOG_MEASURED_TRAVEL, LOG_MEASURED_ACCELERATION,
-       LOG_FORCE, LOG_PREVIEW, LOGGED };
+       LOG_FORCE, LOG_PREVIEW, LOG_ROAD_RATE, LOG_ROAD_HEIGHT, LOGGED };
 
 struct sp_loop {
     int64_t runs, steps, n, m, lt, preview_steps;
@@ -63,6 +63,8 @@ struct sp_loop {
     const double *sensors;              /* (steps, 2, runs), m and m/s^2 */
     const double *preview_noise;        /* (runs, noise_steps), m/s */
     int64_t noise_steps;
+    const double *heights;              /* (runs, height_steps), m */
+    int64_t height_steps;
     double *logged;                     /* (LOGGED, runs, steps) */
 };
 
@@ -186,6 +188,8 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
             at[LOG_MEASURED_ACCELERATION * LANES * TILE] = out[(READINGS + 1) * LANES + l];
             at[LOG_FORCE * LANES * TILE] = head_rows[FORCE * LANES + l];
             at[LOG_PREVIEW * LANES * TILE] = preview[l];
+            at[LOG_ROAD_RATE * LANES * TILE] = head_rows[RATE * LANES + l];
+            at[LOG_ROAD_HEIGHT * LANES * TILE] = l < lanes ? s->heights[(first + l) * s->height_steps + k] : 0.0;
         }
         if (k % TILE == TILE - 1 || k == steps - 1)
             flush(s, first, lanes, k - k % TILE, k % TILE + 1, tile);

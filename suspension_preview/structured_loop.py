@@ -31,7 +31,7 @@ SOURCE = Path(__file__).with_name("structured_loop.c")
 CFLAGS = ("-std=c99", "-O3", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-fPIC",
           "-shared")
 #: What the C loop logs, in the order of its output's planes.
-LOGGED = (*_LOGGED, "control_force", "preview_measurement")
+LOGGED = (*_LOGGED, "control_force", "preview_measurement", "road_rate", "road_height")
 
 
 class Loop(Structure):
@@ -42,7 +42,7 @@ class Loop(Structure):
         ("entries_start", c_void_p), ("entries_column", c_void_p), ("entries_value", c_void_p), ("estimated", c_int64), ("columns", c_void_p), ("rows_count", c_int64), ("rows", c_void_p),
         ("minus_Kc", c_void_p), ("limits", c_void_p), ("dropout_start", c_void_p), ("dropout_rows", c_void_p),
         ("dropout_Q", c_void_p), ("rates", c_void_p), ("sensors", c_void_p), ("preview_noise", c_void_p),
-        ("noise_steps", c_int64), ("logged", c_void_p)]
+        ("noise_steps", c_int64), ("heights", c_void_p), ("height_steps", c_int64), ("logged", c_void_p)]
 
 
 def library():
@@ -54,14 +54,14 @@ def library():
 
 def compiled_run(run, lqg, lt, draws, steps, names):
     """:func:`~.structured_simulation.structured_run` made by ``run`` (:func:`library`): the look-ahead
-    readings (runs, steps) and the signals ``names`` as rows, name -> (steps, runs) (transposed views of
-    run-major arrays)."""
+    readings (runs, steps) and the signals ``names`` and the road's as rows, name -> (steps, runs)
+    (transposed views of run-major arrays)."""
     logged = aligned((len(LOGGED), draws.rates.shape[0], steps))
     loop, _arrays = plan(lqg, lt, draws, steps, logged)
     if run(ctypes.byref(loop)) != 0:
         raise MemoryError("the compiled simulator loop could not allocate its state")
     signals = dict(zip(LOGGED, logged))
-    return signals["preview_measurement"], {name: signals[name].T for name in names}
+    return signals["preview_measurement"], {name: signals[name].T for name in (*names, "road_rate", "road_height")}
 
 
 def aligned(shape):
@@ -77,11 +77,12 @@ def plan(lqg, lt, draws, steps, logged):
     """The :class:`Loop` of ``steps`` steps of ``draws``' runs into ``logged`` (len(LOGGED), runs, steps),
     and the arrays it points into (to be kept alive while it is used)."""
     sizes, matrices = step_matrices(lqg)
-    samples = [np.ascontiguousarray(a) for a in (draws.rates_by_step, draws.sensors_by_step, draws.preview_noise)]
+    samples = [np.ascontiguousarray(a) for a in (draws.rates_by_step, draws.sensors_by_step, draws.preview_noise,
+                                                 draws.heights)]
     pointers = {name: array.ctypes.data for name, array in matrices.items()}
     loop = Loop(runs=logged.shape[1], steps=steps, lt=lt, preview_steps=lqg.preview_steps, noise_steps=draws.steps,
-                logged=logged.ctypes.data, **sizes, **pointers,
-                **{name: a.ctypes.data for name, a in zip(("rates", "sensors", "preview_noise"), samples)})
+                height_steps=draws.heights.shape[1], logged=logged.ctypes.data, **sizes, **pointers,
+                **{name: a.ctypes.data for name, a in zip(("rates", "sensors", "preview_noise", "heights"), samples)})
     return loop, (matrices, samples)
 
 

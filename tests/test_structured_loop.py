@@ -59,7 +59,8 @@ def test_the_compiled_loop_equals_the_numpy_loop_and_the_reference(case, runs, m
         assert error <= RTOL, error
         assert all(ours[name].flags.c_contiguous and ours[name].shape == (runs, 400) for name in SIGNALS)
     assert np.abs(ref["control_command"]).max() > 0.0
-    assert ours["preview_measurement"].tobytes() == ref["preview_measurement"].tobytes()
+    for name in ("preview_measurement", "road_rate", "road_height"):
+        assert ours[name].tobytes() == ref[name].tobytes(), name
 
 
 def test_dropouts_happen_in_every_channel_of_the_dropout_case():
