@@ -1,7 +1,7 @@
 """The batched simulator's structured loop in compiled code (``simulate(..., method="structured")``).
 
 ``structured_loop.c`` makes the steps of :func:`~.structured_simulation.structured_run` (the numpy
-loop, ``method="structured-numpy"``) from the same matrices (:class:`~.structured_simulation._Step`:
+loop, ``method="structured-numpy"``) from the same matrices (:class:`~.structured_simulation.StepMatrices`:
 ``Q``, the estimate's columns it reads, the predictor rows it gives, ``-Kc``, every dropout pattern's
 rows; kept per design, :func:`step_matrices`), 32 runs at a time through all their steps, and writes
 each signal run-major into one new array (:func:`aligned`). Each product is summed term by term in
@@ -24,14 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .structured_simulation import _LOGGED, _Step
+from .structured_simulation import LOGGED as STEPPED_LOGGED, StepMatrices
 
 SOURCE = Path(__file__).with_name("structured_loop.c")
 #: C99, warnings as errors, no fused multiply-add; -O3 for the loops over a group's runs.
 CFLAGS = ("-std=c99", "-O3", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-fPIC",
           "-shared")
 #: What the C loop logs, in the order of its output's planes.
-LOGGED = (*_LOGGED, "control_force", "preview_measurement", "road_rate", "road_height")
+LOGGED = (*STEPPED_LOGGED, "control_force", "preview_measurement", "road_rate", "road_height")
 
 
 class Loop(Structure):
@@ -98,7 +98,7 @@ def step_matrices(lqg):
     if found is not None:
         return found
     from .controller import measurement_limits
-    step = _Step(lqg)
+    step = StepMatrices(lqg)
     (rows, Q), m, n = step.full, step.m, step.n
     dropouts = [step.dropout([(p >> i) & 1 for i in range(m)]) for p in range(2 ** m - 1)]
     width = Q.shape[1]

@@ -1,5 +1,5 @@
 """The closed loop of many runs through the shift structure in numpy (``simulate(..., method="structured-numpy")``;
-:mod:`.structured_loop` makes the same steps in compiled code from this module's matrices, :class:`_Step`).
+:mod:`.structured_loop` makes the same steps in compiled code from this module's matrices, :class:`StepMatrices`).
 
 The same loop as :func:`~.simulate._run` (the reference: the plant, its sensors, the predictor of eq. 46
 and ``u = -Kc xh``, at each ``t_k`` in the co-simulation's order), computed differently. Everything of a
@@ -29,7 +29,7 @@ _FORCE, _RATE, _NOISE, _PREVIEW, _COMMAND, _ESTIMATE = 4, 5, 6, 8, 9, 10
 #: Rows of ``Q z``: plant's next state, body acceleration, the readings of ``ya`` (m); the predictor's rows follow.
 _ACCELERATION, _READINGS = 4, 5
 #: The signals the loop logs, in the order of its log's rows.
-_LOGGED = ("control_command", "suspension_travel", "tire_deflection", "body_acceleration",
+LOGGED = ("control_command", "suspension_travel", "tire_deflection", "body_acceleration",
            "measured_suspension_travel", "measured_body_acceleration")
 
 
@@ -49,7 +49,7 @@ def structured_run(lqg, lt, draws, steps, names):
     preview_by_step = np.ascontiguousarray(preview.T)
     limits = measurement_limits(lqg)
 
-    step = _Step(lqg)
+    step = StepMatrices(lqg)
     (rows_of_xh, Q), predictor = step.full, step.predictor
     width, height = Q.shape[1], Q.shape[0]
     # z of this step and of the next, used in turn: Q z is written into the next one's head, whose
@@ -60,7 +60,7 @@ def structured_run(lqg, lt, draws, steps, names):
     minus_Kc = -np.asarray(lqg.Kc)
     limit_list = limits.tolist()
     commands = np.zeros((lt, runs))  # u(k-lt) ... u(k-1) of the plant's actuator, a ring: u(j) in row j % lt
-    logged = np.empty((steps, len(_LOGGED), runs))  # step-major, rows of runs values
+    logged = np.empty((steps, len(LOGGED), runs))  # step-major, rows of runs values
     for k in range(steps):
         window.make_room()
         buffer, head = window.buffer, window.head
@@ -93,7 +93,7 @@ def structured_run(lqg, lt, draws, steps, names):
             commands[k % lt] = z[_COMMAND]
         np.matmul(minus_Kc, buffer[head:head + n], out=following[_COMMAND])
         z, following = following, z
-    signals = {name: np.ascontiguousarray(logged[:, i].T) for i, name in enumerate(_LOGGED)}  # run-major
+    signals = {name: np.ascontiguousarray(logged[:, i].T) for i, name in enumerate(LOGGED)}  # run-major
     del logged
     force = signals["control_force"] = np.zeros((runs, steps))  # the commands, lt samples later
     force[:, lt:] = signals["control_command"][:, :max(steps - lt, 0)]
@@ -101,7 +101,7 @@ def structured_run(lqg, lt, draws, steps, names):
 
 
 
-class _Step:
+class StepMatrices:
     """The matrix ``Q`` of ``Q z`` for the channels that arrived (all: :attr:`full`; others at first use)."""
 
     def __init__(self, lqg):
