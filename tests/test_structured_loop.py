@@ -10,7 +10,7 @@ import pytest
 
 from suspension_preview import Scenario, design, simulate, structured_loop
 from suspension_preview.fmi import stepper
-from suspension_preview.simulate import SIGNALS
+from suspension_preview.simulate import SIGNALS, draw
 
 from helpers import dropout_scenario, with_steps, without_lookahead
 
@@ -99,3 +99,14 @@ def test_without_a_compiler_the_simulator_says_so_once_and_steps_in_numpy(tmp_pa
     assert calls == []
     numpy_loop = simulate(lqg, steps=50, road_seeds=range(3), method="structured-numpy")
     assert all(ours[1][name].tobytes() == numpy_loop[name].tobytes() for name in SIGNALS)
+
+
+def test_draws_for_more_steps_and_a_longer_preview_give_the_same_runs_bit_for_bit():
+    """The compiled loop reads the samples of its steps only, from draws made for longer runs."""
+    lqg = design(with_steps(Scenario(), 4, 12))
+    seeds = {"road_seeds": range(35), "noise_seeds": range(5, 40)}
+    draws = draw(lqg.scenario, steps=300, preview_steps=30, **seeds)
+    shared, own = simulate(lqg, steps=200, draws=draws, **seeds), simulate(lqg, steps=200, **seeds)
+    assert all(shared[name].tobytes() == own[name].tobytes() for name in SIGNALS)
+    numpy_loop = simulate(lqg, steps=200, draws=draws, method="structured-numpy", **seeds)
+    assert largest_difference(shared, numpy_loop) <= RTOL
