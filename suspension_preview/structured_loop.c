@@ -27,7 +27,8 @@
 #endif
 
 #define LANES 32 /* as ADD_SCALED and STORE assume */
-/* Steps between two moves of the window back to the buffer's start: the buffer stays small (in L1). */
+/* Steps between two moves of the window back to the buffer's start: the buffer stays small (n + SLACK
+ * rows, in the L2 cache), the move costs n rows every SLACK steps. */
 #define SLACK 16
 /* How many steps ahead the samples are fetched into the cache. */
 #define AHEAD 8
@@ -136,9 +137,9 @@ static void take(double *to, const double *row, int64_t lanes)
     memcpy(to, row, (size_t)lanes * sizeof *to);
 }
 
-FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64_t lanes, double *buffer, double *ring,
-                  double *head_rows, const double **z, double *out, double *late, int64_t *pattern,
-                  double *tile)
+FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64_t lanes, double *buffer,
+                                   double *ring, double *head_rows, const double **z, double *out, double *late,
+                                   int64_t *pattern, double *tile)
 {
     const int64_t n = s->n, m = s->m, lt = s->lt, runs = s->runs, steps = s->steps;
     const int64_t everything = ((int64_t)1 << m) - 1, room = s->dropout_start[everything];

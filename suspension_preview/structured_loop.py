@@ -39,7 +39,8 @@ class Loop(Structure):
 
     _fields_ = [(name, c_int64) for name in ("runs", "steps", "n", "m", "lt", "preview_steps", "width", "height",
                                               "predictor")] + [
-        ("entries_start", c_void_p), ("entries_column", c_void_p), ("entries_value", c_void_p), ("estimated", c_int64), ("columns", c_void_p), ("rows_count", c_int64), ("rows", c_void_p),
+        ("entries_start", c_void_p), ("entries_column", c_void_p), ("entries_value", c_void_p),
+        ("estimated", c_int64), ("columns", c_void_p), ("rows_count", c_int64), ("rows", c_void_p),
         ("minus_Kc", c_void_p), ("limits", c_void_p), ("dropout_start", c_void_p), ("dropout_rows", c_void_p),
         ("dropout_Q", c_void_p), ("rates", c_void_p), ("sensors", c_void_p), ("preview_noise", c_void_p),
         ("noise_steps", c_int64), ("heights", c_void_p), ("height_steps", c_int64), ("logged", c_void_p)]
@@ -47,7 +48,7 @@ class Loop(Structure):
 
 def library():
     """The compiled ``sp_structured_run``, or None (the reason said on stderr once)."""
-    from .fmi.stepper import compiled  # the build helpers; fmi imports nothing at package level
+    from .fmi.stepper import compiled  # the build helpers of the master's compiled loop, loaded on first use
     return compiled(SOURCE, CFLAGS, "sp_structured_run", ((POINTER(Loop),), c_int),
                     "the compiled simulator loop", "the simulator steps in numpy", progress=True)
 
