@@ -66,7 +66,7 @@ struct sp_loop {
     int64_t noise_steps;
     const double *heights;              /* (runs, height_steps), m */
     int64_t height_steps;
-    double *logged;                     /* (LOGGED, runs, steps) */
+    double *const *logged;              /* LOGGED arrays (runs, steps), each starting on a cache line */
 };
 
 /* Four lanes' values (GCC's vector extension: one AVX2 register, or two SSE2 ones); a group's row is
@@ -96,10 +96,9 @@ typedef double quad_t __attribute__((vector_size(4 * sizeof(double))));
 static void flush(const struct sp_loop *s, int64_t first, int64_t lanes, int64_t start, int64_t count,
                   const double *tile)
 {
-    const int64_t signal = s->runs * s->steps;
     for (int64_t i = 0; i < LOGGED; i++)
         for (int64_t l = 0; l < lanes; l++) {
-            double *to = s->logged + i * signal + (first + l) * s->steps + start;
+            double *to = s->logged[i] + (first + l) * s->steps + start;
             const double *from = tile + (i * LANES + l) * TILE;
 #if defined(__SSE2__)
             if (count == TILE && (uintptr_t)to % 64 == 0) {

@@ -4,7 +4,7 @@
 loop, ``method="structured-numpy"``) from the same matrices (:class:`~.structured_simulation.StepMatrices`:
 ``Q``, the estimate's columns it reads, the predictor rows it gives, ``-Kc``, every dropout pattern's
 rows; kept per design, :func:`step_matrices`), 32 runs at a time through all their steps, and writes
-each signal run-major into one new array (:func:`aligned`). Each product is summed term by term in
+each signal run-major into a new array of its own (:func:`aligned`). Each product is summed term by term in
 column order over ``Q``'s nonzero entries, with no fused multiply-add (``-ffp-contract=off``), while
 numpy's products sum every term in BLAS's order: the two loops agree to rounding (within 1e-12 of each
 signal's peak, ~2e-15 in the tests), not to the bit; the look-ahead readings are the same to the bit.
@@ -57,7 +57,7 @@ def compiled_run(run, lqg, lt, draws, steps, names):
     """:func:`~.structured_simulation.structured_run` made by ``run`` (:func:`library`): the look-ahead
     readings (runs, steps) and the signals ``names`` and the road's as rows, name -> (steps, runs)
     (transposed views of run-major arrays)."""
-    logged = aligned((len(LOGGED), draws.rates.shape[0], steps))
+    logged = [aligned((draws.rates.shape[0], steps)) for _ in LOGGED]  # arrays of their own: each freed alone
     loop, _arrays = plan(lqg, lt, draws, steps, logged)
     if run(ctypes.byref(loop)) != 0:
         raise MemoryError("the compiled simulator loop could not allocate its state")
@@ -75,16 +75,19 @@ def aligned(shape):
 
 
 def plan(lqg, lt, draws, steps, logged):
-    """The :class:`Loop` of ``steps`` steps of ``draws``' runs into ``logged`` (len(LOGGED), runs, steps),
-    and the arrays it points into (to be kept alive while it is used)."""
+    """The :class:`Loop` of ``steps`` steps of ``draws``' runs into ``logged`` (one (runs, steps) array of
+    :func:`aligned` per name of :data:`LOGGED`), and the arrays it points into (to be kept alive while it
+    is used)."""
     sizes, matrices = step_matrices(lqg)
     samples = [np.ascontiguousarray(a) for a in (draws.rates_by_step, draws.sensors_by_step, draws.preview_noise,
                                                  draws.heights)]
     pointers = {name: array.ctypes.data for name, array in matrices.items()}
-    loop = Loop(runs=logged.shape[1], steps=steps, lt=lt, preview_steps=lqg.preview_steps, noise_steps=draws.steps,
-                height_steps=draws.heights.shape[1], logged=logged.ctypes.data, **sizes, **pointers,
+    planes = (c_void_p * len(LOGGED))(*(a.ctypes.data for a in logged))
+    loop = Loop(runs=draws.rates.shape[0], steps=steps, lt=lt, preview_steps=lqg.preview_steps,
+                noise_steps=draws.steps, height_steps=draws.heights.shape[1], logged=ctypes.addressof(planes),
+                **sizes, **pointers,
                 **{name: a.ctypes.data for name, a in zip(("rates", "sensors", "preview_noise", "heights"), samples)})
-    return loop, (matrices, samples)
+    return loop, (matrices, samples, planes)
 
 
 _MATRICES = weakref.WeakKeyDictionary()  # design -> its step_matrices

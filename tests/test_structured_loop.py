@@ -110,3 +110,12 @@ def test_draws_for_more_steps_and_a_longer_preview_give_the_same_runs_bit_for_bi
     assert all(shared[name].tobytes() == own[name].tobytes() for name in SIGNALS)
     numpy_loop = simulate(lqg, steps=200, draws=draws, method="structured-numpy", **seeds)
     assert largest_difference(shared, numpy_loop) <= RTOL
+
+
+def test_each_signal_owns_its_memory():
+    """A signal kept alone keeps its own memory alive, not every signal's."""
+    lqg = design(with_steps(Scenario(), 3, 5))
+    ours = simulate(lqg, steps=300, road_seeds=range(5))
+    owners = [ours[name] if ours[name].base is None else ours[name].base for name in SIGNALS]
+    assert len({id(owner) for owner in owners}) == len(SIGNALS)
+    assert all(owner.nbytes <= ours[name].nbytes + 64 for owner, name in zip(owners, SIGNALS))
