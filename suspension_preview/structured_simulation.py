@@ -1,4 +1,5 @@
-"""The closed loop of many runs through the shift structure (``simulate(..., method="structured")``).
+"""The closed loop of many runs through the shift structure in numpy (``simulate(..., method="structured-numpy")``;
+:mod:`.structured_loop` makes the same steps in compiled code from this module's matrices, :class:`StepMatrices`).
 
 The same loop as :func:`~.simulate._run` (the reference: the plant, its sensors, the predictor of eq. 46
 and ``u = -Kc xh``, at each ``t_k`` in the co-simulation's order), computed differently. Everything of a
@@ -28,7 +29,7 @@ _FORCE, _RATE, _NOISE, _PREVIEW, _COMMAND, _ESTIMATE = 4, 5, 6, 8, 9, 10
 #: Rows of ``Q z``: plant's next state, body acceleration, the readings of ``ya`` (m); the predictor's rows follow.
 _ACCELERATION, _READINGS = 4, 5
 #: The signals the loop logs, in the order of its log's rows.
-_LOGGED = ("control_command", "suspension_travel", "tire_deflection", "body_acceleration",
+LOGGED = ("control_command", "suspension_travel", "tire_deflection", "body_acceleration",
            "measured_suspension_travel", "measured_body_acceleration")
 
 
@@ -48,7 +49,7 @@ def structured_run(lqg, lt, draws, steps, names):
     preview_by_step = np.ascontiguousarray(preview.T)
     limits = measurement_limits(lqg)
 
-    step = _Step(lqg)
+    step = StepMatrices(lqg)
     (rows_of_xh, Q), predictor = step.full, step.predictor
     width, height = Q.shape[1], Q.shape[0]
     # z of this step and of the next, used in turn: Q z is written into the next one's head, whose
@@ -59,7 +60,7 @@ def structured_run(lqg, lt, draws, steps, names):
     minus_Kc = -np.asarray(lqg.Kc)
     limit_list = limits.tolist()
     commands = np.zeros((lt, runs))  # u(k-lt) ... u(k-1) of the plant's actuator, a ring: u(j) in row j % lt
-    logged = np.empty((steps, len(_LOGGED), runs))  # step-major, rows of runs values
+    logged = np.empty((steps, len(LOGGED), runs))  # step-major, rows of runs values
     for k in range(steps):
         window.make_room()
         buffer, head = window.buffer, window.head
@@ -92,7 +93,7 @@ def structured_run(lqg, lt, draws, steps, names):
             commands[k % lt] = z[_COMMAND]
         np.matmul(minus_Kc, buffer[head:head + n], out=following[_COMMAND])
         z, following = following, z
-    signals = {name: np.ascontiguousarray(logged[:, i].T) for i, name in enumerate(_LOGGED)}  # run-major
+    signals = {name: np.ascontiguousarray(logged[:, i].T) for i, name in enumerate(LOGGED)}  # run-major
     del logged
     force = signals["control_force"] = np.zeros((runs, steps))  # the commands, lt samples later
     force[:, lt:] = signals["control_command"][:, :max(steps - lt, 0)]
@@ -100,7 +101,7 @@ def structured_run(lqg, lt, draws, steps, names):
 
 
 
-class _Step:
+class StepMatrices:
     """The matrix ``Q`` of ``Q z`` for the channels that arrived (all: :attr:`full`; others at first use)."""
 
     def __init__(self, lqg):
@@ -140,13 +141,19 @@ class _Step:
 
     def with_dropouts(self, arrived, z):
         """The predictor rows of the runs with a dropout, by pattern: [(runs, rows, (r, runs) values)]."""
-        lqg, late = self.lqg, []
+        late = []
         for pattern in np.unique(arrived[~arrived.all(axis=1)], axis=0):
             runs = np.flatnonzero((arrived == pattern).all(axis=1))
-            key = tuple(pattern.tolist())
-            if key not in self.partial:
-                rows, P = predictor_rows(lqg.system, lqg.predictor_gain(pattern), pattern, also=self.full[0])
-                self.partial[key] = (rows, self._predictor(P))
-            rows, Q = self.partial[key]
+            rows, Q = self.dropout(pattern)
             late.append((runs, rows, Q @ z[:, runs]))
         return late
+
+    def dropout(self, pattern):
+        """``(rows, Q)`` of the channels ``pattern`` (bool, (m,)) that arrived: the elements of ``xh(k+1)``
+        (the full step's and those this pattern's gain changes) and their rows of ``Q``."""
+        key = tuple(np.asarray(pattern, dtype=bool).tolist())
+        if key not in self.partial:
+            lqg = self.lqg
+            rows, P = predictor_rows(lqg.system, lqg.predictor_gain(np.array(key)), np.array(key), also=self.full[0])
+            self.partial[key] = (rows, self._predictor(P))
+        return self.partial[key]
