@@ -27,9 +27,15 @@ import numpy as np
 from .structured_simulation import LOGGED as STEPPED_LOGGED, StepMatrices
 
 SOURCE = Path(__file__).with_name("structured_loop.c")
-#: C99, warnings as errors, no fused multiply-add; -O3 for the loops over a group's runs.
-CFLAGS = ("-std=c99", "-O3", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-fPIC",
-          "-shared")
+#: The project's strict C flags (:data:`~.fmi.native.STRICT_CFLAGS`: C99, warnings as errors, no fused
+#: multiply-add), then -O3 for the loops over a group's runs.
+EXTRA_CFLAGS = ("-O3", "-fPIC", "-shared")
+
+
+def cflags():
+    """The flags the loop is compiled with."""
+    from .fmi.native import STRICT_CFLAGS  # with the build helpers below, the one import of fmi/ here
+    return (*STRICT_CFLAGS, *EXTRA_CFLAGS)
 #: What the C loop logs, in the order of its output's planes.
 LOGGED = (*STEPPED_LOGGED, "control_force", "preview_measurement", "road_rate", "road_height")
 
@@ -49,7 +55,7 @@ class Loop(Structure):
 def library():
     """The compiled ``sp_structured_run``, or None (the reason said on stderr once)."""
     from .fmi.stepper import compiled  # the build helpers of the master's compiled loop, loaded on first use
-    return compiled(SOURCE, CFLAGS, "sp_structured_run", ((POINTER(Loop),), c_int),
+    return compiled(SOURCE, cflags(), "sp_structured_run", ((POINTER(Loop),), c_int),
                     "the compiled simulator loop", "the simulator steps in numpy", progress=True)
 
 
@@ -125,4 +131,4 @@ def step_matrices(lqg):
 def library_path():
     """Where the compiled loop of this source, these flags and this machine is kept."""
     from .fmi.stepper import library_path as path
-    return path(SOURCE, CFLAGS)
+    return path(SOURCE, cflags())
