@@ -38,12 +38,13 @@ from threadpoolctl import threadpool_info
 
 from . import interrupts, plots, report, resultset
 from .analysis import passive
+from .controlled_passive import controlled_then_passive
 from .errors import CosimInterrupted, Interrupted, ParameterError, WorkerError
 from .lqg import design
 from .margin import delay_margin
 from .fmi.master import CosimError
 from .fmi.parameters import start_values
-from .fmi.system import Loop, cosimulate, ensure_family
+from .fmi.system import Loop, ensure_family
 from .memory import check_batch
 from .progress import bar as progress_bar
 from .scenario import PARAMETERS, Scenario, paper_bump
@@ -171,8 +172,16 @@ class _Shared:
         return self._draws
 
     def cosimulate(self, sc, passive=False):
+        """One of :func:`~.controlled_passive.controlled_then_passive`'s runs, its rows in memory; raises
+        the :class:`~.fmi.master.CosimError` that stopped it."""
+        label = "passive" if passive else "controlled"
         with self.exact():  # the controller FMU designs its controller itself
-            return cosimulate(sc, loop=Loop(self.fmu_paths, start_values(sc)), passive=passive)
+            outcome = controlled_then_passive(sc, labels=(label,), loop=Loop(self.fmu_paths, start_values(sc)))
+        if label in outcome.errors:
+            raise outcome.errors[label]
+        if label not in outcome.results:  # a deferred SIGINT or SIGTERM before it began
+            _stop_if_interrupted()
+        return outcome.results[label]
 
     def simulate(self, sc, passive=False):
         with self.exact():

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import interrupts, plots, resultset
-from .fmi.master import CosimError
-from .fmi.system import cosimulate, ensure_family
+from .controlled_passive import controlled_then_passive
+from .fmi.system import ensure_family
 from .metrics import reductions
 from .progress import bar as progress_bar
 from .stream import RunRecorder
@@ -25,6 +25,7 @@ from .summary import design_summary
 
 SUMMARY = "summary.json"
 OUTPUTS = ("result.csv", "passive.csv", "time_histories.png", "acceleration_psd.png", SUMMARY)
+CSV = {"controlled": "result.csv", "passive": "passive.csv"}  # each run's rows
 
 
 @dataclass
@@ -85,29 +86,15 @@ def write_run(scenario, stage, folder, fmu_dir=None, progress=False, ds=None, fa
     ds = design_summary(scenario) if ds is None else ds
     folder = Path(folder)
     folder.mkdir(exist_ok=True)
-    runs, failures, paced = {}, [], None
     bar = progress_bar(2 * (scenario.steps + 1), scenario.name) if progress else None
     try:
-        for label, is_passive, csv in (("controlled", False, "result.csv"), ("passive", True, "passive.csv")):
-            if interrupts.pending() is not None:  # never start the passive run after an interrupt
-                break
-            runs[label] = recorder = RunRecorder(folder / csv, scenario, scenario.steps + 1)
-            pace, result = (None if is_passive else real_time), None
-            try:
-                result = cosimulate(scenario, fmu_dir, passive=is_passive, progress=bar, family=family, loop=loop,
-                                    sink=recorder, real_time=pace)
-            except CosimError as exc:
-                failures.append(f"{label}: {exc}")
-                result = exc.result
-                if exc.interrupted:
-                    break
-            finally:
-                recorder.close()
-                if pace is not None and result is not None:
-                    paced = result.real_time
+        outcome = controlled_then_passive(
+            scenario, lambda label: RunRecorder(folder / CSV[label], scenario, scenario.steps + 1),
+            fmu_dir=fmu_dir, family=family, loop=loop, real_time=real_time, progress=bar)
     finally:
         if bar is not None:
             bar.close()
+    runs, failures, paced = outcome.sinks, outcome.failures, outcome.real_time
     if not runs:  # interrupted before the first co-simulation began
         failures.append(f"interrupted by {interrupts.by(interrupts.pending())} before the co-simulation began")
         runs["controlled"] = RunRecorder(folder / "result.csv", scenario, scenario.steps + 1)

@@ -26,14 +26,15 @@ class RunRecorder:
 
     Parameters
     ----------
-    csv_path : path       the CSV to write (moved into place by :meth:`close`)
+    csv_path : path or None  the CSV to write (moved into place by :meth:`close`); None writes none
     scenario : Scenario
     rows : int            the rows the run will have at most (``scenario.steps + 1``)
     """
 
     def __init__(self, csv_path, scenario, rows):
         ts = scenario.controller.sample_time
-        self.csv = CsvWriter(csv_path)
+        self.csv = None if csv_path is None else CsvWriter(csv_path)
+        self._rows = 0
         self.statistics = RideStatistics(scenario)
         self.psd = WelchPSD(ts, PSD_SEGMENT)
         self.trace = Trace(PERFORMANCE, rows, ENVELOPE_BINS, round(WINDOW / ts) + 1)
@@ -41,13 +42,15 @@ class RunRecorder:
     @property
     def rows(self):
         """Rows recorded so far."""
-        return self.csv.rows
+        return self._rows
 
     def write(self, time, values):
         """Take rows from the master: ``time`` (s, 1-D) and ``values`` (name -> 1-D array)."""
         if "control_force" not in values:  # the passive car: no force
             values = {**values, "control_force": np.zeros(len(time))}
-        self.csv.write(time, values)
+        if self.csv is not None:
+            self.csv.write(time, values)
+        self._rows += len(time)
         self.statistics.update(values)
         self.psd.update(values["body_acceleration"])
         self.trace.update(time, values)
@@ -58,4 +61,5 @@ class RunRecorder:
 
     def close(self):
         """Finish the CSV (safe to call twice)."""
-        self.csv.close()
+        if self.csv is not None:
+            self.csv.close()

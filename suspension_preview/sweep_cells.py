@@ -19,13 +19,14 @@ solve it once per worker process, and it reports how many designs it solved.
 
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from .controlled_passive import controlled_then_passive
 from .lqg import _cached_design, design  # the cache's misses count the designs solved
 from .signals import PASSIVE, PERFORMANCE, SIGNALS
 from .simulate import batch_seeds, draw, simulate
+from .stream import RunRecorder
 from .summary import delay_margin_summary, design_summary
 from .sweep_file import cell_scenario
 
@@ -233,26 +234,17 @@ def ride_figures(metrics, prefix=""):
 
 
 def _cosim(scenario, fmu_dir):
-    import tempfile
-
-    from .fmi.master import CosimError
-    from .fmi.system import cosimulate
-    from .stream import RunRecorder
-
-    out, reasons = {}, []
-    with tempfile.TemporaryDirectory(prefix="suspension_preview_cell_") as tmp:
-        for label, prefix, is_passive in (("controlled", "", False), ("passive", "passive_", True)):
-            recorder = RunRecorder(Path(tmp) / f"{label}.csv", scenario, scenario.steps + 1)  # as run records it
-            try:
-                cosimulate(scenario, fmu_dir, passive=is_passive, sink=recorder)
-            except CosimError as exc:  # as run: the rows computed so far are judged, and the cell says why
-                reasons.append(f"{label}: {exc}")
-            finally:
-                recorder.close()
-            if recorder.rows:
-                out.update(ride_figures(recorder.metrics(), prefix))
-    out["complete"] = not reasons
-    out["reason"] = "; ".join(reasons)
+    """The ride metrics of ``run``'s ``summary.json``, from :func:`~.controlled_passive.controlled_then_passive`
+    with recorders that keep the statistics and write no CSV; the rows computed so far are judged."""
+    outcome = controlled_then_passive(scenario, lambda label: RunRecorder(None, scenario, scenario.steps + 1),
+                                      fmu_dir=fmu_dir)
+    out = {}
+    for label, prefix in (("controlled", ""), ("passive", "passive_")):
+        recorder = outcome.sinks.get(label)
+        if recorder is not None and recorder.rows:
+            out.update(ride_figures(recorder.metrics(), prefix))
+    out["complete"] = not outcome.failures
+    out["reason"] = "; ".join(outcome.failures)
     return out
 
 

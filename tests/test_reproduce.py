@@ -141,17 +141,17 @@ def test_jobs_must_be_a_whole_number_of_processes(tmp_path, jobs):
 def test_a_failure_in_a_worker_keeps_the_rows_before_it(monkeypatch, tmp_path, fmu_dir):
     """A cell that fails in a worker process stops the tables at its row, as in one process: the rows
     before it are kept (later cells that workers finished are not shown out of order)."""
-    import suspension_preview.reproduce as rep
+    import suspension_preview.controlled_passive as cells
     from suspension_preview.fmi.master import CosimError
 
-    real = rep.cosimulate
+    real = cells.cosimulate
 
     def failing(scenario, *args, **kwargs):  # the workers are forked: they run this too
         if scenario.controller.preview == 0.05 and scenario.controller.lookahead:
             raise CosimError("road: do_step at t=1.0 s: profile ends")
         return real(scenario, *args, **kwargs)
 
-    monkeypatch.setattr(rep, "cosimulate", failing)
+    monkeypatch.setattr(cells, "cosimulate", failing)
     tables = reproduce(tmp_path / "partial", seeds=4, rows={"table1": [0, 1, 2, 3]}, fmu_dir=fmu_dir, jobs=2)
     assert tables["complete"] is False and "profile ends" in tables["reason"]
     assert [r["preview"] for r in tables["readings"]["as_printed"]["table1"]] == [0.0, 0.02]
@@ -197,10 +197,10 @@ def test_an_interrupt_with_workers_keeps_the_rows_done_in_order(monkeypatch, tmp
 
 
 def test_a_failure_part_way_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
-    import suspension_preview.reproduce as rep
+    import suspension_preview.controlled_passive as cells
     from suspension_preview.fmi.master import CosimError
 
-    real, calls = rep.cosimulate, []
+    real, calls = cells.cosimulate, []
 
     def failing(scenario, *args, **kwargs):
         calls.append(scenario)
@@ -208,7 +208,7 @@ def test_a_failure_part_way_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
             raise CosimError("road: do_step at t=1.0 s: profile ends")
         return real(scenario, *args, **kwargs)
 
-    monkeypatch.setattr(rep, "cosimulate", failing)
+    monkeypatch.setattr(cells, "cosimulate", failing)
     out = tmp_path / "partial"
     tables = reproduce(out, seeds=4, rows={"table1": [0, 1, 2, 3]}, fmu_dir=fmu_dir)
     assert tables["complete"] is False and "profile ends" in tables["reason"]
