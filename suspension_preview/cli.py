@@ -14,13 +14,10 @@ import sys
 from pathlib import Path
 
 from .errors import Interrupted, ParameterError, SuspensionPreviewError, shown_name
+from .exits import EXIT_BROKEN_PIPE, EXIT_INCOMPLETE, EXIT_INTERRUPTED, EXIT_USAGE
 from .interrupts import exit_code
 from .signals import PASSIVE, PERFORMANCE, SIGNALS, label
 
-EXIT_USAGE = 2
-EXIT_INCOMPLETE = 1
-EXIT_INTERRUPTED = 130
-EXIT_BROKEN_PIPE = 141
 
 
 def main(argv=None):

@@ -112,7 +112,7 @@ def design(scenario=None, method="structured"):
     Design
     """
     scenario = Scenario() if scenario is None else scenario
-    cached = _cached_design(_design_inputs(scenario), _check_method(method))
+    cached = _cached_design(design_key(scenario), _check_method(method))
     return cached if cached.scenario == scenario else dataclasses.replace(cached, scenario=scenario)
 
 
@@ -260,11 +260,18 @@ def performance_index(system, Kc, Pc, Pe):
     return (Pc[i, i] * system.Wa + weight * float(Kc @ Pe @ Kc)) / system.sample_time
 
 
-def _design_inputs(scenario):
-    """What a design depends on, as a hashable key."""
+def design_key(scenario):
+    """What a design of ``scenario`` depends on, as a hashable key (that of :func:`design`'s cache): two
+    scenarios with equal keys have the same design."""
     c, n, r = scenario.controller, scenario.noise, scenario.road
     return (scenario.vehicle, c.weights, c.sample_time, c.delay_steps, c.preview_steps, c.lookahead,
             r.roughness_value, r.speed, n.suspension_travel, n.body_acceleration, n.preview)
+
+
+def design_cache_info():
+    """The statistics of :func:`design`'s cache (``functools.lru_cache``'s ``cache_info()``): ``misses``
+    counts the designs solved in this process."""
+    return _cached_design.cache_info()
 
 
 @functools.lru_cache(maxsize=32)

@@ -24,10 +24,7 @@ Two readings of the paper (:class:`Reading`) are computed side by side:
 """
 
 import json
-import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from contextlib import nullcontext
 from dataclasses import dataclass
 from importlib import resources
@@ -36,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_info
 
-from . import interrupts, plots, report, resultset
+from . import engine, interrupts, plots, report, resultset
 from .analysis import passive
 from .controlled_passive import controlled_then_passive
 from .errors import CosimInterrupted, Interrupted, ParameterError, WorkerError
@@ -256,77 +253,32 @@ def _cell_key(sc):
     return sc.controller, sc.true_delay
 
 
-class _InProcess:
-    """Evaluates each cell in this process when it is first asked for (``--jobs 1``)."""
-
-    def __init__(self, shared):
-        self.shared = shared
-        self.tasks, self.done = {}, {}
-
-    def plan(self, tasks):
-        """``tasks``: key -> (function, scenario, *arguments), in the order the rows will ask for them."""
-        self.tasks.update(tasks)
-
-    def ready(self, key):
-        return key in self.done
-
-    def result(self, key):
-        if key not in self.done:
-            fn, *args = self.tasks[key]
-            self.done[key] = fn(self.shared, *args)
-        return self.done[key]
-
-    def close(self):
-        pass
+_worker_shared = None  # the _Shared of the process that computes cells
 
 
-class _Workers:
-    """Evaluates the cells in ``jobs`` worker processes (forked where the system can), all submitted at
-    once in the order the rows ask for them; the rows take the results in that fixed order, so the
-    output does not depend on which worker finished first. A cell is a pure function of its inputs,
-    and :meth:`_Shared.exact` keeps its numbers those of one process."""
-
-    def __init__(self, shared, jobs):
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        self.pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context(method),
-                                        initializer=_start_worker, initargs=(shared,))
-        self.futures = {}
-
-    def plan(self, tasks):
-        for key, task in tasks.items():
-            self.futures[key] = self.pool.submit(_in_worker, *task)
-
-    def ready(self, key):
-        return self.futures[key].done()
-
-    def result(self, key):
-        future = self.futures[key]
-        while not wait([future], timeout=0.1).done:
-            _stop_if_interrupted()
-        try:
-            return future.result()
-        except BrokenProcessPool as exc:
-            raise WorkerError(f"a worker process ended before it returned its cell ({exc})") from None
-
-    def close(self):
-        """Cancel what has not started and wait for the cells under way (a few seconds at most)."""
-        self.pool.shutdown(wait=True, cancel_futures=True)
-
-
-_worker_shared = None  # a worker's _Shared
-
-
-def _start_worker(shared):
-    """A worker's start: SIGINT and SIGTERM are left to the command's process (it stops the work and
-    keeps what is done), BLAS runs on one thread."""
+def _start_worker(shared, pooled):
+    """Where a process starts computing cells (:mod:`.engine`'s initializer). A pooled worker leaves SIGINT
+    and SIGTERM to the command's process (it stops the work and keeps what is done) and runs BLAS on one
+    thread (:meth:`_Shared.exact` keeps the numbers of one process)."""
     global _worker_shared
-    interrupts.leave_to_parent()
-    shared.in_worker()
+    if pooled:
+        interrupts.leave_to_parent()
+        shared.in_worker()
     _worker_shared = shared
 
 
 def _in_worker(fn, *args):
+    """A cell: ``fn`` of the process's :class:`_Shared` and ``args``."""
     return fn(_worker_shared, *args)
+
+
+def _executor(shared, jobs):
+    """The cells' executor: this process for ``jobs`` 1, else a pool of ``jobs`` worker processes. Both submit
+    in the order the rows ask for the cells, and the rows take them in that order, so the output does not
+    depend on which worker finished first."""
+    if jobs == 1:
+        return engine.InProcess(_start_worker, (shared, False))
+    return engine.ProcessPool(jobs, _start_worker, (shared, True))
 
 
 def check_jobs(jobs):
@@ -397,9 +349,10 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
     stopped_by = None  # the signal that stopped a worker's co-simulation
     with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
         bar = progress_bar(len(work) + 2, "reproduce") if progress else None
-        cells = _InProcess(shared) if jobs == 1 else _Workers(shared, jobs)
+        executor = _executor(shared, jobs)
         try:
-            cells.plan(_tasks(work, paper, chosen_readings))
+            cells = (executor, {key: executor.submit(_in_worker, *task)
+                                for key, task in _tasks(work, paper, chosen_readings).items()})
             _compute(tables, work, paper, cells, stage.path, chosen_readings, bar)
         except (CosimError, WorkerError) as exc:
             # Keep every row computed so far; say the tables are incomplete and why.
@@ -408,7 +361,8 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
             tables["reason"] = f"interrupted by {interrupts.by(exc.signum)}" if interrupted else str(exc)
             stopped_by = exc.signum if interrupted else None
         finally:
-            cells.close()
+            executor.close()
+            _start_worker(None, False)  # this process keeps no samples of the cells
             if bar is not None:
                 bar.close()
         for reading in tables["readings"].values():
@@ -483,10 +437,15 @@ def _percentile_of(samples, value):
 
 
 def _take(cells, key):
-    """The result of a cell; after a deferred SIGINT or SIGTERM, only if it is done already."""
-    if not cells.ready(key):
+    """The result of a cell (``cells``: the executor and the futures by key); after a deferred SIGINT or
+    SIGTERM, only if it is done already."""
+    executor, futures = cells
+    future = futures[key]
+    if not future.done():
         _stop_if_interrupted()
-    return cells.result(key)
+    while not executor.wait(future, 0.1):
+        _stop_if_interrupted()
+    return executor.result(future)
 
 
 def _stop_if_interrupted():

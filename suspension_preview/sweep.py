@@ -37,8 +37,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import interrupts
+from . import engine, interrupts
 from .errors import Interrupted, SweepError
+from .exits import EXIT_INCOMPLETE
+from .lqg import design_key
 from .results import json_ready, write_json
 from .scenario import flatten
 from .sweep_cells import columns, compute_task
@@ -244,7 +246,8 @@ def _compute(sweep, missing, store, done, stats, total, workers, client, progres
         bar = tqdm(total=total, initial=len(done), unit="cell", desc="sweep", file=sys.stderr,
                    disable=not (progress and sys.stderr.isatty()), dynamic_ncols=True)
         submitted = time.perf_counter()
-        futures = {cl.submit(compute_task, sweep.base, sweep.mode, sweep.seeds, task, fmu_dir, pure=False): task
+        executor = engine.Dask(cl)
+        futures = {executor.submit(compute_task, sweep.base, sweep.mode, sweep.seeds, task, fmu_dir): task
                    for task in tasks}
         try:
             for future in _finished(cl, futures, stats):
@@ -269,8 +272,7 @@ def _compute(sweep, missing, store, done, stats, total, workers, client, progres
                 bar.update(len(result.rows))
         finally:
             bar.close()
-            with contextlib.suppress(Exception):  # a scheduler that is gone has nothing left to cancel
-                cl.cancel(list(futures))
+            executor.close()
 
 
 def _finished(client, futures, stats):
@@ -315,9 +317,7 @@ def _cluster_gone(exc):
 
 
 def _design_key(sweep, cache):
-    from .lqg import _design_inputs  # the key of the design cache
-
-    return lambda cell: _design_inputs(sweep.scenario(cell, cache))
+    return lambda cell: design_key(sweep.scenario(cell, cache))
 
 
 @contextlib.contextmanager
@@ -644,7 +644,6 @@ def _result_cells(path):
 
 def command(args):
     """The ``sweep`` command: load, check, run, report; the exit code."""
-    from .cli import EXIT_INCOMPLETE
     from .sweep_file import load_sweep
 
     from .errors import ParameterError

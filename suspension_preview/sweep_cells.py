@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controlled_passive import controlled_then_passive
-from .lqg import _cached_design, design  # the cache's misses count the designs solved
+from .lqg import design, design_cache_info  # the cache's misses count the designs solved
 from .signals import PASSIVE, PERFORMANCE, SIGNALS
 from .simulate import batch_seeds, draw, simulate
 from .stream import RunRecorder
@@ -135,7 +135,7 @@ def compute_task(base, mode, seeds, cells, fmu_dir=None):
     TaskResult
     """
     start = time.perf_counter()
-    solved = _cached_design.cache_info().misses
+    solved = design_cache_info().misses
     cache, drawn, passive_runs = {}, {}, {}
     rows = []
     for cell in cells:
@@ -150,7 +150,7 @@ def compute_task(base, mode, seeds, cells, fmu_dir=None):
         else:
             figures = _cosim(scenario, fmu_dir)
         rows.append((cell.index, figures, time.perf_counter() - t0))
-    return TaskResult(rows, _cached_design.cache_info().misses - solved, time.perf_counter() - start)
+    return TaskResult(rows, design_cache_info().misses - solved, time.perf_counter() - start)
 
 
 def _analytic(scenario):

@@ -165,19 +165,19 @@ def test_an_interrupt_with_workers_keeps_the_rows_done_in_order(monkeypatch, tmp
     import os
     import signal
 
-    import suspension_preview.reproduce as rep
+    from suspension_preview import engine
     from suspension_preview.errors import Interrupted
     from suspension_preview.resultset import check
 
-    real, calls = rep._Workers.result, []
+    real, calls = engine.ProcessPool.result, []
 
-    def result(self, key):
-        calls.append(key)
+    def result(future):
+        calls.append(future)
         if len(calls) == 3:  # the passive car, the first row, then the signal
             os.kill(os.getpid(), signal.SIGINT)
-        return real(self, key)
+        return real(future)
 
-    monkeypatch.setattr(rep._Workers, "result", result)
+    monkeypatch.setattr(engine.ProcessPool, "result", staticmethod(result))
     rows = {"table1": [0, 1, 2, 3, 4, 5], "table3": [0, 1, 2, 3]}
     out = tmp_path / "partial"
     with pytest.raises(Interrupted) as caught:
