@@ -14,7 +14,7 @@ Run ``python benchmarks/sweep.py [--repeats 3]``. Prints
 * a mismatch sweep, ``analytic``, of 50 plant delays over 5 design delays (250 cells): the designs
   it solved, counted by the workers' design caches.
 
-The clusters are the sweep command's own local cluster (:func:`~suspension_preview.sweep.local_cluster`),
+The clusters are the sweep command's own local cluster (:func:`~suspension_preview.sweep_cluster.local_cluster`),
 started before the clock starts (their start-up is printed apart); each sweep writes into a fresh folder.
 On a machine shared with other work the ratios move with its load: the 1-minute load average before
 each sweep is printed beside it, and so is the share of the machine's CPU time the hypervisor gave
@@ -32,7 +32,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's package, also in the workers
 
 from suspension_preview.fmi.pacing import stolen_ns  # noqa: E402
-from suspension_preview.sweep import local_cluster, run_sweep  # noqa: E402
+from suspension_preview.sweep import run_sweep  # noqa: E402
+from suspension_preview.sweep_cluster import local_cluster  # noqa: E402
 from suspension_preview.sweep_file import sweep_from_dict  # noqa: E402
 
 MONTECARLO = {"mode": "montecarlo", "seeds": 20, "base": {"simulation": {"duration": 2.0}},
@@ -82,10 +83,10 @@ def plain(processes):
     the sweep's own task plan for that many workers, each task handed to the first process free."""
     import multiprocessing
 
-    from suspension_preview.sweep import _design_key, plan
+    from suspension_preview.sweep import cell_design_key, plan
 
     sweep = sweep_from_dict(MONTECARLO)
-    tasks = plan(sweep.cells(), sweep.mode, processes, _design_key(sweep, {}))
+    tasks = plan(sweep.cells(), sweep.mode, processes, cell_design_key(sweep, {}))
     with multiprocessing.get_context("fork").Pool(processes) as pool:
         pool.map(_plain_cells, [[]] * processes)  # started before the clock starts
         start = time.perf_counter()

@@ -8,7 +8,7 @@ drawn samples). ``reproduce`` and ``sweep`` submit their cells to an executor:
   (``reproduce --jobs 1``; a test or a debugger's choice);
 * :class:`ProcessPool`: ``jobs`` worker processes of this machine, forked where the system can
   (``reproduce --jobs N``);
-* :class:`Dask`: a Dask cluster, local (:func:`~.sweep.local_cluster`) or remote (``--scheduler``)
+* :class:`Dask`: a Dask cluster, local (:func:`~.sweep_cluster.local_cluster`) or remote (``--scheduler``)
   (``sweep``).
 
 Every executor has ``submit(fn, *args) -> future``, ``wait(future, timeout) -> bool`` (whether it

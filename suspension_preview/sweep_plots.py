@@ -41,7 +41,7 @@ _FIGURES = {
 
 
 def plot(out_dir, sweep, table):
-    """Draw the figures of ``table`` (a :func:`~.sweep.result_table`) into ``out_dir``; the file names."""
+    """Draw the figures of ``table`` (a :func:`~.sweep_results.result_table`) into ``out_dir``; the file names."""
     written = []
     if sweep.mode not in _FIGURES:  # margin: a few intervals per cell, read from results.csv
         return written

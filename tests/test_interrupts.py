@@ -152,7 +152,7 @@ def _assert_consistent_sweep(out, total):
 #: A prelude: Ctrl-C at a terminal (SIGINT to the whole process group) as the local cluster starts, or once
 #: its worker processes are up, from within the sweep's own start of it.
 CTRL_C_AT_CLUSTER = """import os, signal
-import suspension_preview.sweep as engine
+import suspension_preview.sweep_cluster as engine
 _start = engine.local_cluster
 def local_cluster(workers):
     if {before}:
@@ -181,7 +181,7 @@ def test_ctrl_c_while_the_local_cluster_starts_stops_the_sweep_130(tmp_path, bef
 #: A prelude: from the first stored task on, Ctrl-C to the process group every 20 ms for 3 s (the cancelling,
 #: the cluster's close, the writing of the results and the exit all under way meanwhile).
 CTRL_C_BURST = """import os, signal, threading, time
-import suspension_preview.sweep as engine
+import suspension_preview.sweep_store as engine
 _write = engine.CellStore.write
 def _burst():
     for _ in range(150):
@@ -241,10 +241,9 @@ def test_a_lost_scheduler_ends_the_sweep_in_one_line_exit_1(tmp_path):
 
 
 def test_an_unreachable_scheduler_is_refused_in_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    from suspension_preview import cli
-    from suspension_preview import sweep as engine
+    from suspension_preview import cli, sweep_cluster
 
-    monkeypatch.setattr(engine, "CONNECT", 2.0, raising=False)  # the connection's timeout, 10 s by default
+    monkeypatch.setattr(sweep_cluster, "CONNECT", 2.0)  # the connection's timeout, 10 s by default
     path, out = _sweep_file(tmp_path), tmp_path / "a" / "b"
     code = cli.main(["sweep", str(path), "--out", str(out), "--scheduler", "tcp://127.0.0.1:1"])
     err = capsys.readouterr().err

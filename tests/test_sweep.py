@@ -149,14 +149,14 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused_in_one_line_and_touches_
     into that folder: exit 2, one line, no cluster started, no file changed; the first sweep completes."""
     import re
 
-    from suspension_preview import cli
+    from suspension_preview import cli, sweep_cluster
     from suspension_preview import sweep as engine
 
     path, out = _small_montecarlo(tmp_path, seeds=4), tmp_path / "out"
 
     def no_cluster(workers):
         raise AssertionError("the second sweep started a cluster")
-    monkeypatch.setattr(engine, "local_cluster", no_cluster)
+    monkeypatch.setattr(sweep_cluster, "local_cluster", no_cluster)
 
     def files():
         return {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
@@ -292,10 +292,10 @@ def test_shipped_sweeps_load_and_say_what_they_show():
 def test_a_cluster_without_workers_stops_the_sweep_incomplete(tmp_path, monkeypatch):
     from distributed import Client, LocalCluster
 
-    from suspension_preview import sweep as engine
+    from suspension_preview import sweep_cluster
 
-    monkeypatch.setattr(engine, "NO_WORKERS", 1.0)
-    monkeypatch.setattr(engine, "POLL", 0.2)
+    monkeypatch.setattr(sweep_cluster, "NO_WORKERS", 1.0)
+    monkeypatch.setattr(sweep_cluster, "POLL", 0.2)
     sweep = sweep_from_dict({"axes": {"plant.delay": [0.0, 0.05]}})
     with LocalCluster(n_workers=0, processes=False, dashboard_address=":0",
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as c:

@@ -5,7 +5,7 @@ import re
 import pytest
 
 from suspension_preview import cli
-from suspension_preview import sweep as sweep_module
+from suspension_preview import sweep_cluster
 from suspension_preview.scenario import Scenario
 from suspension_preview.sweep_file import load_sweep, sweep_from_dict
 
@@ -55,7 +55,7 @@ def test_bad_sweep_file_is_one_line_and_exit_2_before_any_work(tmp_path, capsys,
 
     def no_cluster(*args, **kwargs):
         raise AssertionError("a cluster was started for a bad sweep file")
-    monkeypatch.setattr(sweep_module, "_cluster", no_cluster)
+    monkeypatch.setattr(sweep_cluster, "cluster_client", no_cluster)
     out = tmp_path / "out"
     code = cli.main(["sweep", str(path), "--out", str(out)])
     err = capsys.readouterr().err
