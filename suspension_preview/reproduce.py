@@ -25,7 +25,6 @@ Two readings of the paper (:class:`Reading`) are computed side by side:
 
 import json
 import os
-from contextlib import nullcontext
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -33,25 +32,18 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_info
 
-from . import engine, interrupts, plots, report, resultset
-from .analysis import passive
-from .controlled_passive import controlled_then_passive
-from .errors import CosimInterrupted, Interrupted, ParameterError, WorkerError
-from .lqg import design
-from .margin import delay_margin
-from .fmi.master import CosimError
-from .fmi.parameters import start_values
-from .fmi.system import Loop, ensure_family
+from . import interrupts, plots, report, resultset
+from .errors import CosimError, Interrupted, ParameterError, WorkerError
+from .fmi.system import ensure_family
 from .memory import check_batch
 from .progress import bar as progress_bar
+from .reproduce_cells import (BAND, FIGURE2_SEEDS, IGNORING_PREVIEWS, NOISE_SEED0, ROAD_SEED0,  # noqa: F401
+                              Shared, bump, bump_seeds, cell_key, cells_executor, controlled, ignoring_margin,
+                              in_worker, passive_car, peaks_band, start_worker, stop_if_interrupted)
 from .scenario import PARAMETERS, Scenario, paper_bump
-from .signals import PASSIVE, PERFORMANCE
-from .simulate import draw, simulate
-from .summary import design_summary
+from .signals import PERFORMANCE
 
 TABLES = ("table1", "table2", "table3", "table4")
-BAND = (5.0, 95.0)  # percentiles of the 90 % band
-ROAD_SEED0, NOISE_SEED0 = 1000, 5000
 MANIFEST = "manifest.json"
 #: What a reproduction's result set holds (:mod:`.resultset`); ``manifest.json`` names the run id and
 #: every other file's SHA-256.
@@ -128,159 +120,6 @@ def readings(control_force_weight=CALIBRATED_FORCE_WEIGHT):
             Reading("calibrated", "calibrated", weight, False))
 
 
-def _peaks_band(peaks):
-    return ({s: float(np.median(p)) for s, p in peaks.items()},
-            {s: [float(np.percentile(p, BAND[0])), float(np.percentile(p, BAND[1]))] for s, p in peaks.items()})
-
-
-class _Shared:
-    """What every cell of a reproduction shares: the seeds, their samples (drawn once per process, for
-    the longest preview), the FMUs, and the BLAS threads of the command's process (``blas``, as
-    :func:`threadpoolctl.threadpool_info` lists them)."""
-
-    def __init__(self, seeds, preview_steps, fmu_paths, blas):
-        self.road_seeds = [ROAD_SEED0 + i for i in range(seeds)]
-        self.noise_seeds = [NOISE_SEED0 + i for i in range(seeds)]
-        self.preview_steps = preview_steps
-        self.fmu_paths = fmu_paths
-        self.blas = blas
-        self._draws = None
-        self._threads = None  # in a worker process: its threadpoolctl controller
-
-    def in_worker(self):
-        """In a worker process: BLAS on one thread (two workers share two cores), but see :meth:`exact`."""
-        from threadpoolctl import ThreadpoolController
-
-        self._threads = ThreadpoolController()
-        self._threads.limit(limits=1, user_api="blas")
-
-    def exact(self):
-        """A block run with the BLAS threads of the command's process. The designs' Riccati solutions,
-        the closed-loop covariances and the controller FMU's products sum in BLAS, whose rounding
-        depends on how many threads share a product: run there, they give the numbers of ``--jobs 1``
-        to the last digit. (The batched simulator's products do not depend on it: checked bit for bit
-        on 23 cells of 1000 runs.)"""
-        return nullcontext() if self._threads is None else self._threads.limit(limits=self.blas)
-
-    def draws(self, sc):
-        if self._draws is None:
-            self._draws = draw(sc, road_seeds=self.road_seeds, noise_seeds=self.noise_seeds,
-                               preview_steps=self.preview_steps)
-        return self._draws
-
-    def cosimulate(self, sc, passive=False):
-        """One of :func:`~.controlled_passive.controlled_then_passive`'s runs, its rows in memory; raises
-        the :class:`~.fmi.master.CosimError` that stopped it."""
-        label = "passive" if passive else "controlled"
-        with self.exact():  # the controller FMU designs its controller itself
-            outcome = controlled_then_passive(sc, labels=(label,), loop=Loop(self.fmu_paths, start_values(sc)))
-        if label in outcome.errors:
-            raise outcome.errors[label]
-        if label not in outcome.results:  # a deferred SIGINT or SIGTERM before it began
-            _stop_if_interrupted()
-        return outcome.results[label]
-
-    def simulate(self, sc, passive=False):
-        with self.exact():
-            lqg = design(sc)
-        return simulate(lqg, road_seeds=self.road_seeds, noise_seeds=self.noise_seeds, passive=passive,
-                        draws=self.draws(sc))
-
-    def design_summary(self, sc):
-        with self.exact():
-            return design_summary(sc)
-
-
-def _controlled(shared, sc):
-    """One cell: the controller of ``sc`` on its plant (its co-simulated run, peak bands, analysis)."""
-    ds = shared.design_summary(sc)
-    run = shared.cosimulate(sc)
-    batch = shared.simulate(sc)
-    median, band = _peaks_band({s: batch.peak(s) for s in PERFORMANCE})
-    return {
-        "peak": {s: float(np.max(np.abs(run[s]))) for s in PERFORMANCE},
-        "peak_median": median, "peak_band": band, "rms": ds["rms"], "stable": ds["stable"],
-        "performance_index": ds["performance_index"],
-    }
-
-
-def _passive(shared, sc):
-    """The passive car's cell."""
-    run = shared.cosimulate(sc, passive=True)
-    batch = shared.simulate(sc, passive=True)
-    median, band = _peaks_band({s: batch.peak(s) for s in PASSIVE})
-    return {"peak": {s: float(np.max(np.abs(run[s]))) for s in PASSIVE},
-            "peak_median": median, "peak_band": band, "rms": passive(sc)}
-
-
-def _bump(shared, sc, passive):
-    """One co-simulated bump test of Figure 2."""
-    return shared.cosimulate(sc, passive=passive)
-
-
-#: Noise seeds of Figure 2's band (at most the ``seeds`` of the tables): the bump is the same in every run,
-#: only the sensor and look-ahead noise differ.
-FIGURE2_SEEDS = 200
-#: The previews of Tables 3-4, whose delay-ignoring (l_d = 0) designs :func:`_ignoring_margin` searches.
-IGNORING_PREVIEWS = (0.1, 0.3)
-
-
-def _bump_seeds(shared, sc):
-    """The bump test of ``sc`` over ``min(FIGURE2_SEEDS, seeds)`` noise seeds (the batched simulator): the
-    controlled peak of each run, per signal."""
-    with shared.exact():
-        lqg = design(sc)
-    n = min(FIGURE2_SEEDS, len(shared.noise_seeds))
-    runs = simulate(lqg, road_seeds=shared.road_seeds[:n], noise_seeds=shared.noise_seeds[:n])
-    return {s: runs.peak(s).tolist() for s in PERFORMANCE}
-
-
-def _ignoring_margin(shared, sc):
-    """Where the delay-ignoring design of ``sc`` (l_d = 0) goes unstable: the first whole-sample plant delay
-    past the stable run from 0 (:func:`~.margin.delay_margin`), or None within the searched range."""
-    with shared.exact():
-        lqg = design(sc)
-        m = delay_margin(lqg)
-    ts, stable = m.sample_time, m.stable
-    first = None if stable.upper_is_search_limit else stable.upper_steps + 1
-    return {"preview": sc.controller.preview, "searched_to": round(m.search_limit_steps * ts, 12),
-            "searched_to_samples": m.search_limit_steps,
-            "first_unstable": None if first is None else round(first * ts, 12), "first_unstable_samples": first}
-
-
-def _cell_key(sc):
-    """Cells are evaluated once per (controller settings, plant delay), however many rows share them."""
-    return sc.controller, sc.true_delay
-
-
-_worker_shared = None  # the _Shared of the process that computes cells
-
-
-def _start_worker(shared, pooled):
-    """Where a process starts computing cells (:mod:`.engine`'s initializer). A pooled worker leaves SIGINT
-    and SIGTERM to the command's process (it stops the work and keeps what is done) and runs BLAS on one
-    thread (:meth:`_Shared.exact` keeps the numbers of one process)."""
-    global _worker_shared
-    if pooled:
-        interrupts.leave_to_parent()
-        shared.in_worker()
-    _worker_shared = shared
-
-
-def _in_worker(fn, *args):
-    """A cell: ``fn`` of the process's :class:`_Shared` and ``args``."""
-    return fn(_worker_shared, *args)
-
-
-def _executor(shared, jobs):
-    """The cells' executor: this process for ``jobs`` 1, else a pool of ``jobs`` worker processes. Both submit
-    in the order the rows ask for the cells, and the rows take them in that order, so the output does not
-    depend on which worker finished first."""
-    if jobs == 1:
-        return engine.InProcess(_start_worker, (shared, False))
-    return engine.ProcessPool(jobs, _start_worker, (shared, True))
-
-
 def check_jobs(jobs):
     """``jobs`` if it is a whole number >= 1, else a :class:`ParameterError` naming ``--jobs``."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
@@ -339,7 +178,7 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
     check_batch("--seeds", seeds, largest.steps, 5 + largest.controller.delay_steps + largest.controller.preview_steps,
                 processes=jobs)
     fmus = ensure_family("python", fmu_dir, progress)
-    shared = _Shared(seeds, max(sc.controller.preview_steps for sc in scenarios), fmus, threadpool_info())
+    shared = Shared(seeds, max(sc.controller.preview_steps for sc in scenarios), fmus, threadpool_info())
     tables = {"complete": True, "reason": "", "seeds": seeds, "band_percentiles": list(BAND), "passive": None,
               "figure2": None,
               "readings": {r.name: {"label": r.label, "control_force_weight": r.control_force_weight,
@@ -349,9 +188,9 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
     stopped_by = None  # the signal that stopped a worker's co-simulation
     with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
         bar = progress_bar(len(work) + 2, "reproduce") if progress else None
-        executor = _executor(shared, jobs)
+        executor = cells_executor(shared, jobs)
         try:
-            cells = (executor, {key: executor.submit(_in_worker, *task)
+            cells = (executor, {key: executor.submit(in_worker, *task)
                                 for key, task in _tasks(work, paper, chosen_readings).items()})
             _compute(tables, work, paper, cells, stage.path, chosen_readings, bar)
         except (CosimError, WorkerError) as exc:
@@ -362,7 +201,7 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
             stopped_by = exc.signum if interrupted else None
         finally:
             executor.close()
-            _start_worker(None, False)  # this process keeps no samples of the cells
+            start_worker(None, False)  # this process keeps no samples of the cells
             if bar is not None:
                 bar.close()
         for reading in tables["readings"].values():
@@ -382,20 +221,20 @@ _PASSIVE, _BUMP, _BUMP_SEEDS, _MARGIN = "passive", "bump", "bump_seeds", "margin
 
 def _tasks(work, paper, chosen_readings):
     """Every cell the rows need, in the order they ask for them: key -> (function, arguments)."""
-    tasks = {_PASSIVE: (_passive, Scenario())}
+    tasks = {_PASSIVE: (passive_car, Scenario())}
     for reading, table, index in work:
         row = paper[table][index]
         needed = [reading.scenario(row)]
         if "performance_index_percent" in row:
             needed.append(reading.scenario(row, preview=0.0))
         for sc in needed:
-            tasks.setdefault(_cell_key(sc), (_controlled, sc))
-    tasks[_BUMP, None] = (_bump, paper_bump(), True)
+            tasks.setdefault(cell_key(sc), (controlled, sc))
+    tasks[_BUMP, None] = (bump, paper_bump(), True)
     for r in chosen_readings:
-        tasks[_BUMP, r.name] = (_bump, r.bump(), False)
-        tasks[_BUMP_SEEDS, r.name] = (_bump_seeds, r.bump())
+        tasks[_BUMP, r.name] = (bump, r.bump(), False)
+        tasks[_BUMP_SEEDS, r.name] = (bump_seeds, r.bump())
         for preview in IGNORING_PREVIEWS:
-            tasks[_MARGIN, r.name, preview] = (_ignoring_margin, r.ignoring(preview))
+            tasks[_MARGIN, r.name, preview] = (ignoring_margin, r.ignoring(preview))
     return tasks
 
 
@@ -410,14 +249,14 @@ def _compute(tables, work, paper, cells, out_dir, chosen_readings, bar):
     for reading, table, index in work:
         row = paper[table][index]
         sc = reading.scenario(row)
-        ours = _take(cells, _cell_key(sc))
+        ours = _take(cells, cell_key(sc))
         entry = {"preview": row["preview"], "delay": row["delay"], "design": row["design"],
                  "lookahead": sc.controller.lookahead,
                  "peak": ours["peak"], "peak_median": ours["peak_median"], "peak_band": ours["peak_band"],
                  "rms": ours["rms"], "stable": ours["stable"],
                  "paper": {"peak": row["peak"]}, "inside_band": _inside(row["peak"], ours)}
         if "performance_index_percent" in row:
-            reference = _take(cells, _cell_key(reading.scenario(row, preview=0.0)))["performance_index"]
+            reference = _take(cells, cell_key(reading.scenario(row, preview=0.0)))["performance_index"]
             entry["performance_index_percent"] = 100.0 * ours["performance_index"] / reference
             entry["paper"]["performance_index_percent"] = row["performance_index_percent"]
         tables["readings"][reading.name][table].append(entry)
@@ -442,17 +281,10 @@ def _take(cells, key):
     executor, futures = cells
     future = futures[key]
     if not future.done():
-        _stop_if_interrupted()
+        stop_if_interrupted()
     while not executor.wait(future, 0.1):
-        _stop_if_interrupted()
+        stop_if_interrupted()
     return executor.result(future)
-
-
-def _stop_if_interrupted():
-    """Stop between rows after a deferred SIGINT or SIGTERM."""
-    signum = interrupts.pending()
-    if signum is not None:
-        raise CosimInterrupted(f"interrupted by {interrupts.by(signum)}", signum=signum)
 
 
 #: The peaks Figure 2 compares; the paper's text gives no force peak for it (ours is shown, not judged).
@@ -471,7 +303,7 @@ def _figure2(tables, paper, chosen_readings, out_dir, cells):
     for reading in chosen_readings:
         peak = {k: float(np.max(np.abs(runs[reading.name][k]))) for k in PERFORMANCE}
         seeds = {k: np.array(v) for k, v in _take(cells, (_BUMP_SEEDS, reading.name)).items()}
-        median, band = _peaks_band(seeds)
+        median, band = peaks_band(seeds)
         tables["figure2"]["seeds"] = len(seeds["body_acceleration"])
         tables["readings"][reading.name]["figure2"] = {
             "controlled_peak": peak,
