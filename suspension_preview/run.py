@@ -18,6 +18,7 @@ from pathlib import Path
 from . import interrupts, plots, resultset
 from .controlled_passive import controlled_then_passive
 from .fmi.system import ensure_family
+from .memory import check_run
 from .metrics import reductions
 from .progress import bar as progress_bar
 from .stream import RunRecorder
@@ -61,8 +62,6 @@ def run_scenario(scenario, out_dir, fmu_dir=None, progress=False, family="python
     Scenario errors, a memory need over the limit, and an output folder that is in use or holds
     other files raise before anything is written.
     """
-    from .memory import check_run
-
     check_run(scenario)  # memory: before the design allocates anything
     ds = design_summary(scenario)  # design errors are input errors: raise before any FMU runs
     out_dir = Path(out_dir)

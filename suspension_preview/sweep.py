@@ -36,12 +36,17 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tqdm import tqdm
+
 from . import engine, interrupts, sweep_cluster
-from .errors import SweepError
+from .errors import ParameterError, SweepError
 from .exits import EXIT_INCOMPLETE
+from .fmi.build import default_dir, ensure_built
 from .lqg import design_key
+from .resultset import locked
 from .sweep_cells import compute_task
 from .sweep_cluster import stop_if_interrupted
+from .sweep_file import load_sweep
 from .sweep_plan import plan
 from .sweep_results import SUMMARY, check_sweep, finish, write_summary  # noqa: F401  (check_sweep: for ``check``)
 from .sweep_store import CELLS, CellStore, read_json
@@ -129,8 +134,6 @@ def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart
     Interrupted
         If SIGINT or SIGTERM came before the sweep began (while reaching the scheduler): nothing is written.
     """
-    from .resultset import locked
-
     with interrupts.deferred() as deferral, sweep_cluster.connected(scheduler, client) as client:
         stop_if_interrupted()
         with locked(out_dir, "sweep"):  # one sweep at a time in a folder, from the first look to the last file
@@ -159,8 +162,6 @@ def _run_locked(run, restart):
                  "failures": [], "compute_wall_seconds": 0.0, "cell_seconds": 0.0}
     write_summary(run, running=True)
     if run.sweep.mode == "cosim" and missing and interrupts.pending() is None:
-        from .fmi.build import default_dir, ensure_built
-
         fmu_dir = Path(run.fmu_dir).resolve() if run.fmu_dir else default_dir()
         ensure_built(fmu_dir, progress=run.progress)  # once, here: the workers find them built
         run.fmu_dir = fmu_dir
@@ -182,8 +183,6 @@ def _run_locked(run, restart):
 
 def _compute(run, missing, store):
     """Submit the tasks of the ``missing`` cells to the cluster; store each as it finishes."""
-    from tqdm import tqdm
-
     sweep, stats = run.sweep, run.stats
     with sweep_cluster.cluster_client(run.workers, run.client) as (cl, count):
         if interrupts.pending() is not None:  # while the cluster started: no task is handed out
@@ -237,10 +236,6 @@ def cell_design_key(sweep, cache):
 
 def command(args):
     """The ``sweep`` command: load, check, run, report; the exit code."""
-    from .sweep_file import load_sweep
-
-    from .errors import ParameterError
-
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
     if args.workers is not None and args.scheduler:

@@ -1,12 +1,16 @@
 """A sweep's cluster: an existing scheduler reached, or a local cluster started, and its tasks waited for.
 
-Every wait looks at a pending SIGINT or SIGTERM (:mod:`.interrupts`): a signal wakes it at once.
+Every wait looks at a pending SIGINT or SIGTERM (:mod:`.interrupts`): a signal wakes it at once. Dask
+(``dask``, ``distributed``) is imported where a cluster is reached or started: the sweep checks its
+file and its output folder first, in a second, before Dask's imports.
 """
 
 import contextlib
+import logging
 import os
 import queue
 import time
+from concurrent.futures import CancelledError
 
 from . import interrupts
 from .errors import Interrupted, SweepError
@@ -53,8 +57,6 @@ def finished(client, futures, stats):
 
 def cluster_gone(exc):
     """Whether ``exc`` says the scheduler is gone (then no other future will finish)."""
-    from concurrent.futures import CancelledError
-
     return isinstance(exc, (CancelledError, OSError, TimeoutError))
 
 
@@ -134,8 +136,6 @@ LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
 def local_cluster(workers):
     """A new local Dask cluster of ``workers`` single-threaded worker processes, as ``sweep`` starts it."""
     import dask
-    import logging
-
     from distributed import LocalCluster
 
     with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the nannies hand this configuration to the workers
@@ -150,8 +150,6 @@ def local_cluster(workers):
 def dask_quiet():
     """Dask's log lines of this process left out but CRITICAL ones, for the block: what failed is in the
     command's line and ``sweep.json`` (a lost scheduler, say, is otherwise a page of tracebacks)."""
-    import logging
-
     import distributed  # noqa: F401  (its loggers get their levels when it is imported)
 
     loggers = [logging.getLogger(name) for name in ["distributed", *logging.root.manager.loggerDict]

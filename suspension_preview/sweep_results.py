@@ -1,15 +1,18 @@
 """A sweep's results: ``results.parquet``, ``results.csv`` and ``sweep.json`` of the finished cells, and
 :func:`check_sweep`, which says whether a sweep's folder is consistent."""
 
+import csv
 import json
 import math
 import os
 import platform
 import time
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from .results import json_ready, write_json
-from .scenario import flatten
+from .resultset import lock_owner
+from .scenario import PARAMETERS, flatten
 from .sweep_cells import columns
 from .sweep_store import CELLS
 
@@ -30,8 +33,6 @@ def _ranges(indices):
 
 
 def _versions():
-    from importlib.metadata import PackageNotFoundError, version
-
     out = {"python": platform.python_version()}
     for name in ("suspension-preview", "numpy", "scipy", "dask", "distributed", "pyarrow", "fmpy", "pythonfmu"):
         try:
@@ -90,8 +91,6 @@ def finish(run):
 
 def result_table(sweep, cells, done):
     """Column name -> (type, values) of the finished cells, in cell order."""
-    from .scenario import PARAMETERS
-
     base = flatten(sweep.base)
     rows = [c for c in cells if c.index in done]
     table = {"cell": (int, [c.index for c in rows])}
@@ -149,8 +148,6 @@ def check_sweep(folder):
     one row for each of them in cell order, every plot ``sweep.json`` lists is there, and there
     is no other file. An incomplete sweep (cells missing) can be consistent.
     """
-    from .resultset import lock_owner
-
     folder = Path(folder)
     try:
         summary = json.loads((folder / SUMMARY).read_text())
@@ -222,8 +219,6 @@ def _stored_cells(folder, digest, problems):
 
 def _result_cells(path):
     """The ``cell`` column of ``results.parquet`` or ``results.csv``; None if missing, a reason if unreadable."""
-    import csv
-
     import pyarrow as pa
     import pyarrow.parquet as pq
 
