@@ -179,12 +179,7 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
                 processes=jobs)
     fmus = ensure_family("python", fmu_dir, progress)
     shared = Shared(seeds, max(sc.controller.preview_steps for sc in scenarios), fmus, threadpool_info())
-    tables = {"complete": True, "reason": "", "seeds": seeds, "band_percentiles": list(BAND), "passive": None,
-              "figure2": None,
-              "readings": {r.name: {"label": r.label, "control_force_weight": r.control_force_weight,
-                                    "lookahead_at_zero_preview": r.lookahead_at_zero_preview,
-                                    **{t: [] for t in TABLES}, "figure2": None, "delay_ignoring_stability": None}
-                           for r in chosen_readings}}
+    tables = _empty_tables(seeds, chosen_readings)
     stopped_by = None  # the signal that stopped a worker's co-simulation
     with interrupts.deferred() as deferral, resultset.staged(out_dir, OUTPUTS) as stage:
         bar = progress_bar(len(work) + 2, "reproduce") if progress else None
@@ -213,6 +208,16 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
     if signum is not None:
         raise Interrupted(f"interrupted by {interrupts.by(signum)}; the rows computed so far are in {out_dir}", signum)
     return json.loads((out_dir / "tables.json").read_text())
+
+
+def _empty_tables(seeds, chosen_readings):
+    """``tables.json`` before any row: complete, no rows, per reading its settings."""
+    return {"complete": True, "reason": "", "seeds": seeds, "band_percentiles": list(BAND), "passive": None,
+            "figure2": None,
+            "readings": {r.name: {"label": r.label, "control_force_weight": r.control_force_weight,
+                                  "lookahead_at_zero_preview": r.lookahead_at_zero_preview,
+                                  **{t: [] for t in TABLES}, "figure2": None, "delay_ignoring_stability": None}
+                         for r in chosen_readings}}
 
 
 _PASSIVE, _BUMP, _BUMP_SEEDS, _MARGIN = "passive", "bump", "bump_seeds", "margin"  # keys of the cells that are not
