@@ -19,7 +19,7 @@
  *                  augment.AugmentedSystem.channels, augment.AugmentedSystem.road_index
  *   sp_riccati     scipy.linalg.solve_discrete_are
  *   sp_lqg         lqg.lqg_gains, lqg.performance_index, lqg.design, lqg.design_lqg,
- *                  lqg._design_inputs, scenario.Scenario
+ *                  lqg.design_key, scenario.Scenario
  *   sp_structured  structured_design.control, structured_design.filter_covariance,
  *                  structured_design.road_variances, structured_design.predictor_gain
  *   sp_controller  lqg.predictor_gain, controller.predict_step, controller.one_matrix_step,

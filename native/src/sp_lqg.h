@@ -27,7 +27,7 @@
 #include "sp_riccati.h"
 #include "sp_vehicle.h"
 
-/* The design-relevant parts of a scenario (lqg._design_inputs), SI units. */
+/* The design-relevant parts of a scenario (lqg.design_key), SI units. */
 typedef struct sp_design_inputs {
     sp_quarter_car car;
     sp_cost_weights weights;
