@@ -7,8 +7,8 @@ constant and the Python constant it equals. ``tests/test_c_mirror.py`` checks th
 and the tests. The table of ``native/src/sp_core.h`` and the one in ``docs/architecture.md`` are written from
 it, between their markers::
 
-    python -m suspension_preview.native.mirror          # rewrite both tables
-    python -m suspension_preview.native.mirror --check  # exit 1 if either differs
+    python native/mirror.py          # rewrite both tables
+    python native/mirror.py --check  # exit 1 if either differs
 """
 
 import sys
@@ -22,9 +22,9 @@ MANIFEST = HERE / "mirror.toml"
 CORE_HEADER = HERE / "src" / "sp_core.h"
 ARCHITECTURE = ROOT / "docs" / "architecture.md"
 
-CORE_BEGIN = " * <mirror table, written from native/mirror.toml by python -m suspension_preview.native.mirror>\n"
+CORE_BEGIN = " * <mirror table, written from native/mirror.toml by python native/mirror.py>\n"
 CORE_END = " * </mirror table>\n"
-DOCS_BEGIN = "<!-- mirror table, written from native/mirror.toml by python -m suspension_preview.native.mirror -->\n"
+DOCS_BEGIN = "<!-- mirror table, written from native/mirror.toml by python native/mirror.py -->\n"
 DOCS_END = "<!-- end of the mirror table -->\n"
 PACKAGE = "suspension_preview."
 
@@ -114,7 +114,7 @@ def main(argv):
     stale = [path for path, text in rendered().items() if path.read_text() != text]
     if "--check" in argv:
         for path in stale:
-            print(f"{path}: its mirror table differs from {MANIFEST}; run python -m suspension_preview.native.mirror")
+            print(f"{path}: its mirror table differs from {MANIFEST}; run python native/mirror.py")
         return 1 if stale else 0
     for path, text in rendered().items():
         path.write_text(text)

@@ -18,11 +18,13 @@ from pathlib import Path
 import pytest
 
 from suspension_preview.errors import ParameterError, steps_of
-from suspension_preview.native import mirror
 from suspension_preview.scenario import PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 NATIVE = ROOT / "native"
+_spec = importlib.util.spec_from_file_location("native_mirror", NATIVE / "mirror.py")  # a checkout's tool
+mirror = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(mirror)
 MANIFEST = mirror.load()
 FUNCTIONS = MANIFEST["function"]
 _spec = importlib.util.spec_from_file_location("native_core", NATIVE / "shim" / "native_core.py")
@@ -152,7 +154,7 @@ def test_comments_cite_python_names_that_resolve():
 
 def test_tables_are_written_from_the_manifest():
     for path, text in mirror.rendered(MANIFEST).items():
-        assert path.read_text() == text, f"{path}: run python -m suspension_preview.native.mirror"
+        assert path.read_text() == text, f"{path}: run python native/mirror.py"
 
 
 def test_the_core_table_lists_every_c_file():

@@ -7,7 +7,7 @@
  *
  * The modules mirror the Python core, function for function (native/mirror.toml lists each C function,
  * the Python it mirrors and the tests that pin the two; the table below is written from it):
- * <mirror table, written from native/mirror.toml by python -m suspension_preview.native.mirror>
+ * <mirror table, written from native/mirror.toml by python native/mirror.py>
  *   sp_errors      errors.steps_of, errors.real_number, errors.check_positive,
  *                  errors.check_nonnegative
  *   sp_vehicle     vehicle.QuarterCar, vehicle.QuarterCar.body_acceleration_row,
