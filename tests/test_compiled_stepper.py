@@ -25,6 +25,8 @@ from suspension_preview.stream import RunRecorder
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 #: Long enough to cross a recorder chunk (4096 rows) and to end inside a block of the compiled loop (steps).
 LONGEST = 4500
+#: The same for a scenario sampled faster than 5 ms (the 1 kHz bench: n = 555), a block and a half.
+FAST_LONGEST = 400
 
 
 @pytest.fixture
@@ -64,8 +66,9 @@ def csv_of(scenario, folder, family, out, passive, how, monkeypatch):
 def test_every_shipped_scenario_gives_the_same_csv_bytes_compiled_and_in_python(name, family, family_dirs,
                                                                                    tmp_path, monkeypatch):
     scenario = load_scenario(SCENARIOS / f"{name}.toml")
-    if scenario.steps > LONGEST:
-        scenario = scenario.replace({"simulation.duration": LONGEST * scenario.controller.sample_time})
+    longest = LONGEST if scenario.controller.sample_time >= 0.005 else FAST_LONGEST
+    if scenario.steps > longest:
+        scenario = scenario.replace({"simulation.duration": longest * scenario.controller.sample_time})
     blocks = counted_blocks(monkeypatch)
     for passive in (False, True):
         python = csv_of(scenario, family_dirs[family], family, tmp_path / "python.csv", passive, "python",

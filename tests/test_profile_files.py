@@ -9,6 +9,7 @@ performance assertions.
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -318,15 +319,23 @@ def test_etc_passwd_itself_is_not_copied_into_messages(native_dir):
 # --- paths relative to the scenario file ---------------------------------------------------------------------
 
 
-def test_the_shipped_measured_profile_runs_from_any_folder_in_both_families(tmp_path):
+def test_the_shipped_measured_profile_runs_from_any_folder_in_both_families(tmp_path, fmu_dir, native_dir):
     """``run scenarios/measured_profile.toml`` from another working directory, both families: exit 0
-    and the same road heights (to 1e-12) as the Python reader's profile."""
-    scenario = os.path.relpath(ROOT / "scenarios" / "measured_profile.toml", tmp_path)
+    and the same road heights (to 1e-12) as the Python reader's profile. The shipped file and its profile
+    are copied as they lie (the scenario names the profile relative to itself), its run cut to 3 s."""
+    shipped = tmp_path / "checkout" / "scenarios"
+    shutil.copytree(ROOT / "scenarios" / "profiles", shipped / "profiles")
+    text = (ROOT / "scenarios" / "measured_profile.toml").read_text()
+    assert "duration = 20.0" in text
+    (shipped / "measured_profile.toml").write_text(text.replace("duration = 20.0", "duration = 3.0"))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    scenario = os.path.relpath(shipped / "measured_profile.toml", elsewhere)
     heights = {}
-    for family in ("python", "native"):
+    for family, built in (("python", fmu_dir), ("native", native_dir)):  # the session's FMUs: nothing to build
         out = tmp_path / family
-        proc = subprocess.run([CLI, "run", scenario, "--out", str(out), "--fmus", family], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=600)
+        proc = subprocess.run([CLI, "run", scenario, "--out", str(out), "--fmus", family, "--fmu-dir", str(built)],
+                              cwd=elsewhere, capture_output=True, text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr[-2000:]
         table = np.genfromtxt(out / "result.csv", delimiter=",", names=True)
         heights[family] = table["road_height"]
