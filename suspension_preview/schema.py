@@ -156,10 +156,6 @@ class Flag(Rule):
         return value
 
 
-POSITIVE = Number(0.0, strict=True)
-NONNEGATIVE = Number(0.0)
-
-
 # --- declarations --------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
