@@ -138,6 +138,14 @@ def relative(a, b):
     return np.abs(np.asarray(a) - b).max() / np.abs(b).max()
 
 
+def largest_difference(ours, ref):
+    """The largest difference of a batched simulator's signal (``simulate``'s runs, by name), relative to
+    that signal's peak in ``ref``."""
+    from suspension_preview.simulate import SIGNALS
+
+    return max(np.abs(ours[name] - ref[name]).max() / max(np.abs(ref[name]).max(), 1e-300) for name in SIGNALS)
+
+
 def signal_in_exchange(monkeypatch, signum, at):
     """Send ``signum`` to this process from inside the master's exchange of step ``at`` (FMU code under way).
 

@@ -12,7 +12,7 @@ from suspension_preview import Scenario, design, simulate, structured_loop
 from suspension_preview.fmi import stepper
 from suspension_preview.simulate import SIGNALS, draw
 
-from helpers import dropout_scenario, with_steps, without_lookahead
+from helpers import dropout_scenario, largest_difference, with_steps, without_lookahead
 
 RTOL = 1e-12
 
@@ -24,10 +24,6 @@ CASES = {
     "bump": (with_steps(Scenario().replace({"road.profile": "bump"}), 3, 20), None),
     "dropouts": (dropout_scenario(), None),  # every pattern of channels
 }
-
-
-def largest_difference(ours, ref):
-    return max(np.abs(ours[name] - ref[name]).max() / max(np.abs(ref[name]).max(), 1e-300) for name in SIGNALS)
 
 
 def compiled_runs(monkeypatch):

@@ -11,7 +11,7 @@ from suspension_preview import Scenario, design, simulate
 from suspension_preview.errors import ParameterError
 from suspension_preview.simulate import SIGNALS
 
-from helpers import dropout_scenario, with_steps, without_lookahead
+from helpers import dropout_scenario, largest_difference, with_steps, without_lookahead
 
 RTOL = 1e-12
 
@@ -27,10 +27,6 @@ CASES = {
     "bump": (with_steps(Scenario().replace({"road.profile": "bump"}), 3, 20), None),
     "dropouts": (dropout_scenario(), None),  # every pattern of channels
 }
-
-
-def largest_difference(ours, ref):
-    return max(np.abs(ours[name] - ref[name]).max() / max(np.abs(ref[name]).max(), 1e-300) for name in SIGNALS)
 
 
 @pytest.mark.parametrize("case", CASES)
