@@ -12,10 +12,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from suspension_preview.errors import FmuFolderError, SuspensionPreviewError
+from suspension_preview.common.errors import FmuFolderError, SuspensionPreviewError
+from suspension_preview.core.scenario import Scenario
 from suspension_preview.fmi import build, native
 from suspension_preview.fmi.ssp import LOOP_NAME, write_loop
-from suspension_preview.scenario import Scenario
 
 #: Family -> (the folder it is built into in a checkout, its builder). ``run`` and the other commands build their
 #: own into the per-user cache unless given --fmu-dir.

@@ -61,25 +61,20 @@ nav:
       - Changelog: changelog.md
   - API:
       - Library: api/index.md
-      - scenario: api/scenario.md
-      - lqg: api/lqg.md
-      - structured_design: api/structured_design.md
-      - discretize: api/discretize.md
-      - augment: api/augment.md
-      - analysis: api/analysis.md
-      - simulate: api/simulate.md
-      - margin: api/margin.md
-      - road: api/road.md
-      - noise: api/noise.md
-      - metrics: api/metrics.md
-      - comfort: api/comfort.md
-      - run: api/run.md
-      - system_run: api/system_run.md
-      - resultset: api/resultset.md
-      - sweep: api/sweep.md
-      - sweep_file: api/sweep_file.md
-      - reproduce: api/reproduce.md
-      - errors: api/errors.md
+      - common.errors: api/common.errors.md
+      - core.scenario: api/core.scenario.md
+      - core.road: api/core.road.md
+      - core.noise: api/core.noise.md
+      - core.discretize: api/core.discretize.md
+      - core.augment: api/core.augment.md
+      - core.structured_design: api/core.structured_design.md
+      - core.lqg: api/core.lqg.md
+      - simulation.analysis: api/simulation.analysis.md
+      - simulation.simulate: api/simulation.simulate.md
+      - simulation.margin: api/simulation.margin.md
+      - reports.metrics: api/reports.metrics.md
+      - reports.comfort: api/reports.comfort.md
+      - reports.result_set: api/reports.result_set.md
       - fmi.instance: api/fmi.instance.md
       - fmi.plan: api/fmi.plan.md
       - fmi.master: api/fmi.master.md
@@ -88,3 +83,8 @@ nav:
       - fmi.ssp: api/fmi.ssp.md
       - fmi.build: api/fmi.build.md
       - fmi.native: api/fmi.native.md
+      - sweeps.sweep_file: api/sweeps.sweep_file.md
+      - sweeps.sweep: api/sweeps.sweep.md
+      - commands.run: api/commands.run.md
+      - commands.system_run: api/commands.system_run.md
+      - commands.reproduce: api/commands.reproduce.md

@@ -21,7 +21,7 @@ import scipy.linalg
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from suspension_preview import Scenario, design, simulate
-from suspension_preview.lqg import design_lqg, lqg_gains, system_for
+from suspension_preview.core.lqg import design_lqg, lqg_gains, system_for
 
 #: (sample time (s), l, Np), giving n = 4 + l + Np + 1 = 40, 135, 265, 555.
 CASES = [(0.01, 5, 30), (0.01, 30, 100), (0.01, 10, 250), (0.001, 50, 500)]

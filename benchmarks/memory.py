@@ -39,7 +39,7 @@ def measure(code_root, duration, work, fmu_dir):
     log = work / f"stderr_{code_root.name}_{duration:g}.txt"
     with open(log, "w") as err:  # a file, not a pipe: the child never blocks on a full pipe
         start = time.perf_counter()
-        proc = subprocess.Popen([sys.executable, "-m", "suspension_preview.cli", "run", str(scenario), "--out",
+        proc = subprocess.Popen([sys.executable, "-m", "suspension_preview.commands.cli", "run", str(scenario), "--out",
                                  str(out), "--fmu-dir", str(fmu_dir)], cwd=code_root, env=env,
                                 stdout=subprocess.DEVNULL, stderr=err)
         _, status, usage = os.wait4(proc.pid, 0)

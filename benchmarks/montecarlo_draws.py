@@ -6,10 +6,10 @@ Prints, in one invocation:
 * the draws alone, per sample (ns), best of ``--repeats``: numpy's PCG64 ``standard_normal`` as the
   simulator drew before (``default_rng([seed, stream])`` per run and stream: two sensor samples and one
   look-ahead sample per step, one road rate per step plus the preview) against the streams of
-  :mod:`suspension_preview.noise` (Philox words in one call per run and stream, AS241 in place, a
-  cache-sized chunk at a time) for the same counts; and :func:`~suspension_preview.simulate.draw`
+  :mod:`suspension_preview.core.noise` (Philox words in one call per run and stream, AS241 in place, a
+  cache-sized chunk at a time) for the same counts; and :func:`~suspension_preview.simulation.simulate.draw`
   (scaling, heights and the step-major copies included);
-* a ``montecarlo`` sweep task end to end (:func:`~suspension_preview.sweep_cells.compute_task`: the
+* a ``montecarlo`` sweep task end to end (:func:`~suspension_preview.sweeps.cells.compute_task`: the
   design, the draws, the controlled and the passive batch of each cell), ours and the baseline's
   (the code at ``REV``, checked out with ``git worktree`` into a temporary folder), each in a fresh
   subprocess, alternating ours and baseline ``--repeats`` times so a slow spell of the machine falls on
@@ -35,8 +35,8 @@ import numpy as np  # noqa: E402
 #: The montecarlo task: 4 cells (two delays x two previews) of a class-C road, `--runs` seeds of `--steps`.
 TASK = """
 import json, sys, time
-from suspension_preview.sweep_cells import compute_task
-from suspension_preview.sweep_file import sweep_from_dict
+from suspension_preview.sweeps.cells import compute_task
+from suspension_preview.sweeps.sweep_file import sweep_from_dict
 runs, steps = int(sys.argv[1]), int(sys.argv[2])
 sweep = sweep_from_dict({"mode": "montecarlo", "seeds": runs,
                          "base": {"road": {"profile": "random"}, "simulation": {"duration": steps * 0.01}},
@@ -46,7 +46,7 @@ compute_task(sweep.base, sweep.mode, 2, cells[:1])  # imports and caches warm, n
 start, cpu = time.perf_counter(), time.process_time()
 compute_task(sweep.base, sweep.mode, sweep.seeds, cells)
 wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-from suspension_preview.simulate import draw
+from suspension_preview.simulation.simulate import draw
 scenario, seeds, drawn = sweep.base, list(range(runs)), []
 for _ in range(3):  # simulate.draw alone, the least CPU time of three
     start = time.process_time()
@@ -75,15 +75,15 @@ def old_draws(seeds, steps, preview_steps):
 
 
 def new_draws(seeds, steps, preview_steps):
-    from suspension_preview.noise import standard_normals_of_seeds
+    from suspension_preview.core.noise import standard_normals_of_seeds
 
     return (standard_normals_of_seeds(seeds, 1, 2 * steps), standard_normals_of_seeds(seeds, 2, steps),
             standard_normals_of_seeds(seeds, 0, steps + preview_steps))
 
 
 def draws(runs, steps, repeats):
-    from suspension_preview.scenario import Scenario
-    from suspension_preview.simulate import draw
+    from suspension_preview.core.scenario import Scenario
+    from suspension_preview.simulation.simulate import draw
 
     scenario = Scenario().replace({"road.profile": "random", "simulation.duration": steps * 0.01})
     preview_steps = scenario.controller.preview_steps

@@ -41,11 +41,11 @@ import scipy.linalg
 from threadpoolctl import threadpool_limits
 
 from suspension_preview import Scenario, design
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi import native, stepper
 from suspension_preview.fmi.build import build_all
 from suspension_preview.fmi.master import Master
 from suspension_preview.fmi.parameters import start_values
-from suspension_preview.scenario import paper_bump
 
 HERE = Path(__file__).resolve().parent
 CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")

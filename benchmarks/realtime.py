@@ -22,7 +22,7 @@ from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 from suspension_preview import Scenario
-from suspension_preview.errors import ParameterError
+from suspension_preview.common.errors import ParameterError
 from suspension_preview.fmi import native, scheduling
 from suspension_preview.fmi.build import build_all
 from suspension_preview.fmi.master import Master

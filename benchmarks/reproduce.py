@@ -48,7 +48,7 @@ def _timed_reproduce(tree, out, fmu_dir, seeds, extra=()):
     _python(tree, "-c", f"from suspension_preview.fmi.build import ensure_built; ensure_built({str(fmu_dir)!r})")
     load = os.getloadavg()[0]
     start = time.perf_counter()
-    _python(tree, "-m", "suspension_preview.cli", "reproduce", "--out", str(out), "--seeds", str(seeds),
+    _python(tree, "-m", "suspension_preview.commands.cli", "reproduce", "--out", str(out), "--seeds", str(seeds),
             "--fmu-dir", str(fmu_dir), *extra, stdout=subprocess.DEVNULL)
     return time.perf_counter() - start, load
 

@@ -9,7 +9,7 @@ Run ``python benchmarks/step.py [--runs 1000] [--steps 1000]``. With BLAS on one
   that are not a chain's shift, on a sliding window), in microseconds per step;
 - the batched simulator, ``--runs`` seeds x ``--steps`` steps at (l, Np) = (30, 100), ``simulate(...,
   method="dense")`` (the reference loop) against ``"structured-numpy"`` (the structured loop in numpy) and
-  ``"structured"`` (the structured loop compiled, :mod:`suspension_preview.structured_loop`), in nanoseconds
+  ``"structured"`` (the structured loop compiled, :mod:`suspension_preview.simulation.structured_loop`), in nanoseconds
   per run and step, with the largest difference of a signal relative to its peak;
 - the closed-loop analysis (``analyze``) at n = 40, 135, 265, dense against structured, in seconds,
 
@@ -23,9 +23,9 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 from design import best_of_interleaved, exponent  # benchmarks/design.py, next to this script
 from suspension_preview import Scenario, design, simulate
-from suspension_preview.analysis import analyze
-from suspension_preview.controller import PreviewController
-from suspension_preview.simulate import SIGNALS, draw
+from suspension_preview.core.controller import PreviewController
+from suspension_preview.simulation.analysis import analyze
+from suspension_preview.simulation.simulate import SIGNALS, draw
 
 #: (sample time (s), l, Np), giving n = 4 + l + Np + 1 = 40, 135, 265, 555.
 CASES = [(0.01, 5, 30), (0.01, 30, 100), (0.01, 10, 250), (0.001, 50, 500)]

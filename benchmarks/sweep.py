@@ -14,7 +14,7 @@ Run ``python benchmarks/sweep.py [--repeats 3]``. Prints
 * a mismatch sweep, ``analytic``, of 50 plant delays over 5 design delays (250 cells): the designs
   it solved, counted by the workers' design caches.
 
-The clusters are the sweep command's own local cluster (:func:`~suspension_preview.sweep_cluster.local_cluster`),
+The clusters are the sweep command's own local cluster (:func:`~suspension_preview.sweeps.cluster.local_cluster`),
 started before the clock starts (their start-up is printed apart); each sweep writes into a fresh folder.
 On a machine shared with other work the ratios move with its load: the 1-minute load average before
 each sweep is printed beside it, and so is the share of the machine's CPU time the hypervisor gave
@@ -32,9 +32,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's package, also in the workers
 
 from suspension_preview.fmi.pacing import stolen_ns  # noqa: E402
-from suspension_preview.sweep import run_sweep  # noqa: E402
-from suspension_preview.sweep_cluster import local_cluster  # noqa: E402
-from suspension_preview.sweep_file import sweep_from_dict  # noqa: E402
+from suspension_preview.sweeps.cluster import local_cluster  # noqa: E402
+from suspension_preview.sweeps.sweep import run_sweep  # noqa: E402
+from suspension_preview.sweeps.sweep_file import sweep_from_dict  # noqa: E402
 
 MONTECARLO = {"mode": "montecarlo", "seeds": 20, "base": {"simulation": {"duration": 2.0}},
               "axes": {"plant.delay": {"start": 0.0, "stop": 0.39, "step": 0.01},
@@ -50,7 +50,7 @@ def cluster(workers):
     start = time.perf_counter()
     local = local_cluster(workers)  # the local cluster of the sweep command
     client = Client(local)
-    client.run(lambda: __import__("suspension_preview.sweep_cells"))  # imports are start-up, not work
+    client.run(lambda: __import__("suspension_preview.sweeps.cells"))  # imports are start-up, not work
     return local, client, time.perf_counter() - start
 
 
@@ -68,7 +68,7 @@ def _plain_cells(tasks):
     """Compute ``tasks`` (lists of cells of :data:`MONTECARLO`) in this process; its compute time (s)."""
     from threadpoolctl import threadpool_limits
 
-    from suspension_preview.sweep_cells import compute_task
+    from suspension_preview.sweeps.cells import compute_task
 
     sweep = sweep_from_dict(MONTECARLO)
     start = time.perf_counter()
@@ -83,7 +83,7 @@ def plain(processes):
     the sweep's own task plan for that many workers, each task handed to the first process free."""
     import multiprocessing
 
-    from suspension_preview.sweep import cell_design_key, plan
+    from suspension_preview.sweeps.sweep import cell_design_key, plan
 
     sweep = sweep_from_dict(MONTECARLO)
     tasks = plan(sweep.cells(), sweep.mode, processes, cell_design_key(sweep, {}))

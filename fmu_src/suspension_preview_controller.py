@@ -10,13 +10,13 @@ from math import isfinite
 
 from pythonfmu import DefaultExperiment
 
-from suspension_preview.controller import CHANNELS, PreviewController
-from suspension_preview.errors import ParameterError, check_record, shown
-from suspension_preview.lqg import design
+from suspension_preview.common.errors import ParameterError, check_record, shown
+from suspension_preview.core.controller import CHANNELS, PreviewController
+from suspension_preview.core.lqg import design
+from suspension_preview.core.signals import SIGNALS
 from suspension_preview.fmi.interfaces import INTERFACES, RANGE_KEYS
 from suspension_preview.fmi.parameters import scenario_of
 from suspension_preview.fmi.slave import ProjectSlave
-from suspension_preview.signals import SIGNALS
 
 _INTERFACE = INTERFACES["controller"]
 

@@ -9,11 +9,11 @@ it moves in a way ``road_rate`` does not explain.
 
 from pythonfmu import DefaultExperiment
 
-from suspension_preview.errors import ParameterError, check_reals, check_record, shown
+from suspension_preview.common.errors import ParameterError, check_reals, check_record, shown
+from suspension_preview.core.plant import QuarterCarPlant, unexplained_height_change
 from suspension_preview.fmi.interfaces import INTERFACES
 from suspension_preview.fmi.parameters import scenario_of
 from suspension_preview.fmi.slave import ProjectSlave
-from suspension_preview.plant import QuarterCarPlant, unexplained_height_change
 
 _INTERFACE = INTERFACES["plant"]
 

@@ -8,10 +8,10 @@ import os
 
 from pythonfmu import DefaultExperiment
 
+from suspension_preview.core.road import RoadWithLookahead
 from suspension_preview.fmi.interfaces import INTERFACES
 from suspension_preview.fmi.parameters import scenario_of
 from suspension_preview.fmi.slave import ProjectSlave
-from suspension_preview.road import RoadWithLookahead
 
 _INTERFACE = INTERFACES["road"]
 

@@ -19,12 +19,13 @@ __version__ = "0.1.0"
 #: Each public name and the submodule that defines it, imported when the name is first used: importing the
 #: package costs nothing, so the console script (:func:`main`) handles Ctrl-C before numpy and scipy load.
 _EXPORTS = {
-    "ClosedLoop": "analysis", "analyze": "analysis", "passive": "analysis", "CostWeights": "cost",
-    "Design": "lqg", "design": "lqg", "ParameterError": "errors", "ScenarioError": "errors",
-    "SuspensionPreviewError": "errors", "BumpRoad": "road", "MeasuredRoad": "road", "RandomRoad": "road",
-    "ControllerSettings": "scenario", "NoiseSettings": "scenario", "RoadSettings": "scenario",
-    "Scenario": "scenario", "load_scenario": "scenario", "Trajectories": "simulate", "simulate": "simulate",
-    "QuarterCar": "vehicle",
+    "ClosedLoop": "simulation.analysis", "analyze": "simulation.analysis", "passive": "simulation.analysis",
+    "CostWeights": "core.cost", "Design": "core.lqg", "design": "core.lqg", "ParameterError": "common.errors",
+    "ScenarioError": "common.errors", "SuspensionPreviewError": "common.errors", "BumpRoad": "core.road",
+    "MeasuredRoad": "core.road", "RandomRoad": "core.road", "ControllerSettings": "core.scenario",
+    "NoiseSettings": "core.scenario", "RoadSettings": "core.scenario", "Scenario": "core.scenario",
+    "load_scenario": "core.scenario", "Trajectories": "simulation.simulate", "simulate": "simulation.simulate",
+    "QuarterCar": "core.vehicle",
 }
 
 __all__ = sorted(_EXPORTS)
@@ -68,19 +69,19 @@ def main(argv=None):
     this package on ``sys.path`` come earlier.
     """
     try:
-        from . import interrupts
+        from .common import interrupts
 
         interrupts.stop_on_first()
-        from .cli import main as command_line
+        from .commands.cli import main as command_line
 
         return command_line(argv)
     except KeyboardInterrupt:
-        from . import interrupts
+        from .common import interrupts
 
         interrupts.over()  # whoever raised it, the later ones change nothing
         print("suspension-preview: interrupted", file=sys.stderr)
         return 130
     finally:  # --help and --version end in SystemExit
-        from . import interrupts
+        from .common import interrupts
 
         interrupts.over()

@@ -3,7 +3,7 @@ import pytest
 import scipy.linalg  # noqa: F401
 from threadpoolctl import threadpool_limits
 
-from suspension_preview.scenario import Scenario
+from suspension_preview.core.scenario import Scenario
 
 # The plain functions live in helpers.py; these names stay importable from conftest as well.
 from helpers import assert_metrics_agree, signal_in_exchange, with_steps, without_lookahead  # noqa: F401
@@ -29,7 +29,7 @@ def private_cache(tmp_path_factory):
     first."""
     import os
 
-    from suspension_preview import structured_loop
+    from suspension_preview.simulation import structured_loop
     from suspension_preview.fmi import stepper
 
     before = os.environ.get("XDG_CACHE_HOME")

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 
 import forked_cli  # noqa: F401  (imported here to be inherited by the forks)
-from suspension_preview import cli, plots  # noqa: F401
-from suspension_preview.scenario import Scenario
-from suspension_preview.signals import COLUMNS
-from suspension_preview.stream import RunRecorder
+from suspension_preview.commands import cli
+from suspension_preview.core.scenario import Scenario
+from suspension_preview.core.signals import COLUMNS
+from suspension_preview.reports import plots  # noqa: F401
+from suspension_preview.reports.recorder import RunRecorder
 
 _time = 0.01 * np.arange(64)
 with tempfile.TemporaryDirectory() as _tmp:

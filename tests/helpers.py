@@ -98,7 +98,7 @@ def without_lookahead(scenario, delay_steps):
 
 def scenario_10s():
     """The default scenario (delay 0.05 s, preview 0.3 s) for 10 s."""
-    from suspension_preview.scenario import Scenario
+    from suspension_preview.core.scenario import Scenario
 
     return Scenario().replace({"controller.delay": 0.05, "controller.preview": 0.3, "simulation.duration": 10.0})
 
@@ -124,7 +124,7 @@ DESIGN_GRID = ([(l, Np, True, v) for l in (0, 1, 5, 30) for Np in (0, 1, 10, 100
 
 def grid_scenario(l, Np, lookahead, variant):
     """The scenario of one design of :data:`DESIGN_GRID` (Ts = 0.01 s)."""
-    from suspension_preview.scenario import Scenario
+    from suspension_preview.core.scenario import Scenario
 
     ts = 0.01
     return Scenario().replace({**DESIGN_VARIANTS[variant], "controller.delay": l * ts, "controller.preview": Np * ts,
@@ -141,7 +141,7 @@ def relative(a, b):
 def largest_difference(ours, ref):
     """The largest difference of a batched simulator's signal (``simulate``'s runs, by name), relative to
     that signal's peak in ``ref``."""
-    from suspension_preview.simulate import SIGNALS
+    from suspension_preview.simulation.simulate import SIGNALS
 
     return max(np.abs(ours[name] - ref[name]).max() / max(np.abs(ref[name]).max(), 1e-300) for name in SIGNALS)
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from suspension_preview.analysis import analyze, passive, spectral_radius_bound, steady_covariance
-from suspension_preview.lqg import design
+from suspension_preview.core.lqg import design
+from suspension_preview.simulation.analysis import analyze, passive, spectral_radius_bound, steady_covariance
 
 
 @pytest.mark.parametrize("preview", [0.1, 0.3])

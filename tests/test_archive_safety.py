@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from suspension_preview.cli import main
-from suspension_preview.errors import SuspensionPreviewError
+from suspension_preview.commands.cli import main
+from suspension_preview.common.errors import SuspensionPreviewError
 from suspension_preview.fmi.ssp import LOOP_NAME, read_system
 
 PLANT_FMU = "resources/SuspensionPreviewPlant.fmu"
@@ -166,7 +166,7 @@ def cases(secret):
          r"resources/SuspensionPreviewPlant\.fmu: member 'resources/zeros\.bin' declares more than 100 times its "
          r"compressed size"),
         ("too many members", dict(plant=in_fmu(add=[(f"resources/many/{i}", b"") for i in range(10_001)])),
-         r"resources/SuspensionPreviewPlant\.fmu: 100[0-9]{2} members, more than 10000 \(MAX_MEMBERS\)"),
+         r"resources/SuspensionPreviewPlant\.fmu: 10[0-9]{3} members, more than 10000 \(MAX_MEMBERS\)"),
         ("backslash member", dict(plant=in_fmu(add=[("resources\\odd.txt", b"x")])),
          r"member 'resources\\\\odd\.txt' has a backslash"),
         ("drive-letter member", dict(plant=in_fmu(add=[("C:odd.txt", b"x")])),
@@ -256,7 +256,7 @@ def test_the_cli_refuses_a_crafted_ssp_in_a_process_of_its_own(loop_ssp, sandbox
     """The real command: exit 2, one line, no traceback, TMPDIR left empty."""
     path = crafted_ssp(loop_ssp, sandbox / "bad.ssp", plant=in_fmu(add=[("resources\\odd.txt", b"x")]))
     before = tree(sandbox)
-    done = subprocess.run([sys.executable, "-m", "suspension_preview.cli", "run", "--system", str(path), "--out",
+    done = subprocess.run([sys.executable, "-m", "suspension_preview.commands.cli", "run", "--system", str(path), "--out",
                            str(sandbox / "out")], capture_output=True, text=True, timeout=300,
                           env={**os.environ, "TMPDIR": str(sandbox / "tmp"), "HOME": str(sandbox / "home")})
     assert done.returncode == 2, done.stderr
@@ -373,7 +373,7 @@ def test_a_full_disk_names_the_file(loop_ssp, sandbox, monkeypatch, capsys):
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr("suspension_preview.results.json.dump", full)
+    monkeypatch.setattr("suspension_preview.reports.files.json.dump", full)
     assert main(["run", "--system", str(loop_ssp), "--out", str(sandbox / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert re.fullmatch(rf"suspension-preview run: error: {os.strerror(errno.ENOSPC)}: \S*summary\.tmp", err), err

@@ -51,4 +51,4 @@ def test_no_other_python_file_spells_a_flag():
     for path in (ROOT / "build_fmu.py",):
         if any(f'"{flag}"' in path.read_text() for flag in native.PORTABLE_CFLAGS):
             spelled.append(str(path.relative_to(ROOT)))
-    assert spelled == [f"suspension_preview/fmi/native.py: {f}" for f in native.PORTABLE_CFLAGS]
+    assert spelled == [f"suspension_preview/common/clib.py: {f}" for f in native.PORTABLE_CFLAGS]

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.ssp import write_loop
-from suspension_preview.scenario import paper_bump
 
 from helpers import embedding_environment
 

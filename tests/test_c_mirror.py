@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from suspension_preview.errors import ParameterError, steps_of
-from suspension_preview.scenario import PARAMETERS
+from suspension_preview.common.errors import ParameterError, steps_of
+from suspension_preview.core.scenario import PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 NATIVE = ROOT / "native"
@@ -122,26 +122,25 @@ def test_every_test_exists():
 
 
 def _cited_names():
-    """(file, name) of every ``module.name`` a comment in native/ cites, for the package's modules."""
+    """(file, the text cited, the dotted name) of every ``module.name`` a comment in native/ cites, for the
+    package's modules."""
     package = ROOT / "suspension_preview"
-    modules = {p.stem: f"suspension_preview.{p.stem}" for p in package.glob("*.py")}
-    modules.update({p.stem: f"suspension_preview.fmi.{p.stem}" for p in (package / "fmi").glob("*.py")})
-    modules.pop("__init__", None)
+    modules = {p.stem: ".".join(("suspension_preview", *p.relative_to(package).with_suffix("").parts))
+               for p in package.rglob("*.py") if p.stem != "__init__"}  # module names are unique in the package
     pattern = re.compile(r"(?<![\w.])(%s)\.([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*)" % "|".join(sorted(modules)))
     for path in sorted(NATIVE.rglob("*.[ch]")):
         for comment in comments(path.read_text()):
             for match in pattern.finditer(comment):
                 if match.group(2) not in ("py", "h", "c"):
-                    yield path.relative_to(ROOT), match.group(1), f"{modules[match.group(1)]}.{match.group(2)}"
+                    yield path.relative_to(ROOT), match.group(0), f"{modules[match.group(1)]}.{match.group(2)}"
 
 
 def test_comments_cite_python_names_that_resolve():
     parameters = set(PARAMETERS)
     prefixes = {key.rsplit(".", i)[0] for key in parameters for i in range(1, key.count(".") + 1)}
     cited, stale = 0, []
-    for path, module, dotted in _cited_names():
+    for path, short, dotted in _cited_names():
         cited += 1
-        short = dotted.split(".", 1)[1].removeprefix("fmi.")
         if short in parameters or short in prefixes or short.rstrip(".*") in prefixes:
             continue
         try:
@@ -238,16 +237,16 @@ def test_steps_of_has_one_c_definition():
 
 #: Each limit fmu_config.h defines -> the Python constant it is written from.
 GENERATED_LIMITS = {
-    "FMU_MAX_AUGMENTED_DIMENSION": "suspension_preview.scenario.MAX_AUGMENTED_DIMENSION",
-    "FMU_MAX_STEPS": "suspension_preview.scenario.MAX_STEPS",
-    "FMU_STEP_TOLERANCE": "suspension_preview.scenario.STEP_TOLERANCE",
-    "FMU_REMAINDER_FRACTION": "suspension_preview.scenario.REMAINDER_FRACTION",
-    "FMU_MAX_ROAD_HEIGHT": "suspension_preview.road.MAX_ROAD_HEIGHT",
-    "FMU_MAX_ROAD_DISTANCE": "suspension_preview.road.MAX_ROAD_DISTANCE",
-    "FMU_MAX_PROFILE_BYTES": "suspension_preview.road.MAX_PROFILE_BYTES",
-    "FMU_MAX_PROFILE_ROWS": "suspension_preview.road.MAX_PROFILE_ROWS",
-    "FMU_PROFILE_FIELD_SHOWN": "suspension_preview.road.PROFILE_FIELD_SHOWN",
-    "FMU_ROAD_HEIGHT_TOLERANCE": "suspension_preview.plant.ROAD_HEIGHT_TOLERANCE",
+    "FMU_MAX_AUGMENTED_DIMENSION": "suspension_preview.core.scenario.MAX_AUGMENTED_DIMENSION",
+    "FMU_MAX_STEPS": "suspension_preview.common.errors.MAX_STEPS",
+    "FMU_STEP_TOLERANCE": "suspension_preview.core.scenario.STEP_TOLERANCE",
+    "FMU_REMAINDER_FRACTION": "suspension_preview.core.scenario.REMAINDER_FRACTION",
+    "FMU_MAX_ROAD_HEIGHT": "suspension_preview.core.road.MAX_ROAD_HEIGHT",
+    "FMU_MAX_ROAD_DISTANCE": "suspension_preview.core.road.MAX_ROAD_DISTANCE",
+    "FMU_MAX_PROFILE_BYTES": "suspension_preview.core.road.MAX_PROFILE_BYTES",
+    "FMU_MAX_PROFILE_ROWS": "suspension_preview.core.road.MAX_PROFILE_ROWS",
+    "FMU_PROFILE_FIELD_SHOWN": "suspension_preview.core.road.PROFILE_FIELD_SHOWN",
+    "FMU_ROAD_HEIGHT_TOLERANCE": "suspension_preview.core.plant.ROAD_HEIGHT_TOLERANCE",
     "FMU_PATH_SIZE": "suspension_preview.fmi.native.PATH_SIZE",
 }
 
@@ -261,7 +260,7 @@ def test_generated_limits_equal_the_python_constants():
         assert sorted(numbers) == sorted(GENERATED_LIMITS)
         for name, constant in GENERATED_LIMITS.items():
             assert float(numbers[name].rstrip("L")) == resolve(constant), f"{fmu}: {name}"
-        assert defined["FMU_MAX_PROFILE_BYTES_TEXT"] == f'"{resolve("suspension_preview.road.MAX_PROFILE_BYTES_SHOWN")}"'
+        assert defined["FMU_MAX_PROFILE_BYTES_TEXT"] == f'"{resolve("suspension_preview.core.road.MAX_PROFILE_BYTES_SHOWN")}"'
 
 
 def test_the_c_spells_no_limit_itself():
@@ -279,6 +278,6 @@ def test_the_c_spells_no_limit_itself():
 
 def test_the_core_admits_every_step_count_the_scenario_does():
     """SP_MAX_STEPS bounds l and Np in the core: above what MAX_AUGMENTED_DIMENSION = 5 + l + Np leaves."""
-    from suspension_preview.scenario import MAX_AUGMENTED_DIMENSION
+    from suspension_preview.core.scenario import MAX_AUGMENTED_DIMENSION
 
     assert _define(NATIVE / "src" / "sp_errors.h", "SP_MAX_STEPS") >= MAX_AUGMENTED_DIMENSION - 5

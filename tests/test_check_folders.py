@@ -8,10 +8,10 @@ import shutil
 
 import pytest
 
-from suspension_preview.cli import main
-from suspension_preview.resultset import staged
-from suspension_preview.sweep import run_sweep
-from suspension_preview.sweep_file import sweep_from_dict
+from suspension_preview.commands.cli import main
+from suspension_preview.reports.result_set import staged
+from suspension_preview.sweeps.sweep import run_sweep
+from suspension_preview.sweeps.sweep_file import sweep_from_dict
 
 SWEEP = {"mode": "analytic", "base": {"controller": {"preview": 0.1}},
          "axes": {"controller.preview": [0.0, 0.1, 0.2], "plant.delay": [0.05, 0.1]}}

@@ -6,14 +6,14 @@ import sys
 
 import pytest
 
-from suspension_preview.analysis import analyze, passive
-from suspension_preview.cli import main
-from suspension_preview.lqg import design
-from suspension_preview.scenario import Scenario
+from suspension_preview.commands.cli import main
+from suspension_preview.core.lqg import design
+from suspension_preview.core.scenario import Scenario
+from suspension_preview.simulation.analysis import analyze, passive
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "suspension_preview.cli", *args],
+    return subprocess.run([sys.executable, "-m", "suspension_preview.commands.cli", *args],
                           capture_output=True, text=True, timeout=120)
 
 
@@ -68,7 +68,7 @@ def test_a_bad_rho4_is_a_one_line_error_before_anything_is_written(tmp_path):
 
 BAR = """
 import time
-from suspension_preview.progress import bar
+from suspension_preview.common.progress import bar
 b = bar(40, "co-simulation")
 for _ in range(40):
     time.sleep(0.05)  # 2 s in all: over the 1 s after which a bar shows

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import integrate, signal
 
-from suspension_preview.comfort import (
+from suspension_preview.reports.comfort import (
     WkFilter,
     vibration_dose_value,
     weighted_acceleration,

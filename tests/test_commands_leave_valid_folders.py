@@ -3,7 +3,7 @@ executor), sweep (analytic and cosim)."""
 
 import pytest
 
-from suspension_preview import cli
+from suspension_preview.commands import cli
 
 SHORT_RUN = "[road]\nprofile = \"bump\"\nspeed = 10.0\nbump_start = 0.1\n[simulation]\nduration = 0.3\n"
 
@@ -26,7 +26,7 @@ def test_run_leaves_one_checked_result_set(tmp_path, fmu_dir, capsys):
 
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_reproduce_leaves_one_checked_result_set(tmp_path, fmu_dir, capsys, jobs):
-    from suspension_preview.reproduce import reproduce
+    from suspension_preview.commands.reproduce import reproduce
 
     out = tmp_path / "paper"
     tables = reproduce(out, seeds=4, rows={"table1": [0]}, fmu_dir=fmu_dir, jobs=jobs)

@@ -12,15 +12,16 @@ from pathlib import Path
 import pytest
 
 from suspension_preview import load_scenario
-from suspension_preview.cli import main
+from suspension_preview.commands.cli import main
+from suspension_preview.common import clib
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi import master as master_module, plan, stepper
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.master import CosimError, Master
 from suspension_preview.fmi.native import native_paths
 from suspension_preview.fmi.parameters import start_values
 from suspension_preview.fmi.system import cosimulate
-from suspension_preview.scenario import paper_bump
-from suspension_preview.stream import RunRecorder
+from suspension_preview.reports.recorder import RunRecorder
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 #: Long enough to cross a recorder chunk (4096 rows) and to end inside a block of the compiled loop (steps).
@@ -216,7 +217,7 @@ def _loop(paths, scenario):
 def test_ctrl_c_in_a_run_command_exits_130_with_the_blocks_done(native_dir, tmp_path, monkeypatch):
     """SIGINT as the third block of the controlled run starts: that block is still run (the signal is acted on
     between blocks), 768 rows are written and sealed, marked incomplete, and the passive run is not started."""
-    from suspension_preview.resultset import check
+    from suspension_preview.reports.result_set import check
 
     real = stepper.CompiledLoop.run
     blocks = []
@@ -273,8 +274,8 @@ def test_a_paced_compiled_run_steps_one_block_per_slot_and_stops_on_ctrl_c_after
 def test_without_a_compiler_the_master_says_so_once_and_steps_in_python(native_dir, tmp_path, monkeypatch,
                                                                        capsys):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    monkeypatch.setattr(stepper, "COMPILER", "no-such-compiler")
-    monkeypatch.setattr(stepper, "_LOADED", {})
+    monkeypatch.setattr(clib, "COMPILER", "no-such-compiler")
+    monkeypatch.setattr(clib, "_LOADED", {})
     blocks = counted_blocks(monkeypatch)
     scenario = paper_bump()
     runs = []
@@ -294,7 +295,7 @@ class _Bar:
 
 def test_the_loop_is_compiled_once_into_the_cache_with_a_progress_line(native_dir, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    monkeypatch.setattr(stepper, "_LOADED", {})
+    monkeypatch.setattr(clib, "_LOADED", {})
     scenario = paper_bump().replace({"simulation.duration": 0.5})
     with Master(native_paths(native_dir), 0.01, start_values(scenario)) as m:
         m.run(scenario.steps, progress=_Bar())  # a bar of the caller's: progress on
@@ -302,8 +303,8 @@ def test_the_loop_is_compiled_once_into_the_cache_with_a_progress_line(native_di
     folder = tmp_path / "cache" / "suspension-preview" / "stepper"
     assert err.startswith(f"building the compiled step loop into {folder} (about 1 s)\nbuilt the compiled step loop in ")
     assert [p.name for p in folder.iterdir()] == [stepper.library_path().name]
-    monkeypatch.setattr(stepper, "_LOADED", {})  # a new process: loads the cached file, compiles nothing
-    monkeypatch.setattr(stepper, "_compile", lambda path, progress: pytest.fail(f"compiled {path} again"))
+    monkeypatch.setattr(clib, "_LOADED", {})  # a new process: loads the cached file, compiles nothing
+    monkeypatch.setattr(clib, "_compile", lambda path, *rest: pytest.fail(f"compiled {path} again"))
     with Master(native_paths(native_dir), 0.01, start_values(scenario)) as m:
         assert m.run(scenario.steps).complete
     assert capsys.readouterr().err == ""
@@ -311,7 +312,7 @@ def test_the_loop_is_compiled_once_into_the_cache_with_a_progress_line(native_di
 
 def test_a_damaged_cached_loop_is_compiled_again(native_dir, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    monkeypatch.setattr(stepper, "_LOADED", {})
+    monkeypatch.setattr(clib, "_LOADED", {})
     path = stepper.library_path()
     path.parent.mkdir(parents=True)
     path.write_bytes(b"\x7fELF truncated")
@@ -325,7 +326,7 @@ def test_a_damaged_cached_loop_is_compiled_again(native_dir, tmp_path, monkeypat
 
 def test_a_failed_compilation_says_why_in_one_line_and_steps_in_python(native_dir, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    monkeypatch.setattr(stepper, "_LOADED", {})
+    monkeypatch.setattr(clib, "_LOADED", {})
     broken = tmp_path / "stepper.c"
     broken.write_text("int sp_run(void) { return }\n")
     monkeypatch.setattr(stepper, "SOURCE", broken)

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from suspension_preview.controller import PreviewController
-from suspension_preview.lqg import design
-from suspension_preview.plant import QuarterCarPlant
-from suspension_preview.road import MeasuredRoad, ProfileEndError, RoadWithLookahead
-from suspension_preview.simulate import SIGNALS, simulate
+from suspension_preview.core.controller import PreviewController
+from suspension_preview.core.lqg import design
+from suspension_preview.core.plant import QuarterCarPlant
+from suspension_preview.core.road import MeasuredRoad, ProfileEndError, RoadWithLookahead
+from suspension_preview.simulation.simulate import SIGNALS, simulate
 
 from helpers import with_steps, without_lookahead
 
@@ -142,7 +142,7 @@ def test_design_with_a_delay_on_a_plant_without_one(paper):
 def test_road_holds_a_window_and_equals_the_whole_profile(paper, tmp_path, profile):
     """Over 3 blocks the road shows the profile's ``samples`` of the whole run bit for bit, holds at most
     one block plus the look-ahead, and a state saved early restores to the very same outputs."""
-    from suspension_preview.road import ROAD_BLOCK
+    from suspension_preview.core.road import ROAD_BLOCK
 
     changes = {"road.profile": profile, "road.speed": 10.0}
     if profile == "file":

@@ -5,11 +5,11 @@ import signal
 
 import numpy as np
 
-from suspension_preview import interrupts
-from suspension_preview.controlled_passive import controlled_then_passive
-from suspension_preview.scenario import Scenario
-from suspension_preview.stream import RunRecorder
-from suspension_preview.sweep_cells import _cosim, ride_figures
+from suspension_preview.common import interrupts
+from suspension_preview.core.scenario import Scenario
+from suspension_preview.fmi.controlled_passive import controlled_then_passive
+from suspension_preview.reports.recorder import RunRecorder
+from suspension_preview.sweeps.cells import _cosim, ride_figures
 
 from helpers import signal_in_exchange
 
@@ -20,7 +20,7 @@ def _short():
 
 def test_a_sweep_cell_and_run_take_the_same_figures_from_the_same_runs(tmp_path, fmu_dir):
     """The cosim cell (recorders without a CSV) gives the ride metrics ``run`` writes to ``summary.json``."""
-    from suspension_preview.run import run_scenario
+    from suspension_preview.commands.run import run_scenario
 
     sc = _short()
     summary = json.loads((run_scenario(sc, tmp_path / "run", fmu_dir).out_dir / "summary.json").read_text())

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi.parameters import start_values
-from suspension_preview.scenario import paper_bump
 
 from helpers import IN_CI, compile_host, need, plan_text, run_host
 

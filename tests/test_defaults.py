@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from suspension_preview.catalog import BUILT_IN, DEFAULT, shipped
-from suspension_preview.cli import main
-from suspension_preview.lqg import design
-from suspension_preview.scenario import Scenario, paper_bump
+from suspension_preview.commands.catalog import BUILT_IN, DEFAULT, shipped
+from suspension_preview.commands.cli import main
+from suspension_preview.core.lqg import design
+from suspension_preview.core.scenario import Scenario, paper_bump
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -91,7 +91,7 @@ def test_list_scenarios_names_each_with_a_line(argv, capsys):
 
 
 def test_the_shipped_bump_file_is_the_built_in_default():
-    from suspension_preview.catalog import choose
+    from suspension_preview.commands.catalog import choose
 
     assert choose(str(SCENARIOS / "paper_bump.toml")).scenario == paper_bump()
 

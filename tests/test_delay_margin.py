@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from suspension_preview.analysis import analyze, passive
-from suspension_preview.cli import main
-from suspension_preview.errors import ParameterError
-from suspension_preview.lqg import design
-from suspension_preview.margin import EXTRA_STEPS, Interval, delay_margin, search_limit, stable_at
-from suspension_preview.scenario import Scenario, paper_bump
+from suspension_preview.commands.cli import main
+from suspension_preview.common.errors import ParameterError
+from suspension_preview.core.lqg import design
+from suspension_preview.core.scenario import Scenario, paper_bump
+from suspension_preview.simulation.analysis import analyze, passive
+from suspension_preview.simulation.margin import EXTRA_STEPS, Interval, delay_margin, search_limit, stable_at
 
 #: Sensors 1000 times more precise than the paper's: the predictor trusts them, the loop gain rises and
 #: a plant delay 13 samples longer than the design's destabilizes it (the paper's sensors never do in 1 s).
@@ -146,7 +146,7 @@ def test_design_json_has_the_margins_with_units(capsys):
 def test_a_design_too_long_for_the_search_says_so(capsys):
     """Tp = 2 s: 5 + 100 + 200 = 305 > MAX_SEARCH_DIMENSION at the search limit; design prints why, the JSON
     has null intervals and the reason, and the rest of the output is there."""
-    from suspension_preview.margin import MAX_SEARCH_DIMENSION, not_searched
+    from suspension_preview.simulation.margin import MAX_SEARCH_DIMENSION, not_searched
 
     assert MAX_SEARCH_DIMENSION == 300
     assert not_searched(design(Scenario().replace({"controller.preview": 1.9}))) is None  # 5 + 100 + 190

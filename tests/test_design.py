@@ -7,8 +7,8 @@ import pytest
 import scipy.linalg
 
 import control
-from suspension_preview.analysis import analyze
-from suspension_preview.lqg import design, design_lqg
+from suspension_preview.core.lqg import design, design_lqg
+from suspension_preview.simulation.analysis import analyze
 
 from helpers import with_steps, without_lookahead
 

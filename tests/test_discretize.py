@@ -7,9 +7,9 @@ import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from suspension_preview.cost import CostWeights, cost_matrices
-from suspension_preview.discretize import discretize, precise_integration
-from suspension_preview.vehicle import QuarterCar
+from suspension_preview.core.cost import CostWeights, cost_matrices
+from suspension_preview.core.discretize import discretize, precise_integration
+from suspension_preview.core.vehicle import QuarterCar
 
 RTOL = 1e-10  # the bound; both methods are accurate to ~1e-14 here
 

@@ -40,7 +40,7 @@ def test_the_site_builds_without_a_warning(tmp_path):
     code, warnings = build(ROOT / "mkdocs.yml", tmp_path / "site")
     assert warnings == [] and code == 0
     assert (tmp_path / "site" / "index.html").is_file()
-    api = (tmp_path / "site" / "api" / "lqg" / "index.html").read_text()
+    api = (tmp_path / "site" / "api" / "core.lqg" / "index.html").read_text()
     assert "design_lqg" in api  # the API page holds the module's functions, from their docstrings
 
 

@@ -7,7 +7,7 @@ after an option is gone, fails here.
 import argparse
 import re
 
-from suspension_preview.cli import _parser
+from suspension_preview.commands.cli import _parser
 
 from helpers import ROOT
 

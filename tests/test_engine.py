@@ -4,10 +4,10 @@ import logging
 
 import pytest
 
-from suspension_preview import engine
-from suspension_preview.errors import WorkerError
-from suspension_preview.sweep_cells import compute_task
-from suspension_preview.sweep_file import sweep_from_dict
+from suspension_preview.common.errors import WorkerError
+from suspension_preview.sweeps import engine
+from suspension_preview.sweeps.cells import compute_task
+from suspension_preview.sweeps.sweep_file import sweep_from_dict
 
 
 def _cells(mode):

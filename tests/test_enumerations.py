@@ -14,11 +14,11 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from suspension_preview.errors import ScenarioError
+from suspension_preview.common.errors import ScenarioError
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.native import native_paths
 from suspension_preview.fmi.parameters import ENUMERATIONS, enumerated, resolved, start_values
-from suspension_preview.scenario import paper_bump
 
 from helpers import BAD_PARAMETERS_HOST, initialized, outputs
 

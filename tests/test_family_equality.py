@@ -12,11 +12,11 @@ import tomllib
 import numpy as np
 import pytest
 
-from suspension_preview.cli import main
+from suspension_preview.commands.cli import main
+from suspension_preview.core.lqg import design
+from suspension_preview.core.scenario import load_scenario
 from suspension_preview.fmi.system import cosimulate
-from suspension_preview.lqg import design
-from suspension_preview.scenario import load_scenario
-from suspension_preview.simulate import batch_seeds, simulate
+from suspension_preview.simulation.simulate import batch_seeds, simulate
 
 from helpers import ROOT
 

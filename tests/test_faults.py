@@ -12,7 +12,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from suspension_preview import Scenario, design
-from suspension_preview.controller import CHANNELS, PreviewController, predict_step
+from suspension_preview.core.controller import CHANNELS, PreviewController, predict_step
 from suspension_preview.fmi.build import fmu_paths
 
 from helpers import initialized, start

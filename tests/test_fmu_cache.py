@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from suspension_preview.cli import main
+from suspension_preview.commands.cli import main
 from suspension_preview.fmi import build, native
 from suspension_preview.fmi.system import ensure_family
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from suspension_preview import design
-from suspension_preview.fmi.slave import FmuError
 from suspension_preview.fmi.parameters import start_values
-from suspension_preview.simulate import SIGNALS, simulate
+from suspension_preview.fmi.slave import FmuError
+from suspension_preview.simulation.simulate import SIGNALS, simulate
 
 from helpers import load, start, with_steps
 

@@ -24,12 +24,12 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
+from suspension_preview.commands.run import run_scenario
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.interfaces import INTERFACES
 from suspension_preview.fmi.parameters import start_values
-from suspension_preview.run import run_scenario
-from suspension_preview.scenario import paper_bump
 
 from helpers import built_tool, embedding_environment
 

@@ -2,11 +2,11 @@
 
 import pytest
 
-from suspension_preview.cost import CostWeights
-from suspension_preview.errors import ParameterError, ScenarioError
-from suspension_preview.scenario import (ControllerSettings, NoiseSettings, PlantSettings, RoadSettings, Scenario,
+from suspension_preview.common.errors import ParameterError, ScenarioError
+from suspension_preview.core.cost import CostWeights
+from suspension_preview.core.scenario import (ControllerSettings, NoiseSettings, PlantSettings, RoadSettings, Scenario,
                                          load_scenario)
-from suspension_preview.vehicle import QuarterCar
+from suspension_preview.core.vehicle import QuarterCar
 
 BAD = [
     (lambda: QuarterCar(sprung_mass=-250.0), r"^vehicle\.sprung_mass must be >= 10 kg, got -250 kg$"),
@@ -155,9 +155,9 @@ def test_one_error_hierarchy():
     import inspect
 
     import suspension_preview
-    from suspension_preview import errors
+    from suspension_preview.common import errors
     from suspension_preview.fmi import build, master, slave
-    from suspension_preview import road
+    from suspension_preview.core import road
 
     ours = [c for c in vars(errors).values() if inspect.isclass(c) and issubclass(c, Exception)]
     assert len(ours) >= 9 and all(issubclass(c, errors.SuspensionPreviewError) for c in ours)

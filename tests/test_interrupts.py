@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from suspension_preview.resultset import check
+from suspension_preview.reports.result_set import check
 
 from helpers import wait_for
 
@@ -119,7 +119,7 @@ def _signal_on_import(module, signum="SIGINT"):
 
 
 @pytest.mark.parametrize("module, args", [
-    ("suspension_preview.cli", ["design"]),
+    ("suspension_preview.commands.cli", ["design"]),
     ("argparse", ["design"]),
     ("numpy", ["design"]),
     ("datetime", ["design"]),  # imported by numpy's C core, whose C code would turn the interrupt into an ImportError
@@ -169,7 +169,7 @@ def _assert_consistent_sweep(out, total):
 #: A prelude: Ctrl-C at a terminal (SIGINT to the whole process group) as the local cluster starts, or once
 #: its worker processes are up, from within the sweep's own start of it.
 CTRL_C_AT_CLUSTER = """import os, signal
-import suspension_preview.sweep_cluster as engine
+import suspension_preview.sweeps.cluster as engine
 _start = engine.local_cluster
 def local_cluster(workers):
     if {before}:
@@ -198,7 +198,7 @@ def test_ctrl_c_while_the_local_cluster_starts_stops_the_sweep_130(tmp_path, bef
 #: A prelude: from the first stored task on, Ctrl-C to the process group every 20 ms for 3 s (the cancelling,
 #: the cluster's close, the writing of the results and the exit all under way meanwhile).
 CTRL_C_BURST = """import os, signal, threading, time
-import suspension_preview.sweep_store as engine
+import suspension_preview.sweeps.store as engine
 _write = engine.CellStore.write
 def _burst():
     for _ in range(150):
@@ -258,7 +258,8 @@ def test_a_lost_scheduler_ends_the_sweep_in_one_line_exit_1(tmp_path):
 
 
 def test_an_unreachable_scheduler_is_refused_in_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    from suspension_preview import cli, sweep_cluster
+    from suspension_preview.commands import cli
+    from suspension_preview.sweeps import cluster as sweep_cluster
 
     monkeypatch.setattr(sweep_cluster, "CONNECT", 2.0)  # the connection's timeout, 10 s by default
     path, out = _sweep_file(tmp_path), tmp_path / "a" / "b"
@@ -277,7 +278,7 @@ RUN = "[road]\nprofile = \"bump\"\nspeed = 10.0\nbump_start = 0.1\n[controller]\
 #: A prelude: once the run's last figure is drawn (after both co-simulations, before the set is sealed), SIGINT
 #: to this process every 10 ms until it ends.
 SIGINT_FROM_THE_PLOTS_ON = """import os, signal, threading, time
-import suspension_preview.plots as plots
+import suspension_preview.reports.plots as plots
 _psd = plots.acceleration_psd
 def _burst():
     while True:

@@ -11,9 +11,9 @@ import time
 
 import pytest
 
-from suspension_preview import resultset
-from suspension_preview.errors import OutputBusyError
-from suspension_preview.resultset import lock_owner, lock_path, locked, staged
+from suspension_preview.common.errors import OutputBusyError
+from suspension_preview.reports import result_set as resultset
+from suspension_preview.reports.result_set import lock_owner, lock_path, locked, staged
 
 fcntl = pytest.importorskip("fcntl")
 

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from suspension_preview.lqg import design
-from suspension_preview.margin import delay_margin
-from suspension_preview.sweep import run_sweep
-from suspension_preview.sweep_cells import columns
-from suspension_preview.sweep_file import load_sweep, sweep_from_dict
+from suspension_preview.core.lqg import design
+from suspension_preview.simulation.margin import delay_margin
+from suspension_preview.sweeps.cells import columns
+from suspension_preview.sweeps.sweep import run_sweep
+from suspension_preview.sweeps.sweep_file import load_sweep, sweep_from_dict
 
 SHIPPED = Path(__file__).resolve().parents[1] / "scenarios" / "sweeps" / "delay_margin.toml"
 

@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from suspension_preview.controller import PreviewController
-from suspension_preview.cost import CostWeights, cost_matrices
-from suspension_preview.discretize import discretize
-from suspension_preview.lqg import design, performance_index
-from suspension_preview.plant import OUTPUTS, QuarterCarPlant
-from suspension_preview.road import (BumpRoad, MeasuredRoad, ProfileEndError, RoadWithLookahead,
+from suspension_preview.core.controller import PreviewController
+from suspension_preview.core.cost import CostWeights, cost_matrices
+from suspension_preview.core.discretize import discretize
+from suspension_preview.core.lqg import design, performance_index
+from suspension_preview.core.plant import OUTPUTS, QuarterCarPlant
+from suspension_preview.core.road import (BumpRoad, MeasuredRoad, ProfileEndError, RoadWithLookahead,
                                      heights_from_rates, road_rate_intensity)
-from suspension_preview.scenario import Scenario
-from suspension_preview.vehicle import QuarterCar
+from suspension_preview.core.scenario import Scenario
+from suspension_preview.core.vehicle import QuarterCar
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("native_core", ROOT / "native" / "shim" / "native_core.py")

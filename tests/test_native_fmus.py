@@ -21,16 +21,16 @@ import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 
+from suspension_preview.core.controller import PreviewController
+from suspension_preview.core.lqg import design
+from suspension_preview.core.road import MeasuredRoad
+from suspension_preview.core.scenario import Scenario, paper_bump
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.fmi.master import Master
 from suspension_preview.fmi.parameters import start_values
-from suspension_preview.controller import PreviewController
 from suspension_preview.fmi.system import cosimulate
-from suspension_preview.lqg import design
-from suspension_preview.road import MeasuredRoad
-from suspension_preview.scenario import Scenario, paper_bump
 
 from helpers import (BAD_PARAMETERS, IN_CI, LIBCOSIM_SIGNALS, LOGGED, compile_host, initialized, loop_plan,
                      need, outputs, plan_text, random_step, run_host, run_libcosim, scenario_10s)
@@ -538,7 +538,7 @@ def test_run_with_either_family_writes_the_same_files(fmu_dir, native_dir, tmp_p
     import csv
     import json
 
-    from suspension_preview.cli import main
+    from suspension_preview.commands.cli import main
 
     for family, folder in (("python", fmu_dir), ("native", native_dir)):
         assert main(["run", "--fmus", family, "--fmu-dir", str(folder), "--out", str(tmp_path / family)]) == 0

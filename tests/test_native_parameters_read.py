@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from helpers import initialized
-from suspension_preview.errors import ParameterError
+from suspension_preview.common.errors import ParameterError
+from suspension_preview.core.schema import Choice, Flag, Number, Seed, Text
 from suspension_preview.fmi import native
-from suspension_preview.schema import Choice, Flag, Number, Seed, Text
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_PROFILE = ROOT / "scenarios" / "profiles" / "sample_profile.csv"

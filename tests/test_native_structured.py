@@ -15,9 +15,9 @@ import itertools
 import numpy as np
 import pytest
 
-from suspension_preview.controller import one_matrix_step
-from suspension_preview.lqg import design_lqg
-from suspension_preview.scenario import load_scenario
+from suspension_preview.core.controller import one_matrix_step
+from suspension_preview.core.lqg import design_lqg
+from suspension_preview.core.scenario import load_scenario
 
 from helpers import ROOT, DESIGN_GRID, DESIGN_IDS, relative, grid_scenario
 

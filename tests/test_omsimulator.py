@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from suspension_preview.cli import main
+from suspension_preview.commands.cli import main
 
 pytestmark = pytest.mark.external
 

@@ -12,11 +12,11 @@ import itertools
 import numpy as np
 import pytest
 
-import suspension_preview.discretize as discretization
-from suspension_preview.cost import cost_matrices
-from suspension_preview.discretize import discretize
-from suspension_preview.lqg import lqg_gains, performance_index, system_for
-from suspension_preview.reproduce import CALIBRATED_FORCE_WEIGHT, paper_values
+import suspension_preview.core.discretize as discretization
+from suspension_preview.commands.reproduce import CALIBRATED_FORCE_WEIGHT, paper_values
+from suspension_preview.core.cost import cost_matrices
+from suspension_preview.core.discretize import discretize
+from suspension_preview.core.lqg import lqg_gains, performance_index, system_for
 
 PAPER = {t: {r["preview"]: r["performance_index_percent"] for r in paper_values()[t]} for t in ("table1", "table2")}
 DELAY_STEPS = {"table1": 5, "table2": 30}

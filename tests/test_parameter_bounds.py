@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from suspension_preview import Scenario, design, simulate
-from suspension_preview.errors import ParameterError, check_seed
-from suspension_preview.scenario import PARAMETERS, ControllerSettings, flatten
-from suspension_preview.schema import Number, Seed
+from suspension_preview.common.errors import ParameterError, check_seed
+from suspension_preview.core.scenario import PARAMETERS, ControllerSettings, flatten
+from suspension_preview.core.schema import Number, Seed
 
 NUMBERS = {k: p for k, p in PARAMETERS.items() if isinstance(p.rule, Number)}
 SEEDS = [k for k, p in PARAMETERS.items() if isinstance(p.rule, Seed)]
@@ -150,7 +150,7 @@ NO_DESIGN = {"vehicle.sprung_mass": 10.0, "vehicle.suspension_stiffness": 1e7,
 def test_a_corner_without_a_stabilizing_design_is_refused_in_one_line(method):
     """Accepted values that together leave a DARE without a solution in floating point are refused with
     one line, not a scipy traceback or NaN, by either design method."""
-    from suspension_preview.errors import DesignError
+    from suspension_preview.common.errors import DesignError
 
     with pytest.raises(DesignError) as info:
         design(Scenario().replace(NO_DESIGN), method=method)
@@ -165,8 +165,8 @@ def test_a_corner_the_dense_design_refused_is_designed():
     dense DAREs to 1e-14 and its J of eq. 51 is the closed loop's: 1e-9 by the dense analysis (the 2n x 2n
     Lyapunov equation, independent of the structure), 1e-8 by the structured one, whose recursions lose a digit
     more at this corner (sensor noises of 1e-12: measured 2.2e-9, the dense 3.7e-10)."""
-    from suspension_preview.analysis import analyze
-    from suspension_preview.errors import DesignError
+    from suspension_preview.simulation.analysis import analyze
+    from suspension_preview.common.errors import DesignError
 
     corner = Scenario().replace({**FASTEST, "noise.suspension_travel": 1e-12, "noise.body_acceleration": 1e-12,
                                  "noise.preview": 1e-12, "controller.sample_time": 0.1, "controller.delay": 0.2,
@@ -203,7 +203,7 @@ CLI_CASES = [
 
 @pytest.mark.parametrize("text, message", CLI_CASES)
 def test_the_command_line_refuses_in_one_line_with_units(tmp_path, monkeypatch, capsys, text, message):
-    from suspension_preview.cli import main
+    from suspension_preview.commands.cli import main
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "s.toml").write_text(text)

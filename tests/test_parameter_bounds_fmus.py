@@ -7,13 +7,13 @@ import math
 import subprocess
 import sys
 
-from suspension_preview.errors import ParameterError, ScenarioError
+from suspension_preview.common.errors import ParameterError, ScenarioError
+from suspension_preview.core.scenario import PARAMETERS, load_scenario
+from suspension_preview.core.schema import Number, Seed, check
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.fmi.parameters import fmu_parameters
-from suspension_preview.scenario import PARAMETERS, load_scenario
-from suspension_preview.schema import Number, Seed, check
 
 from fmpy.fmi1 import FMICallException
 

@@ -7,7 +7,7 @@ from xml.etree import ElementTree as ET
 
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.sweep_cells import columns
+from suspension_preview.sweeps.cells import columns
 
 
 def test_the_sweep_columns_say_1():

@@ -14,10 +14,10 @@ from pathlib import Path
 import matplotlib
 matplotlib.use("svg")
 
-from suspension_preview import plots, report
-from suspension_preview.reproduce import paper_values
-from suspension_preview.run import run_scenario
-from suspension_preview.scenario import paper_bump
+from suspension_preview.commands.reproduce import paper_values
+from suspension_preview.commands.run import run_scenario
+from suspension_preview.core.scenario import paper_bump
+from suspension_preview.reports import plots, paper_report as report
 
 out, fmu_dir = Path(sys.argv[1]), sys.argv[2]
 run_scenario(paper_bump().replace({"simulation.duration": 0.5}), out / "run", fmu_dir)

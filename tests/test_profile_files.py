@@ -20,14 +20,14 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from suspension_preview.errors import ParameterError
+from suspension_preview.common.errors import ParameterError
+from suspension_preview.core.road import MAX_PROFILE_BYTES, MAX_PROFILE_ROWS, MeasuredRoad, RoadWithLookahead
+from suspension_preview.core.scenario import Scenario
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.fmi.parameters import start_values
 from suspension_preview.fmi.ssp import write_loop
-from suspension_preview.road import MAX_PROFILE_BYTES, MAX_PROFILE_ROWS, MeasuredRoad, RoadWithLookahead
-from suspension_preview.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = str(Path(sys.executable).with_name("suspension-preview"))
@@ -348,7 +348,7 @@ def test_the_shipped_measured_profile_runs_from_any_folder_in_both_families(tmp_
 def test_a_scenario_path_is_made_absolute_before_any_fmu(tmp_path, monkeypatch):
     """load_scenario from another working directory: road.path is absolute and names the profile, so
     the start values every FMU gets name it from anywhere."""
-    from suspension_preview.scenario import load_scenario
+    from suspension_preview.core.scenario import load_scenario
 
     monkeypatch.chdir(tmp_path)
     sc = load_scenario(os.path.relpath(ROOT / "scenarios" / "measured_profile.toml", tmp_path))

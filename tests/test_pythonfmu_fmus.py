@@ -20,7 +20,7 @@ from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.fmi.parameters import start_values
 from suspension_preview.fmi.system import cosimulate
-from suspension_preview.simulate import SIGNALS
+from suspension_preview.simulation.simulate import SIGNALS
 
 from helpers import BAD_PARAMETERS, BAD_PARAMETERS_HOST, initialized, with_steps
 

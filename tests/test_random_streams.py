@@ -1,4 +1,4 @@
-"""The random streams (suspension_preview/noise.py, native/src/sp_noise.c): Philox4x64-10 against the
+"""The random streams (suspension_preview/core/noise.py, native/src/sp_noise.c): Philox4x64-10 against the
 Random123 known answers and numpy, C against Python bit for bit, AS241 against scipy's inverse normal,
 and the samples' statistics.
 
@@ -17,9 +17,9 @@ import pytest
 import scipy.special
 import scipy.stats
 
-from suspension_preview import noise
+from suspension_preview.core import noise
 from suspension_preview.fmi.native import STRICT_CFLAGS
-from suspension_preview.noise import (PREVIEW_STREAM, ROAD_STREAM, SENSOR_STREAM, Stream, normal_of_bits,
+from suspension_preview.core.noise import (PREVIEW_STREAM, ROAD_STREAM, SENSOR_STREAM, Stream, normal_of_bits,
                                       normals_of_bits, philox4x64, portable_log, raw_words, sample_bits,
                                       standard_normals, uniform_of_bits)
 

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from helpers import FakeClock, signal_in_exchange
-from suspension_preview import cli
+from suspension_preview.commands import cli
+from suspension_preview.commands.run import run_scenario
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi import pacing
 from suspension_preview.fmi.pacing import Latencies, Pacer
-from suspension_preview.run import run_scenario
-from suspension_preview.scenario import paper_bump
 
 
 def paced(monkeypatch, durations_ns, period_s=0.01, names=("road", "plant")):

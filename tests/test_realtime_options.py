@@ -10,15 +10,15 @@ import os
 
 import pytest
 
-from suspension_preview import cli
+from suspension_preview.commands import cli
+from suspension_preview.commands.run import run_scenario
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi import master as master_module
 from suspension_preview.fmi import pacing, scheduling
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.pacing import CAUSES, Pacer
 from suspension_preview.fmi.scheduling import RealTime
 from suspension_preview.fmi.ssp import write_loop
-from suspension_preview.run import run_scenario
-from suspension_preview.scenario import paper_bump
 from helpers import FakeClock
 
 FIFO_MIN, FIFO_MAX = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from suspension_preview.lqg import design
-from suspension_preview.margin import stable_at
-from suspension_preview.report import markdown
-from suspension_preview.reproduce import IGNORING_PREVIEWS, readings, reproduce
+from suspension_preview.commands.reproduce import IGNORING_PREVIEWS, readings, reproduce
+from suspension_preview.core.lqg import design
+from suspension_preview.reports.paper_report import markdown
+from suspension_preview.simulation.margin import stable_at
 
 ROWS = {"table1": [0, 2], "table2": [], "table3": [15], "table4": []}   # Tp 0 and 0.05 s; delay 0.4 s ignored
 SEEDS = 12
@@ -52,8 +52,8 @@ def test_the_bands_miss_rate_is_stated_and_the_misses_counted(small):
 def test_figure2_is_judged_against_its_band_over_seeds(small):
     """The band, the verdicts and the percentiles follow from the peaks of min(200, seeds) noise seeds,
     recomputed here with the batched simulator (exact: the same runs)."""
-    from suspension_preview.reproduce import NOISE_SEED0, ROAD_SEED0
-    from suspension_preview.simulate import simulate
+    from suspension_preview.commands.reproduce import NOISE_SEED0, ROAD_SEED0
+    from suspension_preview.simulation.simulate import simulate
 
     tables, text = small
     f = tables["figure2"]
@@ -77,7 +77,7 @@ def test_figure2_is_judged_against_its_band_over_seeds(small):
 
 def test_preview_pays_once_tp_covers_the_delay_is_a_reading_of_the_tables():
     """Table 1 (delay 0.05 s) with Tp = 0.02 and 0.05 s: the claim appears, labelled as a reading."""
-    from suspension_preview.report import claims
+    from suspension_preview.reports.paper_report import claims
 
     rows = [{"preview": tp, "delay": 0.05, "performance_index_percent": pi}
             for tp, pi in ((0.0, 100.0), (0.02, 98.0), (0.05, 80.0))]
@@ -118,8 +118,8 @@ def test_an_unstable_delay_ignoring_design_is_reported_where_it_goes_unstable(sm
 
 def test_reproduce_prints_where_ignoring_the_delay_destabilizes(small, monkeypatch, capsys, tmp_path):
     """The command's summary has a line per delay-ignoring design (the tables of the small reproduction)."""
-    import suspension_preview.reproduce as reproduce_module
-    from suspension_preview.cli import main
+    import suspension_preview.commands.reproduce as reproduce_module
+    from suspension_preview.commands.cli import main
 
     tables, _ = small
     monkeypatch.setattr(reproduce_module, "reproduce", lambda *args, **kwargs: tables)

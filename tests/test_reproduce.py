@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from suspension_preview.errors import ParameterError
-from suspension_preview.reproduce import CALIBRATED_FORCE_WEIGHT, TABLES, paper_values, readings, reproduce
-from suspension_preview.scenario import Scenario
+from suspension_preview.commands.reproduce import CALIBRATED_FORCE_WEIGHT, TABLES, paper_values, readings, reproduce
+from suspension_preview.common.errors import ParameterError
+from suspension_preview.core.scenario import Scenario
 
 ROWS = {"table1": [0, 2, 5], "table2": [0, 2, 3],
         "table3": [6, 15], "table4": [6, 15]}   # delay 0.4 s, delay-aware and delay-ignoring
@@ -141,7 +141,7 @@ def test_jobs_must_be_a_whole_number_of_processes(tmp_path, jobs):
 def test_a_failure_in_a_worker_keeps_the_rows_before_it(monkeypatch, tmp_path, fmu_dir):
     """A cell that fails in a worker process stops the tables at its row, as in one process: the rows
     before it are kept (later cells that workers finished are not shown out of order)."""
-    import suspension_preview.controlled_passive as cells
+    import suspension_preview.fmi.controlled_passive as cells
     from suspension_preview.fmi.master import CosimError
 
     real = cells.cosimulate
@@ -165,9 +165,9 @@ def test_an_interrupt_with_workers_keeps_the_rows_done_in_order(monkeypatch, tmp
     import os
     import signal
 
-    from suspension_preview import engine
-    from suspension_preview.errors import Interrupted
-    from suspension_preview.resultset import check
+    from suspension_preview.sweeps import engine
+    from suspension_preview.common.errors import Interrupted
+    from suspension_preview.reports.result_set import check
 
     real, calls = engine.ProcessPool.result, []
 
@@ -197,7 +197,7 @@ def test_an_interrupt_with_workers_keeps_the_rows_done_in_order(monkeypatch, tmp
 
 
 def test_a_failure_part_way_keeps_the_rows_done(monkeypatch, tmp_path, fmu_dir):
-    import suspension_preview.controlled_passive as cells
+    import suspension_preview.fmi.controlled_passive as cells
     from suspension_preview.fmi.master import CosimError
 
     real, calls = cells.cosimulate, []
@@ -224,9 +224,9 @@ def test_an_interrupt_in_figure_2_keeps_the_rows_done(monkeypatch, tmp_path, fmu
     set marked incomplete, and the interruption reaches the caller (the CLI exits 130)."""
     import signal
 
-    import suspension_preview.reproduce as rep
-    from suspension_preview.errors import Interrupted
-    from suspension_preview.resultset import check
+    import suspension_preview.commands.reproduce as rep
+    from suspension_preview.common.errors import Interrupted
+    from suspension_preview.reports.result_set import check
 
     from helpers import signal_in_exchange
 
@@ -250,9 +250,9 @@ def test_an_interrupt_in_figure_2_keeps_the_rows_done(monkeypatch, tmp_path, fmu
 
 
 def test_the_cli_exits_128_plus_the_signal(monkeypatch, capsys):
-    import suspension_preview.reproduce as rep
-    from suspension_preview.cli import main
-    from suspension_preview.errors import Interrupted
+    import suspension_preview.commands.reproduce as rep
+    from suspension_preview.commands.cli import main
+    from suspension_preview.common.errors import Interrupted
 
     def stopped(*args, **kwargs):
         raise Interrupted("interrupted by SIGTERM; the rows computed so far are in results/paper", 15)

@@ -1,6 +1,6 @@
 """Result sets as units: staged, locked, sealed, swapped; concurrent runs, interrupts and kills.
 
-The two heavy tests run the real command line (:func:`suspension_preview.cli.main`) in processes
+The two heavy tests run the real command line (:func:`suspension_preview.commands.cli.main`) in processes
 forked from a fork server that has done the imports once (``forked_cli``), two lanes at a time (the
 machine has two cores), on a short bump scenario and a session-wide FMU build. Random moments are
 seeded.
@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import forked_cli
-from suspension_preview.errors import OutputBusyError, OutputError
-from suspension_preview.resultset import check, staged
+from suspension_preview.common.errors import OutputBusyError, OutputError
+from suspension_preview.reports.result_set import check, staged
 
 SCENARIO = """# A short bump run for the tests that start many runs.
 [road]
@@ -85,7 +85,7 @@ def test_a_second_writer_is_refused_and_leftovers_are_cleaned(tmp_path):
 def test_without_an_atomic_exchange_two_renames_and_a_kill_between_them_is_repaired(tmp_path, monkeypatch):
     """Where renameat2 is missing the swap is two renames; a writer killed between them leaves the earlier set
     under its old name, and the next writer puts it back before anything else."""
-    from suspension_preview import resultset
+    from suspension_preview.reports import result_set as resultset
 
     monkeypatch.setattr(resultset, "_exchange", lambda a, b: False)
     out = tmp_path / "out"
@@ -285,7 +285,7 @@ def test_interrupts_and_kills_leave_one_consistent_set(tmp_path, fmu_dir, fork_s
 
 
 def test_the_check_command(tmp_path, capsys):
-    from suspension_preview.cli import main
+    from suspension_preview.commands.cli import main
 
     out = tmp_path / "out"
     with staged(out, ("a.csv", "summary.json")) as stage:

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from suspension_preview.road import (ISO_8608_ROUGHNESS, BumpRoad, MeasuredRoad, ProfileEndError, RandomRoad,
+from suspension_preview.core.road import (ISO_8608_ROUGHNESS, BumpRoad, MeasuredRoad, ProfileEndError, RandomRoad,
                                      road_rate_intensity)
 
 

@@ -13,14 +13,14 @@ import pytest
 from fmpy.util import read_csv
 
 from suspension_preview import analyze, design, load_scenario
-from suspension_preview.cli import main
-from suspension_preview.errors import AlgebraicLoopError
-from suspension_preview.fmi.master import CosimError, Master
+from suspension_preview.commands.cli import main
+from suspension_preview.common.errors import AlgebraicLoopError
+from suspension_preview.core.scenario import flatten, paper_bump
 from suspension_preview.fmi.build import fmu_paths
+from suspension_preview.fmi.master import CosimError, Master
 from suspension_preview.fmi.system import cosimulate
-from suspension_preview.metrics import ride_metrics
-from suspension_preview.results import COLUMNS
-from suspension_preview.scenario import flatten, paper_bump
+from suspension_preview.reports.files import COLUMNS
+from suspension_preview.reports.metrics import ride_metrics
 
 from helpers import assert_metrics_agree, signal_in_exchange
 
@@ -64,7 +64,7 @@ def test_default_run_writes_everything(tmp_path, fmu_dir, capsys):
 def test_streamed_summary_equals_the_batch_metrics_of_the_written_rows(tmp_path, fmu_dir):
     """summary.json, computed while the rows streamed to disk, against ride_metrics of the CSV rows read
     back (exact: repr floats): numbers within 1e-12 relative (sums by chunk against sums at once), flags equal."""
-    from suspension_preview.run import run_scenario
+    from suspension_preview.commands.run import run_scenario
 
     sc = load_scenario(SCENARIOS / "rough_class_e.toml").replace({"simulation.duration": 12.0})
     run_scenario(sc, tmp_path, fmu_dir)
@@ -80,8 +80,8 @@ def test_plots_of_a_run_that_fails_at_step_0_are_marked_incomplete(monkeypatch, 
     """The FMUs refuse their parameters: no rows. The plots are drawn with complete=False and a title that
     says INCOMPLETE and how far each run got."""
     import suspension_preview.fmi.system as system
-    import suspension_preview.plots as plots
-    from suspension_preview.run import run_scenario
+    import suspension_preview.reports.plots as plots
+    from suspension_preview.commands.run import run_scenario
 
     real = system.start_values
 
@@ -159,7 +159,7 @@ def _short_profile_scenario(tmp_path):
 
 def test_profile_that_ends_early_keeps_partial_results(tmp_path, fmu_dir):
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "suspension_preview.cli", "run", str(_short_profile_scenario(tmp_path)),
+    proc = subprocess.run([sys.executable, "-m", "suspension_preview.commands.cli", "run", str(_short_profile_scenario(tmp_path)),
                            "--out", str(out), "--fmu-dir", str(fmu_dir)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr and "ends at 40.0 m" in proc.stderr
@@ -191,7 +191,7 @@ def test_parameter_only_the_fmu_rejects(monkeypatch, tmp_path, fmu_dir):
         return params
 
     monkeypatch.setattr(system, "start_values", bad)
-    from suspension_preview.run import run_scenario
+    from suspension_preview.commands.run import run_scenario
 
     report = run_scenario(paper_bump(), tmp_path / "out", fmu_dir)
     assert not report.complete
@@ -235,7 +235,7 @@ def test_cosim_error_of_an_exchange_carries_every_fmus_log(monkeypatch, fmu_dir)
 def test_scenario_error_exits_2_naming_file_and_key(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text("[vehicle]\nsprung_mas = 250\n")
-    proc = subprocess.run([sys.executable, "-m", "suspension_preview.cli", "run", str(path)],
+    proc = subprocess.run([sys.executable, "-m", "suspension_preview.commands.cli", "run", str(path)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "bad.toml: unknown key vehicle.sprung_mas" in proc.stderr and "Traceback" not in proc.stderr
@@ -265,7 +265,7 @@ def test_metrics_tire_lift_off_and_rattle_space():
 def test_interrupted_run_keeps_its_rows(monkeypatch, tmp_path, fmu_dir, capsys):
     """SIGINT inside step 50's exchange: deferred to the next step boundary, so 51 rows of the controlled run are
     written, marked incomplete, the passive run is not started, exit 130, and the folder is one sealed set."""
-    from suspension_preview.resultset import check
+    from suspension_preview.reports.result_set import check
 
     signal_in_exchange(monkeypatch, signal.SIGINT, 50)
     before = signal.getsignal(signal.SIGINT)

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from suspension_preview.metrics import RideStatistics, ride_metrics
-from suspension_preview.running import Moments, Trace, WelchPSD
-from suspension_preview.scenario import Scenario
-from suspension_preview.signals import PERFORMANCE
+from suspension_preview.core.scenario import Scenario
+from suspension_preview.core.signals import PERFORMANCE
+from suspension_preview.reports.chunk_statistics import Moments, Trace, WelchPSD
+from suspension_preview.reports.metrics import RideStatistics, ride_metrics
 
 from helpers import assert_metrics_agree
 

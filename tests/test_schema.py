@@ -12,11 +12,11 @@ from xml.etree import ElementTree as ET
 
 import pytest
 
-from suspension_preview.errors import ParameterError, ScenarioError
+from suspension_preview.common.errors import ParameterError, ScenarioError
 from suspension_preview.fmi.build import BASE_UNITS, fmu_paths, package_dir, source_dir
 from suspension_preview.fmi.parameters import (FMU_NAMES, FMUS_OF, fmu_parameters, fmu_start_values, parameter_table,
                                                scenario_of_fmu)
-from suspension_preview.scenario import (PARAMETERS, Scenario, flatten, load_scenario, paper_bump, scenario_from_dict,
+from suspension_preview.core.scenario import (PARAMETERS, Scenario, flatten, load_scenario, paper_bump, scenario_from_dict,
                                          unflatten)
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -138,7 +138,7 @@ def test_a_parameter_added_to_the_schema_and_the_fmu_table(tmp_path):
     shutil.copytree(package_dir(), tmp_path / "suspension_preview",
                     ignore=shutil.ignore_patterns("__pycache__", "fmu_src"))
     shutil.copytree(source_dir(), tmp_path / "fmu_src", ignore=shutil.ignore_patterns("__pycache__"))
-    scenario_py = tmp_path / "suspension_preview" / "scenario.py"
+    scenario_py = tmp_path / "suspension_preview" / "core" / "scenario.py"
     anchor = '    TABLE = "noise"\n'
     text = scenario_py.read_text()
     assert text.count(anchor) == 1
@@ -152,8 +152,8 @@ def test_a_parameter_added_to_the_schema_and_the_fmu_table(tmp_path):
     code = textwrap.dedent("""
         import json, sys, zipfile
         from xml.etree import ElementTree as ET
-        from suspension_preview.errors import ScenarioError
-        from suspension_preview.scenario import Scenario, flatten, scenario_from_dict
+        from suspension_preview.common.errors import ScenarioError
+        from suspension_preview.core.scenario import Scenario, flatten, scenario_from_dict
         from suspension_preview.fmi.build import build_all
         out = {"keys": flatten(Scenario()).get("noise.spare_gain")}
         out["toml"] = flatten(scenario_from_dict({"noise": {"spare_gain": 2.5}}))["noise.spare_gain"]

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from suspension_preview.analysis import analyze, passive
-from suspension_preview.lqg import design
-from suspension_preview.noise import SENSOR_STREAM, Stream, standard_normals
-from suspension_preview.errors import ParameterError
-from suspension_preview.simulate import draw, simulate
+from suspension_preview.common.errors import ParameterError
+from suspension_preview.core.lqg import design
+from suspension_preview.core.noise import SENSOR_STREAM, Stream, standard_normals
+from suspension_preview.simulation.analysis import analyze, passive
+from suspension_preview.simulation.simulate import draw, simulate
 
 from helpers import with_steps, without_lookahead
 

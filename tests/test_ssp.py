@@ -20,15 +20,15 @@ import numpy as np
 import pytest
 
 from suspension_preview import design, simulate
-from suspension_preview.cli import main
+from suspension_preview.commands.cli import main
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.native import native_paths
-from suspension_preview.fmi.plan import connections_by_name
 from suspension_preview.fmi.parameters import start_values
+from suspension_preview.fmi.plan import connections_by_name
 from suspension_preview.fmi.ssp import (COMPONENTS, LOOP_NAME, SystemOptions, loop_of, read_system, ssv_values, write_loop,
                                         write_ssp)
-from suspension_preview.run import run_scenario
-from suspension_preview.scenario import Scenario, flatten, load_scenario, paper_bump
+from suspension_preview.commands.run import run_scenario
+from suspension_preview.core.scenario import Scenario, flatten, load_scenario, paper_bump
 
 REPO = Path(__file__).resolve().parents[1]
 SIGNALS = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force", "control_command",

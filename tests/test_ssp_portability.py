@@ -11,7 +11,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from suspension_preview.cli import main
+from suspension_preview.commands.cli import main
 from suspension_preview.fmi.ssp import NS
 
 FMU_TYPE = "application/x-fmu-sharedlibrary"
@@ -88,7 +88,7 @@ def test_an_ssp_of_the_previous_layout_still_runs(fmu_dir, tmp_path):
     from suspension_preview.fmi.build import fmu_paths
     from suspension_preview.fmi.parameters import start_values
     from suspension_preview.fmi.ssp import SystemOptions, loop_of, read_system, write_ssp
-    from suspension_preview.scenario import paper_bump
+    from suspension_preview.core.scenario import paper_bump
 
     scenario = paper_bump().replace({"vehicle.rattle_space": 0.1})
     path = write_ssp(tmp_path / "before.ssp", fmu_paths(fmu_dir), start_values(scenario),
@@ -136,7 +136,7 @@ def test_an_fmu_enumeration_is_declared_in_the_ssd_and_set_as_an_integer(fmu_dir
     from suspension_preview.fmi.build import fmu_paths
     from suspension_preview.fmi.parameters import start_values
     from suspension_preview.fmi.ssp import SystemOptions, read_system, ssv_values, write_ssp
-    from suspension_preview.scenario import paper_bump
+    from suspension_preview.core.scenario import paper_bump
 
     scenario = paper_bump().replace({"simulation.duration": 1.5})
     paths = {**fmu_paths(fmu_dir), "road": enumeration_road(fmu_paths(fmu_dir)["road"], tmp_path / "Road.fmu")}

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
+from suspension_preview.core.scenario import REMAINDER_FRACTION, STEP_TOLERANCE
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.instance import FmuInstance
-from suspension_preview.scenario import REMAINDER_FRACTION, STEP_TOLERANCE
 
 TS = 0.01  # s, the FMUs' default controller.sample_time
 CHANNELS = ("measured_suspension_travel", "measured_body_acceleration", "preview_measurement")

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from suspension_preview import Scenario
-from suspension_preview.analysis import analyze, closed_loop_matrix, closed_loop_radius, spectral_radius_bound
-from suspension_preview.errors import ParameterError
-from suspension_preview.lqg import design
-from suspension_preview import structured_analysis
+from suspension_preview.common.errors import ParameterError
+from suspension_preview.core.lqg import design
+from suspension_preview.simulation import structured_analysis
+from suspension_preview.simulation.analysis import analyze, closed_loop_matrix, closed_loop_radius, spectral_radius_bound
 
 from helpers import DESIGN_GRID, grid_scenario
 

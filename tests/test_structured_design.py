@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from suspension_preview import Scenario
-from suspension_preview.controller import one_matrix_step
-from suspension_preview.lqg import design, design_lqg, lqg_gains
-from suspension_preview.structured_design import structure_of
+from suspension_preview.core.controller import one_matrix_step
+from suspension_preview.core.lqg import design, design_lqg, lqg_gains
+from suspension_preview.core.structured_design import structure_of
 
 from helpers import DESIGN_GRID, DESIGN_IDS, grid_scenario, relative
 

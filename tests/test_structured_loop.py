@@ -8,9 +8,11 @@ product term by term, numpy in BLAS's order: they differ by rounding, ~1e-15 her
 import numpy as np
 import pytest
 
-from suspension_preview import Scenario, design, simulate, structured_loop
+from suspension_preview import Scenario, design, simulate
+from suspension_preview.common import clib
 from suspension_preview.fmi import stepper
-from suspension_preview.simulate import SIGNALS, draw
+from suspension_preview.simulation import structured_loop
+from suspension_preview.simulation.simulate import SIGNALS, draw
 
 from helpers import dropout_scenario, largest_difference, with_steps, without_lookahead
 
@@ -69,7 +71,7 @@ def test_dropouts_happen_in_every_channel_of_the_dropout_case():
 
 def test_the_loop_is_compiled_once_into_the_cache_with_a_progress_line(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    monkeypatch.setattr(stepper, "_LOADED", {})
+    monkeypatch.setattr(clib, "_LOADED", {})
     lqg = design(with_steps(Scenario(), 3, 5))
     first = simulate(lqg, steps=50, road_seeds=range(3))
     folder = tmp_path / "cache" / "suspension-preview" / "structured_loop"
@@ -77,7 +79,7 @@ def test_the_loop_is_compiled_once_into_the_cache_with_a_progress_line(tmp_path,
     assert err[0] == f"building the compiled simulator loop into {folder} (about 1 s)"
     assert err[1].startswith("built the compiled simulator loop in ") and len(err) == 2
     assert [p.name for p in folder.iterdir()] == [structured_loop.library_path().name]
-    monkeypatch.setattr(stepper, "_LOADED", {})  # a new process: the cached file is loaded, not compiled
+    monkeypatch.setattr(clib, "_LOADED", {})  # a new process: the cached file is loaded, not compiled
     again = simulate(lqg, steps=50, road_seeds=range(3))
     assert capsys.readouterr().err == ""
     assert all(first[name].tobytes() == again[name].tobytes() for name in SIGNALS)
@@ -85,8 +87,8 @@ def test_the_loop_is_compiled_once_into_the_cache_with_a_progress_line(tmp_path,
 
 def test_without_a_compiler_the_simulator_says_so_once_and_steps_in_numpy(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    monkeypatch.setattr(stepper, "COMPILER", "no-such-compiler")
-    monkeypatch.setattr(stepper, "_LOADED", {})
+    monkeypatch.setattr(clib, "COMPILER", "no-such-compiler")
+    monkeypatch.setattr(clib, "_LOADED", {})
     calls = compiled_runs(monkeypatch)
     lqg = design(with_steps(Scenario(), 3, 5))
     ours = [simulate(lqg, steps=50, road_seeds=range(3)) for _ in range(2)]

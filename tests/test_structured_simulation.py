@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from suspension_preview import Scenario, design, simulate
-from suspension_preview.errors import ParameterError
-from suspension_preview.simulate import SIGNALS
+from suspension_preview.common.errors import ParameterError
+from suspension_preview.simulation.simulate import SIGNALS
 
 from helpers import dropout_scenario, largest_difference, with_steps, without_lookahead
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from suspension_preview import Scenario
-from suspension_preview.controller import PreviewController, one_matrix_step
-from suspension_preview.errors import EstimateError, ParameterError
-from suspension_preview.lqg import design
-from suspension_preview.structured_step import step_rows
+from suspension_preview.common.errors import EstimateError, ParameterError
+from suspension_preview.core.controller import PreviewController, one_matrix_step
+from suspension_preview.core.lqg import design
+from suspension_preview.core.structured_step import step_rows
 
 from helpers import with_steps, without_lookahead
 

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from suspension_preview.lqg import design
-from suspension_preview.reproduce import paper_values, readings
+from suspension_preview.commands.reproduce import paper_values, readings
+from suspension_preview.core.lqg import design
 
 #: The page of the manual that quotes the reproduction's figures (typed once, there).
 STUDY = (Path(__file__).resolve().parents[1] / "docs" / "study.md").read_text()
@@ -51,7 +51,7 @@ def test_the_calibrated_offsets():
 @pytest.mark.stress
 def test_the_peak_counts_of_the_full_reproduction(tmp_path, fmu_dir):
     """Every in-band count docs/study.md quotes, from a full reproduction (the default 1000 seeds)."""
-    from suspension_preview.reproduce import default_jobs, reproduce
+    from suspension_preview.commands.reproduce import default_jobs, reproduce
 
     check_peak_counts(reproduce(tmp_path / "paper", fmu_dir=fmu_dir, jobs=default_jobs()))
 

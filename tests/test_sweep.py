@@ -15,15 +15,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from suspension_preview.errors import SweepError
-from suspension_preview.lqg import design
-from suspension_preview.reproduce import TABLES, paper_values, readings
-from suspension_preview.signals import PASSIVE, PERFORMANCE
-from suspension_preview.simulate import simulate
-from suspension_preview.summary import design_summary
-from suspension_preview.sweep import run_sweep
-from suspension_preview.sweep_cells import montecarlo_seeds, ride_figures
-from suspension_preview.sweep_file import load_sweep, sweep_from_dict
+from suspension_preview.commands.reproduce import TABLES, paper_values, readings
+from suspension_preview.common.errors import SweepError
+from suspension_preview.core.lqg import design
+from suspension_preview.core.signals import PASSIVE, PERFORMANCE
+from suspension_preview.reports.summary import design_summary
+from suspension_preview.simulation.simulate import simulate
+from suspension_preview.sweeps.cells import montecarlo_seeds, ride_figures
+from suspension_preview.sweeps.sweep import run_sweep
+from suspension_preview.sweeps.sweep_file import load_sweep, sweep_from_dict
 
 from helpers import wait_for
 
@@ -149,8 +149,9 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused_in_one_line_and_touches_
     into that folder: exit 2, one line, no cluster started, no file changed; the first sweep completes."""
     import re
 
-    from suspension_preview import cli, sweep_cluster
-    from suspension_preview import sweep as engine
+    from suspension_preview.commands import cli
+    from suspension_preview.sweeps import cluster as sweep_cluster
+    from suspension_preview.sweeps import sweep as engine
 
     path, out = _small_montecarlo(tmp_path, seeds=4), tmp_path / "out"
 
@@ -181,7 +182,7 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused_in_one_line_and_touches_
 
 
 def test_cosim_cells_on_the_workers_equal_run_bit_for_bit(tmp_path, client, fmu_dir):
-    from suspension_preview.run import run_scenario
+    from suspension_preview.commands.run import run_scenario
 
     sweep = sweep_from_dict({"mode": "cosim", "base": {"simulation": {"duration": 0.5},
                                                        "controller": {"preview": 0.1}},
@@ -244,7 +245,7 @@ def test_a_real_cluster_gives_the_local_results_and_survives_a_worker_and_the_sc
         _workers(address, 2)
 
         def sweep(out):
-            return _spawn("suspension_preview.cli", "sweep", str(sweep_file), "--out", str(out),
+            return _spawn("suspension_preview.commands.cli", "sweep", str(sweep_file), "--out", str(out),
                           "--scheduler", address, "--no-plots")
 
         def started(out):
@@ -292,7 +293,7 @@ def test_shipped_sweeps_load_and_say_what_they_show():
 def test_a_cluster_without_workers_stops_the_sweep_incomplete(tmp_path, monkeypatch):
     from distributed import Client, LocalCluster
 
-    from suspension_preview import sweep_cluster
+    from suspension_preview.sweeps import cluster as sweep_cluster
 
     monkeypatch.setattr(sweep_cluster, "NO_WORKERS", 1.0)
     monkeypatch.setattr(sweep_cluster, "POLL", 0.2)

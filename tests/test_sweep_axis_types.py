@@ -3,8 +3,8 @@ sweep's run seeds (road.seed + i, noise.seed + i) stay seeds."""
 
 import pytest
 
-from suspension_preview.errors import ScenarioError
-from suspension_preview.sweep_file import sweep_from_dict
+from suspension_preview.common.errors import ScenarioError
+from suspension_preview.sweeps.sweep_file import sweep_from_dict
 
 
 @pytest.mark.parametrize("values, message", [

@@ -4,10 +4,10 @@ import re
 
 import pytest
 
-from suspension_preview import cli
-from suspension_preview import sweep_cluster
-from suspension_preview.scenario import Scenario
-from suspension_preview.sweep_file import load_sweep, sweep_from_dict
+from suspension_preview.commands import cli
+from suspension_preview.core.scenario import Scenario
+from suspension_preview.sweeps import cluster as sweep_cluster
+from suspension_preview.sweeps.sweep_file import load_sweep, sweep_from_dict
 
 AXIS = '[axes]\n"controller.preview" = [0.0, 0.1]\n'
 

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from suspension_preview.sweep_file import load_sweep, sweep_from_dict
-from suspension_preview.sweep_plots import figure_title, key_label
+from suspension_preview.sweeps.sweep_file import load_sweep, sweep_from_dict
+from suspension_preview.sweeps.sweep_plots import figure_title, key_label
 
 SWEEPS = Path(__file__).resolve().parents[1] / "scenarios" / "sweeps"
 

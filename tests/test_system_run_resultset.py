@@ -8,13 +8,13 @@ fails part-way or is interrupted keeps its rows, marked incomplete, and is still
 import json
 import signal
 
-from suspension_preview.cli import main
+from suspension_preview.commands.cli import main
+from suspension_preview.commands.system_run import run_system
+from suspension_preview.core.scenario import paper_bump
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.parameters import start_values
 from suspension_preview.fmi.ssp import SystemOptions, write_ssp
-from suspension_preview.resultset import lock_path, sha256
-from suspension_preview.scenario import paper_bump
-from suspension_preview.system_run import run_system
+from suspension_preview.reports.result_set import lock_path, sha256
 
 from helpers import signal_in_exchange
 
@@ -71,7 +71,7 @@ def test_a_system_that_fails_part_way_is_a_set_marked_incomplete(fmu_dir, tmp_pa
 def test_an_interrupted_system_run_keeps_its_rows_and_names_the_signal(fmu_dir, tmp_path, monkeypatch):
     """SIGINT during step 20: steps 0..20 are done (the signal is deferred while FMU code runs), the set is
     sealed and marked incomplete, and the report carries the signal (the command's exit 130)."""
-    from suspension_preview.resultset import check
+    from suspension_preview.reports.result_set import check
 
     signal_in_exchange(monkeypatch, signal.SIGINT, 20)
     out = tmp_path / "out"

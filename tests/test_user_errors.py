@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from suspension_preview import memory
-from suspension_preview.cli import main
-from suspension_preview.errors import ParameterError
-from suspension_preview.scenario import Scenario
+from suspension_preview.commands.cli import main
+from suspension_preview.common import memory
+from suspension_preview.common.errors import ParameterError
+from suspension_preview.core.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -102,7 +102,7 @@ def test_a_closed_pipe_ends_quietly():
     """`design | head -1`: the reader is gone before the first write; no message, the SIGPIPE exit code."""
     read, write = os.pipe()
     os.close(read)
-    proc = subprocess.run([sys.executable, "-m", "suspension_preview.cli", "design"], stdout=write,
+    proc = subprocess.run([sys.executable, "-m", "suspension_preview.commands.cli", "design"], stdout=write,
                           stderr=subprocess.PIPE, text=True, timeout=120, cwd=ROOT)
     os.close(write)
     assert (proc.returncode, proc.stderr) == (141, "")
@@ -140,7 +140,7 @@ def test_a_truncated_fmu_is_rebuilt(tmp_path, monkeypatch, fmu_dir):
 def test_a_one_step_run_reports_without_metrics_it_cannot_compute(tmp_path, fmu_dir, capsys):
     """duration = 0.01 s: one step (two rows, t = 0 and the stop time); the summary is written and printed
     instead of failing (a metric a run is too short for would print as -)."""
-    from suspension_preview.resultset import check
+    from suspension_preview.reports.result_set import check
 
     path = tmp_path / "one.toml"
     path.write_text("[road]\nprofile = \"bump\"\n[simulation]\nduration = 0.01\n")

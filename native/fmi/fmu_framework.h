@@ -45,7 +45,7 @@ typedef enum fmu_rule_kind {
     FMU_RULE_FLAG    /* true or false */
 } fmu_rule_kind;
 
-/* A parameter's rule, as the schema declares it (suspension_preview/schema.py), generated into
+/* A parameter's rule, as the schema declares it (suspension_preview/core/schema.py), generated into
  * fmu_variables.c. The texts complete "<key> must be ...": minimum_text (">= 10 kg") and
  * maximum_text ("<= 10000 kg") for a number, whose value a message shows followed by unit (" kg",
  * "" for a dimensionless one); text for the other kinds ("a whole number from 0 to 2147483647",
@@ -157,7 +157,7 @@ typedef struct fmu_description {
     const fmu_check *checks;
     size_t check_count;
     unsigned sample_time_vr;
-    long max_steps;                   /* scenario.MAX_STEPS: the longest run, in samples */
+    long max_steps;                   /* errors.MAX_STEPS: the longest run, in samples */
     double step_tolerance;            /* scenario.STEP_TOLERANCE: a sample's step, the time's check */
     double remainder_fraction;        /* scenario.REMAINDER_FRACTION: a remainder step, of Ts */
     const fmu_model *model;

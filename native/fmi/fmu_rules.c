@@ -1,4 +1,4 @@
-/* Parameter validation: the schema's rules (suspension_preview/schema.py) and the scenario's
+/* Parameter validation: the schema's rules (suspension_preview/core/schema.py) and the scenario's
  * cross-field rules (scenario.py), applied in the order and with the messages of the Python FMUs.
  * The rules and their order are generated into each FMU's fmu_variables.h.
  */

@@ -4,7 +4,7 @@
  *
  * At t_k it shows z0(k), the mean rate w1(k) over [t_k, t_k+1] and yw(k) = w1(k + Np) + eta(k).
  * The profile file's rules, grammar and limits are written once, in the module docstring of
- * suspension_preview/road.py; read_profile and check_profile follow it, with its messages.
+ * suspension_preview/core/road.py; read_profile and check_profile follow it, with its messages.
  */
 #if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
 #define _POSIX_C_SOURCE 200809L /* open, fstat, O_NONBLOCK */

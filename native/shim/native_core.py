@@ -2,7 +2,7 @@
 
 :func:`build` compiles ``native/src/*.c`` and ``native/shim/sp_shim.c`` with gcc into a shared
 library; :class:`NativeCore` loads it and wraps the shim's flat entry points in functions that take
-and return numpy arrays. The mapping from a :class:`~suspension_preview.scenario.Scenario` to the
+and return numpy arrays. The mapping from a :class:`~suspension_preview.core.scenario.Scenario` to the
 native design inputs is :func:`design_parameters`, the one place that reads the scenario.
 """
 

@@ -8,34 +8,38 @@
  * The modules mirror the Python core, function for function (native/mirror.toml lists each C function,
  * the Python it mirrors and the tests that pin the two; the table below is written from it):
  * <mirror table, written from native/mirror.toml by python native/mirror.py>
- *   sp_errors      errors.steps_of, errors.real_number, errors.check_positive,
- *                  errors.check_nonnegative
- *   sp_vehicle     vehicle.QuarterCar, vehicle.QuarterCar.body_acceleration_row,
- *                  vehicle.QuarterCar.matrices
- *   sp_cost        cost.CostWeights, cost.cost_matrices
- *   sp_discretize  discretize.precise_integration, discretize._extra_doublings,
- *                  discretize.discretize
- *   sp_augment     augment.augment, augment.AugmentedSystem.dimension,
- *                  augment.AugmentedSystem.channels, augment.AugmentedSystem.road_index
+ *   sp_errors      common.errors.steps_of, common.errors.real_number,
+ *                  common.errors.check_positive, common.errors.check_nonnegative
+ *   sp_vehicle     core.vehicle.QuarterCar, core.vehicle.QuarterCar.body_acceleration_row,
+ *                  core.vehicle.QuarterCar.matrices
+ *   sp_cost        core.cost.CostWeights, core.cost.cost_matrices
+ *   sp_discretize  core.discretize.precise_integration, core.discretize._extra_doublings,
+ *                  core.discretize.discretize
+ *   sp_augment     core.augment.augment, core.augment.AugmentedSystem.dimension,
+ *                  core.augment.AugmentedSystem.channels, core.augment.AugmentedSystem.road_index
  *   sp_riccati     scipy.linalg.solve_discrete_are
- *   sp_lqg         lqg.lqg_gains, lqg.performance_index, lqg.design, lqg.design_lqg,
- *                  lqg.design_key, scenario.Scenario
- *   sp_structured  structured_design.control, structured_design.filter_covariance,
- *                  structured_design.road_variances, structured_design.predictor_gain
- *   sp_controller  lqg.predictor_gain, controller.predict_step, controller.one_matrix_step,
- *                  controller.PreviewController, controller.PreviewController.reset,
- *                  controller.PreviewController.step, controller.PreviewController.estimate,
- *                  controller.PreviewController.get_state, controller.PreviewController.set_state
- *   sp_noise       noise.philox4x64, noise.sample_bits, noise.uniform_of_bits,
- *                  noise.normal_of_bits, noise.portable_log, noise.Stream, noise.Stream.bits,
- *                  noise.Stream.normal
- *   sp_plant       plant.QuarterCarPlant, plant.QuarterCarPlant.reset,
- *                  plant.QuarterCarPlant.force, plant.QuarterCarPlant.outputs,
- *                  plant.QuarterCarPlant.step
- *   sp_road        road.road_rate_intensity, road.roughness_of_class, road.BumpRoad.height_at,
- *                  road.MeasuredRoad.height_at, road.MeasuredRoad, road.BumpRoad,
- *                  road.RoadWithLookahead, road.RandomRoad, road.RoadWithLookahead.reset,
- *                  road.RoadWithLookahead.outputs, road.RoadWithLookahead.step
+ *   sp_lqg         core.lqg.lqg_gains, core.lqg.performance_index, core.lqg.design,
+ *                  core.lqg.design_lqg, core.lqg.design_key, core.scenario.Scenario
+ *   sp_structured  core.structured_design.control, core.structured_design.filter_covariance,
+ *                  core.structured_design.road_variances, core.structured_design.predictor_gain
+ *   sp_controller  core.lqg.predictor_gain, core.controller.predict_step,
+ *                  core.controller.one_matrix_step, core.controller.PreviewController,
+ *                  core.controller.PreviewController.reset,
+ *                  core.controller.PreviewController.step,
+ *                  core.controller.PreviewController.estimate,
+ *                  core.controller.PreviewController.get_state,
+ *                  core.controller.PreviewController.set_state
+ *   sp_noise       core.noise.philox4x64, core.noise.sample_bits, core.noise.uniform_of_bits,
+ *                  core.noise.normal_of_bits, core.noise.portable_log, core.noise.Stream,
+ *                  core.noise.Stream.bits, core.noise.Stream.normal
+ *   sp_plant       core.plant.QuarterCarPlant, core.plant.QuarterCarPlant.reset,
+ *                  core.plant.QuarterCarPlant.force, core.plant.QuarterCarPlant.outputs,
+ *                  core.plant.QuarterCarPlant.step
+ *   sp_road        core.road.road_rate_intensity, core.road.roughness_of_class,
+ *                  core.road.BumpRoad.height_at, core.road.MeasuredRoad.height_at,
+ *                  core.road.MeasuredRoad, core.road.BumpRoad, core.road.RoadWithLookahead,
+ *                  core.road.RandomRoad, core.road.RoadWithLookahead.reset,
+ *                  core.road.RoadWithLookahead.outputs, core.road.RoadWithLookahead.step
  *   sp_linalg      numpy.matmul, numpy.dot, scipy.linalg.lu_factor, scipy.linalg.lu_solve,
  *                  scipy.linalg.cho_factor, scipy.linalg.cho_solve, scipy.linalg.solve_triangular,
  *                  numpy.linalg.norm, numpy.isfinite, numpy.copy, numpy.transpose, numpy.zeros,

@@ -1,4 +1,4 @@
-/* Seeded random streams of the native core: the definition of suspension_preview/noise.py, in C.
+/* Seeded random streams of the native core: the definition of suspension_preview/core/noise.py, in C.
  *
  * Sample n of stream (seed, stream) is a pure function of (seed, stream, n), the same bits as in Python
  * (docs/random_streams.md):

@@ -3,7 +3,7 @@
 An archive is checked as a whole, from its central directory, before any member is read; then
 every member read is checked again while it streams, since the sizes an archive declares may lie
 (Python's zipfile also stops a member at its declared size, and then its CRC-32 fails).
-What is refused (:class:`~suspension_preview.errors.ArchiveError`, one line naming the archive and
+What is refused (:class:`~suspension_preview.common.errors.ArchiveError`, one line naming the archive and
 the member):
 
 * a member name that is empty, absolute (``/x``), with a drive letter or a colon (``C:x``), a
@@ -37,7 +37,7 @@ import zlib
 from pathlib import Path
 from xml.parsers import expat
 
-from ..errors import ArchiveError, naming, shown_name
+from ..common.errors import ArchiveError, naming, shown_name
 
 #: Members in one archive (a pythonfmu FMU has about 66).
 MAX_MEMBERS = 10_000
@@ -166,7 +166,7 @@ class Archive:
 def extract(path, label=None, prefix="suspension_preview_"):
     """Unpack the archive at ``path`` into a new temporary folder and return its path.
 
-    Raises :class:`~suspension_preview.errors.ArchiveError` (module docstring) before anything is
+    Raises :class:`~suspension_preview.common.errors.ArchiveError` (module docstring) before anything is
     written for a refused member; on any failure the folder is removed.
     """
     with Archive(path, label) as archive:
@@ -180,7 +180,7 @@ def extract(path, label=None, prefix="suspension_preview_"):
 
 def check_xml(data, label):
     """Refuse the XML document ``data`` (bytes) if it has a document type declaration or is not
-    well-formed (:class:`~suspension_preview.errors.ArchiveError` naming ``label``); else return it.
+    well-formed (:class:`~suspension_preview.common.errors.ArchiveError` naming ``label``); else return it.
 
     Checked with expat before any other parser sees the document: a ``<!DOCTYPE`` stops the check
     where it starts, before an entity is declared, loaded or expanded.

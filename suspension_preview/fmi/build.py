@@ -19,13 +19,12 @@ import re
 import shutil
 import sys
 import tempfile
-import time
 import zipfile
-from contextlib import contextmanager
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..errors import FmuBuildError, FmuFolderError
+from ..common.clib import announced, cache_dir  # noqa: F401 (the FMU builds' cache and announcements)
+from ..common.errors import FmuBuildError, FmuFolderError
 from .parameters import TWINS, type_definitions
 
 #: FMU name -> (script, class).
@@ -49,32 +48,9 @@ _ROOT_ORDER = ["ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefiniti
                "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure"]
 
 
-def cache_dir():
-    """The per-user cache folder of the package: ``$XDG_CACHE_HOME/suspension-preview``, or
-    ``~/.cache/suspension-preview`` when XDG_CACHE_HOME is unset or not an absolute path."""
-    base = os.environ.get("XDG_CACHE_HOME", "")
-    return (Path(base) if os.path.isabs(base) else Path.home() / ".cache") / "suspension-preview"
-
-
 def default_dir():
     """Where the pythonfmu FMUs are built and kept unless a folder is given: ``fmu`` in :func:`cache_dir`."""
     return cache_dir() / "fmu"
-
-
-@contextmanager
-def announced(what, out_dir, expected, progress=True):
-    """Say on stderr that ``what`` is being built into ``out_dir`` (taking about ``expected``), then how long it took.
-
-    Only around a build that happens, and only when ``progress``: a command whose FMUs are up to
-    date prints nothing.
-    """
-    if not progress:
-        yield
-        return
-    print(f"building {what} into {out_dir} ({expected})", file=sys.stderr, flush=True)
-    started = time.perf_counter()
-    yield
-    print(f"built {what} in {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
 
 
 def package_dir():

@@ -17,7 +17,7 @@ import fmpy
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                        fmi2CallbackLoggerTYPE)
 
-from ..errors import CosimError, FmuLoadError, shown_name
+from ..common.errors import CosimError, FmuLoadError, shown_name
 from . import archive, exit_guard
 
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")

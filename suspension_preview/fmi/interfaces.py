@@ -3,16 +3,16 @@
 One table serves both families of FMUs: the pythonfmu scripts in ``fmu_src/`` take their class
 attributes from here, and the native (C) FMUs' model descriptions and variable tables are
 generated from it (:mod:`.native`), so the two families cannot drift apart. Parameters come from
-the schema (:mod:`.parameters`), signals from :mod:`suspension_preview.signals`.
+the schema (:mod:`.parameters`), signals from :mod:`suspension_preview.core.signals`.
 """
 
 from dataclasses import dataclass, fields
 
-from ..controller import CHANNELS
-from ..plant import OUTPUTS as PLANT_OUTPUTS
-from ..plant import ROAD_HEIGHT_TOLERANCE
-from ..scenario import MeasurementRange
-from ..signals import SIGNALS
+from ..core.controller import CHANNELS
+from ..core.plant import OUTPUTS as PLANT_OUTPUTS
+from ..core.plant import ROAD_HEIGHT_TOLERANCE
+from ..core.scenario import MeasurementRange
+from ..core.signals import SIGNALS
 from .parameters import parameter_table
 
 #: Controller channel -> the parameter that bounds it (the fields of MeasurementRange follow CHANNELS).

@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from ..errors import CosimError, CosimInterrupted, ParameterError, SuspensionPreviewError, WiringError
-from .. import interrupts
-from ..progress import bar as progress_bar
+from ..common import interrupts
+from ..common.errors import CosimError, CosimInterrupted, ParameterError, SuspensionPreviewError, WiringError
+from ..common.progress import bar as progress_bar
 from . import plan, stepper as compiled_stepper
 from .instance import FmuInstance, format_log
 from .pacing import Pacer

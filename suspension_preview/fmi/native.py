@@ -30,17 +30,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..errors import FmuBuildError, ParameterError, unit_suffix
-from ..plant import ROAD_HEIGHT_TOLERANCE
-from ..road import (MAX_PROFILE_BYTES, MAX_PROFILE_BYTES_SHOWN, MAX_PROFILE_ROWS, MAX_ROAD_DISTANCE, MAX_ROAD_HEIGHT,
-                    PROFILE_FIELD_SHOWN)
-from ..scenario import (MAX_AUGMENTED_DIMENSION, MAX_STEPS, PARAMETERS, REMAINDER_FRACTION, STEP_TOLERANCE,
-                        RoadSettings)
-from ..schema import Choice, Flag, Number, Same, Seed, Text
-from .build import BASE_UNITS, announced, cache_dir
+from ..common.errors import FmuBuildError, ParameterError, unit_suffix
+from ..core.plant import ROAD_HEIGHT_TOLERANCE
+from ..core.road import (MAX_PROFILE_BYTES, MAX_PROFILE_BYTES_SHOWN, MAX_PROFILE_ROWS, MAX_ROAD_DISTANCE, MAX_ROAD_HEIGHT,
+                         PROFILE_FIELD_SHOWN)
+from ..core.scenario import (MAX_AUGMENTED_DIMENSION, MAX_STEPS, PARAMETERS, REMAINDER_FRACTION, STEP_TOLERANCE,
+                             RoadSettings)
+from ..core.schema import Choice, Flag, Number, Same, Seed, Text
+from ..common.clib import PORTABLE_CFLAGS, STRICT_CFLAGS, announced, cache_dir
+from .build import BASE_UNITS
 from .interfaces import INTERFACES
 from .parameters import TWINS, type_definitions
-
 
 
 def _native_dir():
@@ -58,13 +58,6 @@ FRAMEWORK_DIR = NATIVE_DIR / "fmi"
 FRAMEWORK_FILES = ("fmu_framework.h", "fmu_models.h", "fmu_framework.c", "fmu_rules.c", "fmu_text.c", "fmu_uri.c")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
-#: The flags that fix the numbers: ISO C99 and no fused multiply-add, so every platform rounds alike
-#: (the generated sources/CMakeLists.txt passes the same, :data:`CMAKE_LISTS`).
-PORTABLE_CFLAGS = ("-std=c99", "-ffp-contract=off")
-#: The project's C flags: the portable ones, optimized, warnings as errors. Every build of the C sources
-#: uses them (the FMUs, the core's shim ``native/shim``, the compiled stepper, the tests' sanitized and
-#: cross builds).
-STRICT_CFLAGS = (*PORTABLE_CFLAGS, "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 #: The flags every native binary is built with: the strict ones, and only the fmi2 functions exported.
 CFLAGS = (*STRICT_CFLAGS, "-fvisibility=hidden")
 #: Platform folder -> (compiler, extra flags, library suffix).

@@ -42,7 +42,7 @@ import time
 
 import numpy as np
 
-from ..errors import check_positive
+from ..common.errors import check_positive
 
 #: Bin width of the latency histograms: bin ``i`` holds latencies in [RATIO**i, RATIO**(i+1)) ns.
 RATIO = 1.0025

@@ -1,4 +1,4 @@
-"""The FMUs' parameters, generated from the one schema (:mod:`suspension_preview.schema`).
+"""The FMUs' parameters, generated from the one schema (:mod:`suspension_preview.core.schema`).
 
 An FMU parameter is named by its scenario key (``vehicle.sprung_mass``, ``controller.delay``,
 ``plant.delay``); the same key means the same thing in every FMU, so one parameter set (an SSP
@@ -6,7 +6,7 @@ An FMU parameter is named by its scenario key (``vehicle.sprung_mass``, ``contro
 in an FMU as its ``fmu_none``: ``road.roughness = 0`` means the ``road.iso_class`` value, and the
 plant's ``plant.delay`` is always a value (the scenario's true delay).
 
-Every String parameter with a fixed set of options (a :class:`~suspension_preview.schema.Choice`:
+Every String parameter with a fixed set of options (a :class:`~suspension_preview.core.schema.Choice`:
 ``road.profile``, ``road.iso_class``) has an Integer twin (:data:`ENUMERATIONS`:
 ``road.profile_enum``, ``road.iso_class_enum``) for hosts that cannot set Strings: OMSimulator
 applies no String start value from an SSP, and its Python API stops at one. Item ``i`` (from 1) is
@@ -21,9 +21,9 @@ initialization the String form holds the option in effect.
 from dataclasses import dataclass
 from xml.etree import ElementTree as ET
 
-from ..errors import ParameterError, ScenarioError, shown
-from ..scenario import PARAMETERS, flatten, unflatten
-from ..schema import Choice, Same
+from ..common.errors import ParameterError, ScenarioError, shown
+from ..core.scenario import PARAMETERS, flatten, unflatten
+from ..core.schema import Choice, Same
 
 FMU_NAMES = ("controller", "plant", "road")
 
@@ -71,7 +71,7 @@ HOST_KEYS = tuple(k for k in PARAMETERS if k not in FMUS_OF and k != "simulation
 
 
 def fmu_parameters(fmu):
-    """The :class:`~suspension_preview.schema.Parameter` s of the FMU ``fmu`` ("controller", "plant" or
+    """The :class:`~suspension_preview.core.schema.Parameter` s of the FMU ``fmu`` ("controller", "plant" or
     "road"), in the schema's order."""
     return [p for p in PARAMETERS.values() if fmu in FMUS_OF.get(p.key, ())]
 
@@ -218,7 +218,7 @@ def scenario_of(values, fmu, source):
 
 
 def scenario_of_fmu(values, fmu, source):
-    """The :class:`~suspension_preview.scenario.Scenario` that the parameter values of FMU ``fmu`` describe
+    """The :class:`~suspension_preview.core.scenario.Scenario` that the parameter values of FMU ``fmu`` describe
     (the Strings as given: :func:`scenario_of` applies the Enumeration twins first).
 
     Parameters the FMU does not have take their defaults, except lengths of time on the sample

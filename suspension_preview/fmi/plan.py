@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from fmpy.fmi1 import FMICallException
 
-from ..errors import AlgebraicLoopError
+from ..common.errors import AlgebraicLoopError
 
 
 class FmiCall:

@@ -20,8 +20,8 @@ pythonfmu 0.7.0 hazards this class designs around (each verified on this project
   initialization, a step size other than the sample time, a step before initialization, a bad
   value reference) is therefore also written to stderr, as
   ``[ERROR] <model> '<instance>': <where>: <reason> (<status>)``.
-* The communication-step rules (:data:`~suspension_preview.scenario.STEP_TOLERANCE`,
-  :data:`~suspension_preview.scenario.REMAINDER_FRACTION`, the same in the native family): the
+* The communication-step rules (:data:`~suspension_preview.core.scenario.STEP_TOLERANCE`,
+  :data:`~suspension_preview.core.scenario.REMAINDER_FRACTION`, the same in the native family): the
   FMU's time is ``t_k = startTime + k Ts`` after ``k`` samples, never a sum. The host's
   currentCommunicationPoint must be within STEP_TOLERANCE of ``max(|t_k|, Ts)`` of ``t_k``; a step
   within STEP_TOLERANCE of ``Ts`` (relative) is one sample, whatever its rounding. A step
@@ -54,8 +54,8 @@ from pathlib import Path
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-from ..errors import FmuError, SuspensionPreviewError
-from ..scenario import MAX_STEPS, REMAINDER_FRACTION, STEP_TOLERANCE
+from ..common.errors import FmuError, SuspensionPreviewError
+from ..core.scenario import MAX_STEPS, REMAINDER_FRACTION, STEP_TOLERANCE
 from . import exit_guard
 from .interfaces import INTERFACES
 from .parameters import resolved

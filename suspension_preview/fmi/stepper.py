@@ -9,30 +9,21 @@ calls, their order and their arguments are those of the Python loop, so the rows
 the bit.
 
 ``stepper.c`` is compiled with gcc at first use into the per-user cache
-(``$XDG_CACHE_HOME/suspension-preview/stepper``, :func:`~.build.cache_dir`), under a name that
+(``$XDG_CACHE_HOME/suspension-preview/stepper``, :func:`.clib.cache_dir`), under a name that
 changes with its source and flags, and loaded with ctypes. Where it cannot be (no gcc, a failed
 compilation, no writable cache), :func:`library` says why in one line on stderr, once per process,
 and the master steps in Python.
 """
 
 import ctypes
-import hashlib
-import os
-import platform
-import shutil
-import subprocess
-import sys
-import tempfile
-import threading
 import time
 from ctypes import POINTER, Structure, c_double, c_int, c_int64, c_size_t, c_void_p
 from pathlib import Path
 
-from .build import announced, cache_dir
-from .native import STRICT_CFLAGS
+from ..common import clib
+from ..common.clib import STRICT_CFLAGS
 
 SOURCE = Path(__file__).with_name("stepper.c")
-COMPILER = "gcc"
 #: The project's flags (C99, warnings as errors, no fused multiply-add: t_k = start_time + k h rounds as
 #: Python's does), for a shared library.
 CFLAGS = (*STRICT_CFLAGS, "-fPIC", "-shared")
@@ -62,100 +53,19 @@ class Outcome(Structure):
     _fields_ = [("rows", c_int64), ("step", c_int64), ("call", c_int64)]
 
 
-def library_path(source=None, flags=CFLAGS):
-    """Where the compiled ``source`` (default ``stepper.c``) of these flags and this machine is kept:
-    ``<cache>/<stem>/<stem>-<digest>.so``."""
-    source = SOURCE if source is None else source
-    digest = hashlib.sha256(source.read_bytes())
-    digest.update(" ".join((COMPILER, *flags, platform.machine(), sys.platform)).encode())
-    return cache_dir() / source.stem / f"{source.stem}-{digest.hexdigest()[:16]}.so"
-
-
-_LOADED = {}  # path -> the loaded function, or why it is unavailable (an _Unavailable)
-_LOADING = threading.Lock()
+def library_path():
+    """Where the compiled ``stepper.c`` of :data:`CFLAGS` and this machine is kept (:func:`.clib.library_path`)."""
+    return clib.library_path(SOURCE, CFLAGS)
 
 
 def library(progress=False):
     """The compiled ``sp_run`` (compiled first if missing; ``progress`` announces that on stderr), or
     None where it is unavailable: the reason is then printed on stderr, once per process."""
-    return compiled(SOURCE, CFLAGS, "sp_run", _SP_RUN, "the compiled step loop", "the master steps in Python",
-                    progress)
+    return clib.compiled(SOURCE, CFLAGS, "sp_run", _SP_RUN, "the compiled step loop", "the master steps in Python",
+                         progress)
 
 
 _SP_RUN = ((POINTER(Plan), c_int64, c_int64, c_double, c_double, c_void_p, c_void_p, POINTER(Outcome)), c_int)
-
-
-def compiled(source, flags, symbol, signature, what, otherwise, progress=False):
-    """The function ``symbol`` of the C file ``source`` compiled with ``flags`` into the per-user cache
-    (:func:`library_path`; compiled first if missing, ``progress`` announces that on stderr as ``what``),
-    typed by ``signature`` ((argtypes, restype)); or None where it is unavailable: the reason is then
-    printed on stderr in one line, with ``otherwise`` (what is done instead), once per process."""
-    with _LOADING:
-        try:
-            path = library_path(source, flags)
-        except (OSError, RuntimeError) as exc:  # the source unreadable; no home folder for the cache
-            path = ("no file", source)
-            _LOADED.setdefault(path, _Unavailable(f"no file for it: {getattr(exc, 'strerror', None) or exc}"))
-        if path not in _LOADED:
-            try:
-                _LOADED[path] = _load(path, progress, source, flags, symbol, signature, what)
-            except OSError as exc:
-                _LOADED[path] = _Unavailable(f"{path}: {exc.strerror or exc}")
-            except _Unavailable as exc:
-                _LOADED[path] = exc
-        found = _LOADED[path]
-        if isinstance(found, _Unavailable):
-            if not found.said:
-                found.said = True
-                print(f"suspension-preview: {what} is unavailable ({found}); {otherwise}", file=sys.stderr,
-                      flush=True)
-            return None
-        return found
-
-
-class _Unavailable(Exception):
-    said = False
-
-
-def _load(path, progress, source, flags, symbol, signature, what):
-    """``symbol`` of the library at ``path``, compiled first if missing; a cached file that does not load
-    (truncated, damaged) is compiled again, once."""
-    for attempt in range(2):
-        if not path.is_file():
-            _compile(path, progress, source, flags, what)
-        try:
-            function = getattr(ctypes.CDLL(str(path)), symbol)
-            break
-        except (OSError, AttributeError) as exc:
-            if attempt:
-                raise _Unavailable(f"cannot load {path}: {exc}") from None
-            path.unlink()
-    function.argtypes, function.restype = signature
-    return function
-
-
-def _compile(path, progress, source, flags, what):
-    """Compile ``source`` into ``path`` (written beside it, then renamed: concurrent first uses are safe)."""
-    if shutil.which(COMPILER) is None:
-        raise _Unavailable(f"{COMPILER} is not on PATH")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, part = tempfile.mkstemp(prefix=path.stem, suffix=".part", dir=path.parent)
-        os.close(fd)
-    except OSError as exc:
-        raise _Unavailable(f"cannot write into {path.parent}: {exc.strerror or exc}") from None
-    try:
-        with announced(what, path.parent, "about 1 s", progress):
-            result = subprocess.run([COMPILER, *flags, str(source), "-o", part], capture_output=True, text=True)
-            if result.returncode != 0:
-                first = (result.stderr.strip().splitlines() or ["no message"])[0]
-                raise _Unavailable(f"{COMPILER} failed on {source.name}: {first}")
-        os.replace(part, path)
-    except OSError as exc:
-        raise _Unavailable(f"cannot compile {source.name}: {exc.strerror or exc}") from None
-    finally:
-        if os.path.exists(part):
-            os.unlink(part)
 
 
 def clock_matches(clock):

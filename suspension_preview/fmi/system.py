@@ -2,7 +2,7 @@
 
 from dataclasses import dataclass
 
-from .. import interrupts
+from ..common import interrupts
 from . import build, native
 from .master import Master
 from .parameters import start_values

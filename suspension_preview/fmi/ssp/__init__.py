@@ -27,11 +27,11 @@ The package holds one module per job:
 * :mod:`.names`: the namespaces, members, annotations and component names the file uses;
 * :mod:`.write`: :func:`write_loop` (a scenario's loop) and :func:`write_ssp` (any FMUs, with
   :class:`SystemOptions`);
-* :mod:`.read`: :func:`read_system` reads one back for :mod:`suspension_preview.system_run`: the
+* :mod:`.read`: :func:`read_system` reads one back for :mod:`suspension_preview.commands.system_run`: the
   archive and its FMUs read by :mod:`..archive` (limits on sizes, no member that leaves its folder,
   no link, no XML with a DTD), validated against the SSP 1.0 schemas shipped in fmpy, the FMUs
   extracted, every connector, connection and parameter checked against the FMUs' model
-  descriptions (:class:`~suspension_preview.errors.SspError`, one line, naming the file and the
+  descriptions (:class:`~suspension_preview.common.errors.SspError`, one line, naming the file and the
   element);
 * :mod:`.loop`: :func:`loop_of` tells whether a system is the project's own loop and, if so, which
   scenario its parameter values describe.

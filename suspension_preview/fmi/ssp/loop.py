@@ -1,9 +1,9 @@
 """Recognizing the project's own loop in a system read from an SSP (:func:`loop_of`), and the scenario
 that its parameter values describe."""
 
-from ...errors import ParameterError, shown_name
-from ...scenario import PARAMETERS, flatten, unflatten
-from ...schema import Same
+from ...common.errors import ParameterError, shown_name
+from ...core.scenario import PARAMETERS, flatten, unflatten
+from ...core.schema import Same
 from ..build import FMUS
 from ..parameters import FMU_NAMES, resolved, scenario_of
 from ..plan import connections_by_name

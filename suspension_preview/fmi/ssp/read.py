@@ -3,7 +3,7 @@
 connection and parameter checked against the FMUs' model descriptions.
 
 The archive and its FMUs are read by :mod:`..archive` (limits on sizes, no member that leaves its
-folder, no link, no XML with a DTD); a problem is an :class:`~suspension_preview.errors.SspError`,
+folder, no link, no XML with a DTD); a problem is an :class:`~suspension_preview.common.errors.SspError`,
 one line, naming the file and the element.
 """
 
@@ -18,7 +18,7 @@ from xml.etree import ElementTree as ET
 
 from fmpy.ssp.ssd import read_ssd
 
-from ...errors import ArchiveError, SspError, shown_name, steps_of
+from ...common.errors import ArchiveError, SspError, shown_name, steps_of
 from .. import archive
 from ..archive import Archive, XmlError, check_xml, member_name_problem
 from ..instance import discard, unpack
@@ -100,9 +100,9 @@ def read_system(path):
     stop time or step size; a ``source`` (of a component, a parameter binding) that is not a member
     of the archive (absolute, a URI, with a ``..`` that leaves it, or missing).
 
-    Raises :class:`~suspension_preview.errors.ArchiveError` for an archive (the SSP or an FMU in
+    Raises :class:`~suspension_preview.common.errors.ArchiveError` for an archive (the SSP or an FMU in
     it) that :mod:`..archive` refuses, XML with a DTD included, and the FMUs of the system together
-    over :data:`~..archive.MAX_TOTAL_BYTES` unpacked; :class:`~suspension_preview.errors.FmuLoadError`
+    over :data:`~..archive.MAX_TOTAL_BYTES` unpacked; :class:`~suspension_preview.common.errors.FmuLoadError`
     for an FMU without a model description or a loadable binary for this platform. Each FMU is
     copied to ``<temporary folder>/<index>/<file name>`` (component names are never paths); the
     folder is removed on any failure.

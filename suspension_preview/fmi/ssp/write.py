@@ -7,7 +7,7 @@ from xml.etree import ElementTree as ET
 
 import fmpy
 
-from ...scenario import PARAMETERS, flatten
+from ...core.scenario import PARAMETERS, flatten
 from ..parameters import HOST_KEYS, enumerated, start_values
 from ..plan import connections_by_name
 from .names import (COMPONENTS, FMU_TYPE, KINDS, LOOP_NAME, LOOP_ORDER, OMS_ANNOTATION, OSP_ANNOTATION,
