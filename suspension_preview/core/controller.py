@@ -22,13 +22,13 @@ from .structured_step import Window, applies, step_rows
 METHODS = ("structured", "dense")
 
 
-def measurement_limits(lqg):
-    """Largest plausible ``|reading|`` of each channel of ``lqg.system.channels``, shape (m,) (SI units).
+def measurement_limits(design):
+    """Largest plausible ``|reading|`` of each channel of ``design.system.channels``, shape (m,) (SI units).
 
     From the scenario's ``controller.measurement_range`` (given in the order of :data:`CHANNELS`).
     """
-    by_channel = dict(zip(CHANNELS, lqg.scenario.controller.measurement_range.limits))
-    return np.array([by_channel[name] for name in lqg.system.channels])
+    by_channel = dict(zip(CHANNELS, design.scenario.controller.measurement_range.limits))
+    return np.array([by_channel[name] for name in design.system.channels])
 
 
 def plausible(y, limits):
@@ -39,22 +39,22 @@ def plausible(y, limits):
     return np.abs(y) <= limits
 
 
-def predict_step(xh, u, y, lqg, available=None, gain=None, out=None):
+def predict_step(xh, u, y, design, available=None, gain=None, out=None):
     """One step of eq. 46 for a batch of estimates, using the shift structure of ``Fa``.
 
     Parameters
     ----------
     xh : (runs, n) array      estimates xh(k)
     u : (runs,) array         commands u(k) (N)
-    y : (runs, m) array       measurements ya(k) of the channels of ``lqg.system.channels``:
+    y : (runs, m) array       measurements ya(k) of the channels of ``design.system.channels``:
                               travel (m), body acceleration (m/s^2)(, look-ahead (m/s))
-    lqg : Design
+    design : Design
     available : (m,) bool array, optional
         Channels that arrived in every run. Default: in each run, the channels whose readings are
         :func:`plausible` (a run with a dropout is updated with the gain of the channels it has).
     gain : (n, k) array, optional
         Predictor gain of the ``k`` available channels, if already at hand (default:
-        ``lqg.predictor_gain(available)``).
+        ``design.predictor_gain(available)``).
     out : (runs, n) array, optional
         Where to write xh(k+1) when every channel arrived (not ``xh`` itself): a simulation's step
         loop alternates two arrays. A step with a dropout returns a new array.
@@ -63,24 +63,24 @@ def predict_step(xh, u, y, lqg, available=None, gain=None, out=None):
     -------
     (runs, n) array, xh(k+1). Cost O(runs n) instead of O(runs n^2).
     """
-    system = lqg.system
+    system = design.system
     if available is None:
-        arrived = plausible(y, measurement_limits(lqg))
+        arrived = plausible(y, measurement_limits(design))
         if not arrived.all():
             new = np.empty_like(xh)
             for pattern in np.unique(arrived, axis=0):
                 runs = (arrived == pattern).all(axis=1)
-                new[runs] = predict_step(xh[runs], u[runs], np.where(pattern, y[runs], 0.0), lqg, pattern)
+                new[runs] = predict_step(xh[runs], u[runs], np.where(pattern, y[runs], 0.0), design, pattern)
             return new
     if available is None or available.all():
         innovation = y - system.outputs(xh, u, out=np.empty_like(y))
         # xh(k+1) = Ke (ya - Ca xh - Dy u) + (Fa xh + Ga u), summed in place of the gain term.
-        return system.transition(xh, u, add_to=np.matmul(innovation, lqg.Ke.T, out=out))
+        return system.transition(xh, u, add_to=np.matmul(innovation, design.Ke.T, out=out))
     new = system.transition(xh, u)
     if not available.any():
         return new
     innovation = y - system.outputs(xh, u)
-    gain = lqg.predictor_gain(available) if gain is None else gain
+    gain = design.predictor_gain(available) if gain is None else gain
     return new + innovation[:, available] @ gain.T
 
 
@@ -115,18 +115,18 @@ class PreviewController:
 
     Parameters
     ----------
-    lqg : Design
+    design : Design
         The designed controller (see :func:`suspension_preview.design`), kept as :attr:`design`.
     method : {"structured", "dense"}
         How a step is computed (see above).
     """
 
-    def __init__(self, lqg, method="structured"):
+    def __init__(self, design, method="structured"):
         if method not in METHODS:
             raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-        self.design = lqg
-        self.limits = tuple(measurement_limits(lqg).tolist())  # by channel of :attr:`channels`
-        system = lqg.system
+        self.design = design
+        self.limits = tuple(measurement_limits(design).tolist())  # by channel of :attr:`channels`
+        system = design.system
         n = system.dimension
         self._n = n
         self._lookahead = system.lookahead
@@ -134,7 +134,7 @@ class PreviewController:
         everything = np.ones(len(self.channels), dtype=bool)
         self.method = method if applies(system) else "dense"
         self._partial = {}  # channels that arrived -> their step, for the steps with a dropout
-        W = one_matrix_step(system, lqg.Kc, lqg.Ke, everything)
+        W = one_matrix_step(system, design.Kc, design.Ke, everything)
         if self.method == "structured":
             self._window = Window(n, len(self.channels))
             self._views = [self._window.buffer[head:head + n + len(self.channels)]  # [xh; ya] at each start
@@ -233,8 +233,8 @@ class PreviewController:
         available = plausible(y, self.limits)
         key = tuple(available.tolist())
         if key not in self._partial:
-            lqg = self.design
-            self._partial[key] = one_matrix_step(lqg.system, lqg.Kc, lqg.predictor_gain(available), available)
+            design = self.design
+            self._partial[key] = one_matrix_step(design.system, design.Kc, design.predictor_gain(available), available)
         return y, available, self._partial[key]
 
     def _count(self, available):

@@ -1,6 +1,6 @@
 """What a designed controller is reported by: one summary for ``design``, ``run`` and ``reproduce``."""
 
-from ..core.lqg import design
+from ..core.lqg import design as design_of
 from ..simulation.analysis import analyze, passive
 from ..simulation.margin import delay_margin, not_searched
 
@@ -26,11 +26,11 @@ def design_summary(scenario):
     ParameterError
         If the scenario cannot be designed for.
     """
-    d = design(scenario)
-    loop = analyze(d)
+    design = design_of(scenario)
+    loop = analyze(design)
     return {
-        "performance_index": d.performance_index,
-        "augmented_state_dimension": d.system.dimension,
+        "performance_index": design.performance_index,
+        "augmented_state_dimension": design.system.dimension,
         "stable": loop.stable,
         "spectral_radius": loop.spectral_radius,
         "delay": scenario.controller.delay,
@@ -62,15 +62,15 @@ def delay_margin_summary(scenario):
         None. ``criterion`` says what "better" means; ``passive_rms_body_acceleration``
         is the passive car's RMS (m/s^2).
     """
-    lqg = design(scenario)
-    ts = lqg.sample_time
-    reason = not_searched(lqg)
+    design = design_of(scenario)
+    ts = design.sample_time
+    reason = not_searched(design)
     if reason is not None:
-        return {"unit": "s", "sample_time": ts, "design_delay": _time(lqg.delay_steps, ts),
-                "design_delay_samples": lqg.delay_steps, "not_searched": reason, "searched": None, "stable": None,
+        return {"unit": "s", "sample_time": ts, "design_delay": _time(design.delay_steps, ts),
+                "design_delay_samples": design.delay_steps, "not_searched": reason, "searched": None, "stable": None,
                 "better_than_passive": None, "criterion": CRITERION,
                 "passive_rms_body_acceleration": passive(scenario)["body_acceleration"]}
-    m = delay_margin(lqg)
+    m = delay_margin(design)
 
     def interval(i):
         if i is None:

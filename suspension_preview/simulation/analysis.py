@@ -56,15 +56,15 @@ class ClosedLoop:
     covariance: np.ndarray = None
 
 
-def analyze(lqg, plant_delay=None, method="structured"):
-    """Closed loop of the design ``lqg`` on a plant whose actuator delay is ``plant_delay`` (s).
+def analyze(design, plant_delay=None, method="structured"):
+    """Closed loop of ``design`` on a plant whose actuator delay is ``plant_delay`` (s).
 
     ``plant_delay`` defaults to the scenario's true delay (``plant.delay``, itself defaulting
     to the design's delay).
 
     Parameters
     ----------
-    lqg : Design
+    design : Design
     plant_delay : float, optional
     method : {"structured", "dense"}
         How the covariance and the stability bound are computed: through the structure of the
@@ -77,16 +77,16 @@ def analyze(lqg, plant_delay=None, method="structured"):
     -------
     ClosedLoop
     """
-    sc = lqg.scenario
-    ts = lqg.sample_time
+    sc = design.scenario
+    ts = design.sample_time
     plant_delay = sc.true_delay if plant_delay is None else plant_delay
     lt = steps_of("plant.delay", plant_delay, ts)
-    truth = _truth(lqg, lt)
-    ctrl = lqg.system
-    Kc, Ke = lqg.Kc, lqg.Ke
+    truth = _truth(design, lt)
+    ctrl = design.system
+    Kc, Ke = design.Kc, design.Ke
     nt = truth.dimension
 
-    Aq = _stacked(lqg, truth)
+    Aq = _stacked(design, truth)
     Wq = np.zeros_like(Aq)
     Wq[truth.lookahead_index, truth.lookahead_index] = truth.Wa
     Wq[nt:, nt:] = Ke @ ctrl.Va @ Ke.T
@@ -116,28 +116,28 @@ def analyze(lqg, plant_delay=None, method="structured"):
     except ArithmeticError:  # marginal: the bound is just below 1 but the sum does not settle
         P = None
     if P is None:
-        return ClosedLoop(False, radius, {s: math.inf for s in SIGNALS}, math.inf, lqg.delay_steps, lt)
+        return ClosedLoop(False, radius, {s: math.inf for s in SIGNALS}, math.inf, design.delay_steps, lt)
     rms = {name: math.sqrt(max(float(r @ P @ r), 0.0)) for name, r in rows.items()}
     # True cost in the plant's own coordinates (eq. 42): E[xt'Qa xt + 2 xt'Na u + Ra u^2] / Ts.
     Pxx = P[:nt, :nt]
     Pxu = P[:nt] @ command
     Puu = float(command @ P @ command)
     cost = (np.sum(truth.Qa * Pxx) + 2.0 * truth.Na @ Pxu + truth.Ra * Puu) / ts
-    return ClosedLoop(True, radius, rms, float(cost), lqg.delay_steps, lt, P)
+    return ClosedLoop(True, radius, rms, float(cost), design.delay_steps, lt, P)
 
 
-def closed_loop_matrix(lqg, plant_delay_steps):
-    """``Aq`` of eq. 52 for the design ``lqg`` on a plant delayed by ``plant_delay_steps`` samples (the
+def closed_loop_matrix(design, plant_delay_steps):
+    """``Aq`` of eq. 52 for ``design`` on a plant delayed by ``plant_delay_steps`` samples (the
     matrix whose :func:`spectral_radius_bound` is :func:`analyze`'s stability verdict)."""
-    return _stacked(lqg, _truth(lqg, plant_delay_steps))
+    return _stacked(design, _truth(design, plant_delay_steps))
 
 
-def closed_loop_radius(lqg, plant_delay_steps):
+def closed_loop_radius(design, plant_delay_steps):
     """:func:`spectral_radius_bound` of :func:`closed_loop_matrix` (the stability verdict of :func:`analyze`,
     < 1 when stable), through the structure of the loop when it has it (:mod:`.structured_analysis`)."""
-    truth = _truth(lqg, plant_delay_steps)
-    Aq = _stacked(lqg, truth)
-    blocks = _split(Aq, None, truth, lqg.system)
+    truth = _truth(design, plant_delay_steps)
+    Aq = _stacked(design, truth)
+    blocks = _split(Aq, None, truth, design.system)
     return spectral_radius_bound(Aq) if blocks is None else structured_analysis.spectral_radius_bound(blocks)
 
 
@@ -148,16 +148,16 @@ def _split(Aq, Wq, truth, ctrl):
                                      nt + np.arange(ctrl.road_index, ctrl.dimension))
 
 
-def _truth(lqg, plant_delay_steps):
+def _truth(design, plant_delay_steps):
     """The augmented model of the plant with ``plant_delay_steps`` (the design's own when they agree)."""
-    if plant_delay_steps == lqg.delay_steps:
-        return lqg.system
-    return system_for(lqg.scenario, plant_delay_steps, lqg.disc)
+    if plant_delay_steps == design.delay_steps:
+        return design.system
+    return system_for(design.scenario, plant_delay_steps, design.disc)
 
 
-def _stacked(lqg, truth):
+def _stacked(design, truth):
     """``Aq`` of eq. 52: the plant's augmented model ``truth`` and the design's predictor, stacked."""
-    ctrl, Kc, Ke = lqg.system, lqg.Kc, lqg.Ke
+    ctrl, Kc, Ke = design.system, design.Kc, design.Ke
     return np.block([
         [truth.Fa, -np.outer(truth.Ga, Kc)],
         [Ke @ truth.Ca, ctrl.Fa - np.outer(ctrl.Ga, Kc) - Ke @ (ctrl.Ca + np.outer(truth.Dy - ctrl.Dy, Kc))],

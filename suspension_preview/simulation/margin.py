@@ -81,46 +81,46 @@ class DelayMargin:
     analysed: int
 
 
-def search_limit(lqg):
+def search_limit(design):
     """The largest plant delay (samples) :func:`delay_margin` searches by default.
 
     ``max(l_d + EXTRA_STEPS, ceil(MIN_SEARCH / Ts))``, lowered so that the plant's augmented state
     ``5 + l_t + Np`` stays within :data:`~.scenario.MAX_AUGMENTED_DIMENSION`.
     """
-    wanted = max(lqg.delay_steps + EXTRA_STEPS, math.ceil(MIN_SEARCH / lqg.sample_time - 1e-9))
-    return min(wanted, _largest(lqg))
+    wanted = max(design.delay_steps + EXTRA_STEPS, math.ceil(MIN_SEARCH / design.sample_time - 1e-9))
+    return min(wanted, _largest(design))
 
 
-def _largest(lqg):
+def _largest(design):
     """The longest plant delay (samples) whose augmented state stays within the limit."""
-    return max(lqg.delay_steps, MAX_AUGMENTED_DIMENSION - 5 - lqg.preview_steps)
+    return max(design.delay_steps, MAX_AUGMENTED_DIMENSION - 5 - design.preview_steps)
 
 
-def not_searched(lqg):
-    """Why :func:`delay_margin`'s default search is not run for ``lqg`` (None: it is): its plant's augmented
+def not_searched(design):
+    """Why :func:`delay_margin`'s default search is not run for ``design`` (None: it is): its plant's augmented
     state at the search limit would exceed :data:`MAX_SEARCH_DIMENSION`."""
-    limit = search_limit(lqg)
-    n = 5 + limit + lqg.preview_steps
+    limit = search_limit(design)
+    n = 5 + limit + design.preview_steps
     if n <= MAX_SEARCH_DIMENSION:
         return None
-    return (f"the plant's augmented state would reach {n} (5 + {limit} + {lqg.preview_steps} samples of delay and "
+    return (f"the plant's augmented state would reach {n} (5 + {limit} + {design.preview_steps} samples of delay and "
             f"preview) at the search limit, over the {MAX_SEARCH_DIMENSION} the search takes on (its cost grows as "
             f"the cube)")
 
 
-def stable_at(lqg, plant_delay_steps):
-    """Whether the loop of ``lqg`` on a plant delayed by ``plant_delay_steps`` samples is stable (the
+def stable_at(design, plant_delay_steps):
+    """Whether the loop of ``design`` on a plant delayed by ``plant_delay_steps`` samples is stable (the
     spectral-radius bound of :func:`~.analysis.analyze`, without its covariance)."""
-    return closed_loop_radius(lqg, plant_delay_steps) < 1.0
+    return closed_loop_radius(design, plant_delay_steps) < 1.0
 
 
-def delay_margin(lqg, limit_steps=None):
-    """The contiguous intervals of plant delays around the design's on which ``lqg`` is stable and beats
+def delay_margin(design, limit_steps=None):
+    """The contiguous intervals of plant delays around the design delay on which ``design`` is stable and beats
     the passive car (see the module's text for the rules).
 
     Parameters
     ----------
-    lqg : Design
+    design : Design
     limit_steps : int, optional
         Largest plant delay searched (samples, >= the design delay); default :func:`search_limit`.
 
@@ -128,30 +128,30 @@ def delay_margin(lqg, limit_steps=None):
     -------
     DelayMargin
     """
-    ld = lqg.delay_steps
-    limit = search_limit(lqg) if limit_steps is None else limit_steps
-    largest = _largest(lqg)
+    ld = design.delay_steps
+    limit = search_limit(design) if limit_steps is None else limit_steps
+    largest = _largest(design)
     if isinstance(limit, bool) or not isinstance(limit, int) or not ld <= limit <= largest:
         raise ParameterError(f"limit_steps must be a whole number of samples from the design delay ({ld}) to "
                              f"{largest} (an augmented state of at most {MAX_AUGMENTED_DIMENSION}), got {limit!r}")
-    reference = passive(lqg.scenario)["body_acceleration"]
+    reference = passive(design.scenario)["body_acceleration"]
     analysed = set()
 
     def better(lt):
         analysed.add(lt)
-        loop = analyze(lqg, lt * lqg.sample_time)
+        loop = analyze(design, lt * design.sample_time)
         return loop.stable and loop.rms["body_acceleration"] < reference
 
     def stable(lt):
         analysed.add(lt)
-        return stable_at(lqg, lt)
+        return stable_at(design, lt)
 
     # The matrices are small (a few hundred rows): BLAS on more threads only adds contention, which on
     # a busy machine makes the search tens of times slower.
     with ThreadpoolController().limit(limits=1, user_api="blas"):
         better_interval = _around(ld, limit, better, None)
         stable_interval = _around(ld, limit, stable, better_interval)
-    return DelayMargin(lqg.sample_time, ld, limit, stable_interval, better_interval, reference, len(analysed))
+    return DelayMargin(design.sample_time, ld, limit, stable_interval, better_interval, reference, len(analysed))
 
 
 def _around(start, limit, holds, known):

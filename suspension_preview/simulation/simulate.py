@@ -171,13 +171,13 @@ def _batch(scenario, steps, road_seeds, noise_seeds):
     return steps, road_seeds, noise_seeds
 
 
-def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False, draws=None,
+def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False, draws=None,
              method="structured"):
-    """Simulate runs of the design ``lqg``'s controller on its scenario's plant and road.
+    """Simulate runs of the controller of ``design`` on its scenario's plant and road.
 
     Parameters
     ----------
-    lqg : Design
+    design : Design
     steps : int, optional
         Number of samples (default: the scenario's duration / Ts).
     road_seeds, noise_seeds : sequences of int, optional
@@ -206,11 +206,11 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
     -------
     Trajectories
     """
-    sc = lqg.scenario
+    sc = design.scenario
     steps, road_seeds, noise_seeds = _batch(sc, steps, road_seeds, noise_seeds)
-    ts = lqg.sample_time
+    ts = design.sample_time
     lt = steps_of("plant.delay", sc.true_delay if plant_delay is None else plant_delay, ts)
-    Np = lqg.preview_steps
+    Np = design.preview_steps
     if draws is None:
         draws = draw(sc, steps, road_seeds, noise_seeds, Np)
     elif draws.key != _draws_key(sc, road_seeds, noise_seeds) or draws.steps < steps or draws.count < steps + Np:
@@ -218,17 +218,17 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
                              f"steps, {draws.count} road samples) for {steps} steps and a preview of {Np}")
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if method != "dense" and not passive and applies(lqg.system):
+    if method != "dense" and not passive and applies(design.system):
         run = structured_loop.library() if method == "structured" else None
         if run is not None:
-            preview, rows = structured_loop.compiled_run(run, lqg, lt, draws, steps, _STEPPED)
+            preview, rows = structured_loop.compiled_run(run, design, lt, draws, steps, _STEPPED)
         else:
-            preview, rows = structured_run(lqg, lt, draws, steps, _STEPPED)
-        return _trajectories(lqg, draws, steps, preview, rows)
-    return _run(lqg, lt, draws, steps, passive)
+            preview, rows = structured_run(design, lt, draws, steps, _STEPPED)
+        return _trajectories(design, draws, steps, preview, rows)
+    return _run(design, lt, draws, steps, passive)
 
 
-def _run(lqg, lt, draws, steps, passive):
+def _run(design, lt, draws, steps, passive):
     """The step loop. It works step-major (one row of ``runs`` values per step, contiguous) and in
     arrays it reuses: the same operations as the row-by-row definitions, so the same numbers to
     rounding (a product may sum its terms in another order).
@@ -237,12 +237,12 @@ def _run(lqg, lt, draws, steps, passive):
     of every run side by side), and handed on as their ``(runs, n)`` transposes: each operation of a
     step then runs along contiguous rows of ``runs`` values (the shift of the delay and preview
     blocks, the bulk of a step, among them)."""
-    disc, car = lqg.disc, lqg.scenario.vehicle
+    disc, car = design.disc, design.scenario.vehicle
     F, G, H = disc.F, disc.G, disc.H
-    Kc, Np, system = lqg.Kc, lqg.preview_steps, lqg.system
+    Kc, Np, system = design.Kc, design.preview_steps, design.system
     rates, sensors_by_step, rates_by_step = draws.rates, draws.sensors_by_step, draws.rates_by_step
     runs = rates.shape[0]
-    limits = measurement_limits(lqg)
+    limits = measurement_limits(design)
     everything = np.ones(len(system.channels), dtype=bool)
 
     preview = rates[:, Np:Np + steps] + draws.preview_noise[:, :steps]
@@ -272,15 +272,15 @@ def _run(lqg, lt, draws, steps, passive):
         if not passive:
             system.measurements(readings, preview_by_step[k], out=y)
             arrived = everything if plausible(y, limits).all() else None
-            new = predict_step(xh, u, y, lqg, arrived, out=spare)
+            new = predict_step(xh, u, y, design, arrived, out=spare)
             xh, spare = new, (xh if new is spare else spare)
         x = F @ x + G[:, None] * force + H[:, None] * rates_by_step[k]
         if lt:
             commands[k % lt] = u
-    return _trajectories(lqg, draws, steps, preview, rows)
+    return _trajectories(design, draws, steps, preview, rows)
 
 
-def _trajectories(lqg, draws, steps, preview, rows):
+def _trajectories(design, draws, steps, preview, rows):
     """The :class:`Trajectories` of a step loop's ``rows`` (name -> (steps, runs), emptied) and the road's
     (copied from ``draws`` unless the loop logged them in ``rows`` too)."""
     out = {"preview_measurement": preview}
@@ -289,4 +289,4 @@ def _trajectories(lqg, draws, steps, preview, rows):
             out[name] = np.array(drawn[:, :steps])
     for name in list(rows):  # one at a time, so that the rows and their transpose coexist for one signal only
         out[name] = np.ascontiguousarray(rows.pop(name).T)
-    return Trajectories(time=lqg.sample_time * np.arange(steps), signals={name: out[name] for name in SIGNALS})
+    return Trajectories(time=design.sample_time * np.arange(steps), signals={name: out[name] for name in SIGNALS})

@@ -60,12 +60,12 @@ def library():
                          "the compiled simulator loop", "the simulator steps in numpy", progress=True)
 
 
-def compiled_run(run, lqg, lt, draws, steps, names):
+def compiled_run(run, design, lt, draws, steps, names):
     """:func:`~.structured_simulation.structured_run` made by ``run`` (:func:`library`): the look-ahead
     readings (runs, steps) and the signals ``names`` and the road's as rows, name -> (steps, runs)
     (transposed views of run-major arrays)."""
     logged = [aligned((draws.rates.shape[0], steps)) for _ in LOGGED]  # arrays of their own: each freed alone
-    loop, _arrays = plan(lqg, lt, draws, steps, logged)
+    loop, _arrays = plan(design, lt, draws, steps, logged)
     if run(ctypes.byref(loop)) != 0:
         raise MemoryError("the compiled simulator loop could not allocate its state")
     signals = dict(zip(LOGGED, logged))
@@ -81,16 +81,16 @@ def aligned(shape):
     return block[start:start + size].reshape(shape)
 
 
-def plan(lqg, lt, draws, steps, logged):
+def plan(design, lt, draws, steps, logged):
     """The :class:`Loop` of ``steps`` steps of ``draws``' runs into ``logged`` (one (runs, steps) array of
     :func:`aligned` per name of :data:`LOGGED`), and the arrays it points into (to be kept alive while it
     is used)."""
-    sizes, matrices = step_matrices(lqg)
+    sizes, matrices = step_matrices(design)
     samples = [np.ascontiguousarray(a) for a in (draws.rates_by_step, draws.sensors_by_step, draws.preview_noise,
                                                  draws.heights)]
     pointers = {name: array.ctypes.data for name, array in matrices.items()}
     planes = (c_void_p * len(LOGGED))(*(a.ctypes.data for a in logged))
-    loop = Loop(runs=draws.rates.shape[0], steps=steps, lt=lt, preview_steps=lqg.preview_steps,
+    loop = Loop(runs=draws.rates.shape[0], steps=steps, lt=lt, preview_steps=design.preview_steps,
                 noise_steps=draws.steps, height_steps=draws.heights.shape[1], logged=ctypes.addressof(planes),
                 **sizes, **pointers,
                 **{name: a.ctypes.data for name, a in zip(("rates", "sensors", "preview_noise", "heights"), samples)})
@@ -100,15 +100,15 @@ def plan(lqg, lt, draws, steps, logged):
 _MATRICES = weakref.WeakKeyDictionary()  # design -> its step_matrices
 
 
-def step_matrices(lqg):
+def step_matrices(design):
     """The sizes (name -> int) and the arrays (name -> contiguous array) of :class:`Loop` that depend on the
     design only: ``Q``'s nonzero entries, the estimate's columns, the predictor rows, ``-Kc``, the
     readings' limits and every dropout pattern's rows (pattern p: bit i set when channel i arrived).
     Kept for each design while it lives."""
-    found = _MATRICES.get(lqg)
+    found = _MATRICES.get(design)
     if found is not None:
         return found
-    step = StepMatrices(lqg)
+    step = StepMatrices(design)
     (rows, Q), m, n = step.full, step.m, step.n
     dropouts = [step.dropout([(p >> i) & 1 for i in range(m)]) for p in range(2 ** m - 1)]
     width = Q.shape[1]
@@ -117,14 +117,14 @@ def step_matrices(lqg):
                 "entries_column": entry_columns, "columns": step.columns, "rows": rows,
                 "dropout_start": np.cumsum([0] + [len(r) for r, _ in dropouts] + [0]),
                 "dropout_rows": np.concatenate([r for r, _ in dropouts] + [np.zeros(1, dtype=int)])}  # never empty
-    reals = {"entries_value": Q[entry_rows, entry_columns], "minus_Kc": -np.asarray(lqg.Kc, dtype=float).ravel(),
-             "limits": measurement_limits(lqg),
+    reals = {"entries_value": Q[entry_rows, entry_columns], "minus_Kc": -np.asarray(design.Kc, dtype=float).ravel(),
+             "limits": measurement_limits(design),
              "dropout_Q": np.vstack([q for _, q in dropouts] + [np.zeros((1, width))])}
     matrices = {**{k: np.ascontiguousarray(v, dtype=np.int64) for k, v in integers.items()},
                 **{k: np.ascontiguousarray(v, dtype=np.float64) for k, v in reals.items()}}
     sizes = {"n": n, "m": m, "width": width, "height": Q.shape[0], "predictor": step.predictor,
              "estimated": len(step.columns), "rows_count": len(rows)}
-    _MATRICES[lqg] = found = (sizes, matrices)
+    _MATRICES[design] = found = (sizes, matrices)
     return found
 
 

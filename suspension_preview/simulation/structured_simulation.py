@@ -33,23 +33,23 @@ LOGGED = ("control_command", "suspension_travel", "tire_deflection", "body_accel
            "measured_suspension_travel", "measured_body_acceleration")
 
 
-def structured_run(lqg, lt, draws, steps, names):
-    """Step ``draws``' runs of ``lqg``'s controller on a plant delayed by ``lt`` samples for ``steps`` samples.
+def structured_run(design, lt, draws, steps, names):
+    """Step ``draws``' runs of ``design``'s controller on a plant delayed by ``lt`` samples for ``steps`` samples.
 
     Returns the look-ahead readings (runs, steps) and the signals ``names`` (of
     :data:`~.simulate.SIGNALS` but the road's and the look-ahead reading) as rows, name -> (steps, runs)
     (transposed views of run-major arrays). The force in effect is the command ``lt`` samples before (0
     before the first), as the plant's actuator applies it.
     """
-    system = lqg.system
-    n, m, Np = system.dimension, len(system.channels), lqg.preview_steps
+    system = design.system
+    n, m, Np = system.dimension, len(system.channels), design.preview_steps
     rates_by_step, sensors_by_step = draws.rates_by_step, draws.sensors_by_step
     runs = draws.rates.shape[0]
     preview = draws.rates[:, Np:Np + steps] + draws.preview_noise[:, :steps]
     preview_by_step = np.ascontiguousarray(preview.T)
-    limits = measurement_limits(lqg)
+    limits = measurement_limits(design)
 
-    step = StepMatrices(lqg)
+    step = StepMatrices(design)
     (rows_of_xh, Q), predictor = step.full, step.predictor
     width, height = Q.shape[1], Q.shape[0]
     # z of this step and of the next, used in turn: Q z is written into the next one's head, whose
@@ -57,7 +57,7 @@ def structured_run(lqg, lt, draws, steps, names):
     z, following = np.zeros((max(width, height), runs)), np.zeros((max(width, height), runs))
     window = Window(n, 0, runs)
     later = [(predictor + j, int(i)) for j, i in enumerate(rows_of_xh)][4:]  # Q z's rows after the car's
-    minus_Kc = -np.asarray(lqg.Kc)
+    minus_Kc = -np.asarray(design.Kc)
     limit_list = limits.tolist()
     commands = np.zeros((lt, runs))  # u(k-lt) ... u(k-1) of the plant's actuator, a ring: u(j) in row j % lt
     logged = np.empty((steps, len(LOGGED), runs))  # step-major, rows of runs values
@@ -104,13 +104,13 @@ def structured_run(lqg, lt, draws, steps, names):
 class StepMatrices:
     """The matrix ``Q`` of ``Q z`` for the channels that arrived (all: :attr:`full`; others at first use)."""
 
-    def __init__(self, lqg):
-        self.lqg = lqg
-        system, disc, car = lqg.system, lqg.disc, lqg.scenario.vehicle
+    def __init__(self, design):
+        self.design = design
+        system, disc, car = design.system, design.disc, design.scenario.vehicle
         n, self.m = system.dimension, len(system.channels)
         self.n = n
         everything = np.ones(self.m, dtype=bool)
-        rows, P = predictor_rows(system, lqg.Ke, everything)
+        rows, P = predictor_rows(system, design.Ke, everything)
         self.ranges = [(a, min(b, n)) for a, b in column_ranges(P[:, :n])]
         self.columns = np.concatenate([np.arange(a, b) for a, b in self.ranges]).astype(int)
         width = _ESTIMATE + len(self.columns)
@@ -153,7 +153,7 @@ class StepMatrices:
         (the full step's and those this pattern's gain changes) and their rows of ``Q``."""
         key = tuple(np.asarray(pattern, dtype=bool).tolist())
         if key not in self.partial:
-            lqg = self.lqg
-            rows, P = predictor_rows(lqg.system, lqg.predictor_gain(np.array(key)), np.array(key), also=self.full[0])
+            design, channels = self.design, np.array(key)
+            rows, P = predictor_rows(design.system, design.predictor_gain(channels), channels, also=self.full[0])
             self.partial[key] = (rows, self._predictor(P))
         return self.partial[key]
