@@ -56,7 +56,7 @@ def csv_of(scenario, folder, family, out, passive, how, monkeypatch):
     monkeypatch.setattr(master_module, "STEPPER", how)
     recorder = RunRecorder(out, scenario, scenario.steps + 1)
     try:
-        cosimulate(scenario, folder, passive=passive, family=family, sink=recorder)
+        cosimulate(scenario, folder, without_controller=passive, family=family, sink=recorder)
     finally:
         recorder.close()
     return out.read_bytes()

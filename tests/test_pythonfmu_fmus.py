@@ -80,8 +80,8 @@ def test_fmpy_run_equals_the_core(paper, fmu_dir, l, Np, plant_delay, lookahead)
 def test_fmpy_bump_and_passive_equal_the_core(paper, fmu_dir):
     sc = paper.replace({"road.profile": "bump", "road.speed": 10.0, "controller.preview": 0.1, "simulation.duration": 3.0})
     for passive in (False, True):
-        result = cosimulate(sc, fmu_dir, passive=passive)
-        ref = simulate(design(sc), steps=sc.steps + 1, passive=passive)
+        result = cosimulate(sc, fmu_dir, without_controller=passive)
+        ref = simulate(design(sc), steps=sc.steps + 1, without_controller=passive)
         assert [m for m in result.messages if m[1] == "Warning"] == []
         for name in ("body_acceleration", "suspension_travel", "tire_deflection", "road_height"):
             scale = np.abs(ref[name][0]).max()

@@ -49,7 +49,7 @@ def test_long_run_without_lookahead_matches_covariance(paper):
 
 def test_passive_run_matches_passive_covariance(paper):
     d = design(paper)
-    tr = simulate(d, steps=20000, road_seeds=range(16), noise_seeds=range(16), passive=True)
+    tr = simulate(d, steps=20000, road_seeds=range(16), noise_seeds=range(16), without_controller=True)
     ref = passive(paper)
     assert np.all(tr["control_force"] == 0.0)
     for name, value in ref.items():
@@ -93,8 +93,8 @@ def test_shared_draws_give_the_same_runs_bit_for_bit(paper):
     draws = draw(paper, steps=200, preview_steps=paper.controller.preview_steps + 20, **seeds)
     for sc, passive in ((paper, False), (without_lookahead(paper, 5), False), (paper, True)):
         d = design(sc)
-        shared = simulate(d, steps=200, passive=passive, draws=draws, **seeds)
-        alone = simulate(d, steps=200, passive=passive, **seeds)
+        shared = simulate(d, steps=200, without_controller=passive, draws=draws, **seeds)
+        alone = simulate(d, steps=200, without_controller=passive, **seeds)
         for name, values in alone.signals.items():
             assert shared[name].tobytes() == values.tobytes(), name
     with pytest.raises(ParameterError, match=r"^draws were drawn for other settings or seeds"):

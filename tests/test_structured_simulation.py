@@ -61,8 +61,8 @@ def test_dropouts_happen_in_the_dropout_case():
 
 def test_passive_runs_are_the_same_either_way():
     lqg = design(with_steps(Scenario(), 3, 10))
-    a = simulate(lqg, steps=200, road_seeds=range(3), noise_seeds=range(3), passive=True)
-    b = simulate(lqg, steps=200, road_seeds=range(3), noise_seeds=range(3), passive=True, method="dense")
+    a = simulate(lqg, steps=200, road_seeds=range(3), noise_seeds=range(3), without_controller=True)
+    b = simulate(lqg, steps=200, road_seeds=range(3), noise_seeds=range(3), without_controller=True, method="dense")
     assert largest_difference(a, b) == 0.0
 
 

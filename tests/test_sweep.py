@@ -18,7 +18,7 @@ import pytest
 from suspension_preview.commands.reproduce import TABLES, paper_values, readings
 from suspension_preview.common.errors import SweepError
 from suspension_preview.core.lqg import design
-from suspension_preview.core.signals import PASSIVE, PERFORMANCE
+from suspension_preview.core.signals import PASSIVE_SIGNALS, PERFORMANCE
 from suspension_preview.reports.summary import design_summary
 from suspension_preview.simulation.simulate import simulate
 from suspension_preview.sweeps.cells import montecarlo_seeds, ride_figures
@@ -74,7 +74,7 @@ def test_paper_tables_analytic_cells_equal_reproduce_to_1e_12(tmp_path, client):
             expected = {"performance_index": ours["performance_index"], "stable": ours["stable"],
                         "closed_loop_performance_index": ours["closed_loop_performance_index"],
                         **{f"rms_{s}": ours["rms"][s] for s in PERFORMANCE},
-                        **{f"passive_rms_{s}": ours["passive_rms"][s] for s in PASSIVE}}
+                        **{f"passive_rms_{s}": ours["passive_rms"][s] for s in PASSIVE_SIGNALS}}
             for name, value in expected.items():
                 assert _close(cell[name], value, 1e-12), (table, row, name, cell[name], value)
             if "performance_index_percent" in row:  # reproduce's relative index, from the sweep's J
@@ -104,8 +104,8 @@ def test_montecarlo_cells_equal_the_batched_simulator_with_the_same_seeds(tmp_pa
         sc = sweep.scenario(cell)
         road, noise = montecarlo_seeds(sc, 12)
         assert road == list(range(1, 13)) and noise == list(range(2, 14))
-        for passive, names, prefix in ((False, PERFORMANCE, ""), (True, PASSIVE, "passive_")):
-            runs = simulate(design(sc), road_seeds=road, noise_seeds=noise, passive=passive)
+        for passive, names, prefix in ((False, PERFORMANCE, ""), (True, PASSIVE_SIGNALS, "passive_")):
+            runs = simulate(design(sc), road_seeds=road, noise_seeds=noise, without_controller=passive)
             for s in names:
                 for kind in ("peak", "rms"):
                     values = getattr(runs, kind)(s)

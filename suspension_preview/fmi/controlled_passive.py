@@ -69,16 +69,17 @@ def controlled_then_passive(scenario, sink=None, labels=("controlled", "passive"
     Outcome
     """
     out = Outcome()
-    for label, is_passive in RUNS:
+    for label, without_controller in RUNS:
         if label not in labels:
             continue
         if interrupts.pending() is not None:  # never start the passive run after an interrupt
             break
         recorder = out.sinks[label] = None if sink is None else sink(label)
-        pace = None if is_passive else real_time
+        pace = None if without_controller else real_time
         try:
-            out.results[label] = cosimulate(scenario, fmu_dir, passive=is_passive, progress=progress,
-                                            family=family, loop=loop, sink=recorder, real_time=pace)
+            out.results[label] = cosimulate(scenario, fmu_dir, without_controller=without_controller,
+                                            progress=progress, family=family, loop=loop, sink=recorder,
+                                            real_time=pace)
         except CosimError as exc:
             out.errors[label] = exc
             out.results[label] = exc.result

@@ -34,20 +34,20 @@ class Loop:
     connections: list = None
 
 
-def cosimulate(scenario, fmu_dir=None, passive=False, steps=None, progress=False, family="python", loop=None,
-               sink=None, real_time=None):
+def cosimulate(scenario, fmu_dir=None, without_controller=False, steps=None, progress=False, family="python",
+               loop=None, sink=None, real_time=None):
     """Co-simulate ``scenario`` with the FMUs of ``family`` (built into ``fmu_dir`` if missing or
     stale), or with ``loop``'s FMUs, parameter values and connections. The rows, at ``t_0 .. t_steps``
     (``steps + 1``, the stop time included), go to ``sink`` as the run goes if one is given (see
     :meth:`~.master.Master.run`).
 
-    ``passive`` leaves the controller out: the plant's command input stays 0. Returns a
+    ``without_controller`` leaves the controller out: the plant's command input stays 0. Returns a
     :class:`~.master.Result`; raises :class:`~.master.CosimError` (with the partial result) if an
     FMU fails, :class:`~.master.CosimInterrupted` after SIGINT or SIGTERM (deferred while the FMUs
     are instantiated, stepped and freed; :mod:`..interrupts`). ``real_time``: pace the run on the
     wall clock at this factor (:mod:`.pacing`).
     """
-    names = ["road", "plant"] if passive else ["road", "controller", "plant"]
+    names = ["road", "plant"] if without_controller else ["road", "controller", "plant"]
     if loop is None:
         loop = Loop(ensure_family(family, fmu_dir), start_values(scenario), None)
     connections = None if loop.connections is None else [

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ..core.signals import PASSIVE, PERFORMANCE
+from ..core.signals import PASSIVE_SIGNALS, PERFORMANCE
 from .chunk_statistics import Moments
 from .comfort import WkFilter, vibration_dose_value, weighted_rms
 
@@ -124,7 +124,7 @@ def reductions(controlled, passive):
     out = {}
     for kind in ("peak", "rms"):
         out[kind] = {}
-        for s in PASSIVE:
+        for s in PASSIVE_SIGNALS:
             a, b = controlled[kind].get(s), passive[kind].get(s)
             out[kind][s] = 100.0 * (1.0 - a / b) if a is not None and b else None
     return out

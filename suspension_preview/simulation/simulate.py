@@ -171,8 +171,8 @@ def _batch(scenario, steps, road_seeds, noise_seeds):
     return steps, road_seeds, noise_seeds
 
 
-def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False, draws=None,
-             method="structured"):
+def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, without_controller=False,
+             draws=None, method="structured", *, passive=None):
     """Simulate runs of the controller of ``design`` on its scenario's plant and road.
 
     Parameters
@@ -186,7 +186,7 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
         with its two seeds (the same samples, :mod:`~suspension_preview.core.noise`).
     plant_delay : float, optional
         True actuator delay (s); default the scenario's ``plant.delay`` (or the design's delay).
-    passive : bool
+    without_controller : bool
         Apply no force (u = 0): the passive car on the same road and noise.
     draws : Draws, optional
         The samples of these seeds, if already drawn (:func:`draw`) on this scenario's road and noise
@@ -201,11 +201,15 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
         (``"structured-numpy"``); or every element of every estimate moved (the reference,
         :func:`_run`). They agree to 1e-12 of each signal's peak; an augmented system without
         :func:`~.augment.augment`'s layout, and the passive car, are stepped by the reference.
+    passive : bool, optional
+        Another name of ``without_controller`` (given, it wins).
 
     Returns
     -------
     Trajectories
     """
+    if passive is not None:
+        without_controller = passive
     sc = design.scenario
     steps, road_seeds, noise_seeds = _batch(sc, steps, road_seeds, noise_seeds)
     ts = design.sample_time
@@ -218,17 +222,17 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
                              f"steps, {draws.count} road samples) for {steps} steps and a preview of {Np}")
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if method != "dense" and not passive and applies(design.system):
+    if method != "dense" and not without_controller and applies(design.system):
         run = structured_loop.library() if method == "structured" else None
         if run is not None:
             preview, rows = structured_loop.compiled_run(run, design, lt, draws, steps, _STEPPED)
         else:
             preview, rows = structured_run(design, lt, draws, steps, _STEPPED)
         return _trajectories(design, draws, steps, preview, rows)
-    return _run(design, lt, draws, steps, passive)
+    return _run(design, lt, draws, steps, without_controller)
 
 
-def _run(design, lt, draws, steps, passive):
+def _run(design, lt, draws, steps, without_controller):
     """The step loop. It works step-major (one row of ``runs`` values per step, contiguous) and in
     arrays it reuses: the same operations as the row-by-row definitions, so the same numbers to
     rounding (a product may sum its terms in another order).
@@ -257,7 +261,7 @@ def _run(design, lt, draws, steps, passive):
     readings = y[:, :2]
     no_command = np.zeros(runs)
     for k in range(steps):
-        u = no_command if passive else -(xh @ Kc)
+        u = no_command if without_controller else -(xh @ Kc)
         force = commands[k % lt] if lt else u
         car.outputs(x.T, force, out=truth)
         np.add(truth, sensors_by_step[k].T, out=readings)
@@ -269,7 +273,7 @@ def _run(design, lt, draws, steps, passive):
         rows["measured_suspension_travel"][k] = readings[:, 0]
         rows["measured_body_acceleration"][k] = readings[:, 1]
 
-        if not passive:
+        if not without_controller:
             system.measurements(readings, preview_by_step[k], out=y)
             arrived = everything if plausible(y, limits).all() else None
             new = predict_step(xh, u, y, design, arrived, out=spare)
