@@ -19,7 +19,7 @@
  *                  core.augment.AugmentedSystem.channels, core.augment.AugmentedSystem.road_index
  *   sp_riccati     scipy.linalg.solve_discrete_are
  *   sp_lqg         core.lqg.lqg_gains, core.lqg.performance_index, core.lqg.design,
- *                  core.lqg.design_lqg, core.lqg.design_key, core.scenario.Scenario
+ *                  core.lqg.design_lqg, core.scenario.Scenario
  *   sp_structured  core.structured_design.control, core.structured_design.filter_covariance,
  *                  core.structured_design.road_variances, core.structured_design.predictor_gain
  *   sp_controller  core.lqg.predictor_gain, core.controller.predict_step,
@@ -29,9 +29,9 @@
  *                  core.controller.PreviewController.estimate,
  *                  core.controller.PreviewController.get_state,
  *                  core.controller.PreviewController.set_state
- *   sp_noise       core.noise.philox4x64, core.noise.sample_bits, core.noise.uniform_of_bits,
- *                  core.noise.normal_of_bits, core.noise.portable_log, core.noise.Stream,
- *                  core.noise.Stream.bits, core.noise.Stream.normal
+ *   sp_noise       core.noise.philox4x64, core.noise.uniform_of_bits, core.noise.normal_of_bits,
+ *                  core.noise.portable_log, core.noise.Stream, core.noise.Stream.bits,
+ *                  core.noise.Stream.normal
  *   sp_plant       core.plant.QuarterCarPlant, core.plant.QuarterCarPlant.reset,
  *                  core.plant.QuarterCarPlant.force, core.plant.QuarterCarPlant.outputs,
  *                  core.plant.QuarterCarPlant.step

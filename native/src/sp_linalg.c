@@ -323,27 +323,6 @@ double sp_norm1(size_t m, size_t n, const double *A, size_t lda)
     return largest;
 }
 
-double sp_norm_frobenius(size_t m, size_t n, const double *A, size_t lda)
-{
-    double scale = 0.0, sum = 0.0;
-    size_t i, j;
-    for (i = 0; i < m; ++i) {
-        for (j = 0; j < n; ++j) {
-            scale = fmax(scale, fabs(A[i * lda + j]));
-        }
-    }
-    if (scale == 0.0 || !isfinite(scale)) {
-        return scale;
-    }
-    for (i = 0; i < m; ++i) {
-        for (j = 0; j < n; ++j) {
-            const double v = A[i * lda + j] / scale;
-            sum += v * v;
-        }
-    }
-    return scale * sqrt(sum);
-}
-
 int sp_all_finite(size_t m, size_t n, const double *A, size_t lda)
 {
     size_t i, j;

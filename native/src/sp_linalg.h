@@ -51,9 +51,6 @@ void sp_symmetrize(size_t n, double *A, size_t lda);
 /* Maximum absolute column sum (the 1-norm) of an m x n matrix. */
 double sp_norm1(size_t m, size_t n, const double *A, size_t lda);
 
-/* Frobenius norm of an m x n matrix (scaled, so it neither overflows nor underflows needlessly). */
-double sp_norm_frobenius(size_t m, size_t n, const double *A, size_t lda);
-
 /* 1 if all m x n entries are finite, else 0. */
 int sp_all_finite(size_t m, size_t n, const double *A, size_t lda);
 

@@ -6,24 +6,6 @@
 #include "sp_road.h"
 #include "sp_structured.h"
 
-sp_design_inputs sp_paper_design_inputs(void)
-{
-    sp_design_inputs inputs;
-    memset(&inputs, 0, sizeof inputs);
-    inputs.car = sp_paper_quarter_car();
-    inputs.weights = sp_paper_cost_weights();
-    inputs.sample_time = 0.01;
-    inputs.delay_steps = 5;
-    inputs.preview_steps = 30;
-    inputs.lookahead = 1;
-    inputs.roughness = 256e-6;
-    inputs.speed = 20.0;
-    inputs.sensor_intensity[0] = 4.76e-4;
-    inputs.sensor_intensity[1] = 0.25;
-    inputs.preview_intensity = 5.06e-4;
-    return inputs;
-}
-
 sp_status sp_check_design_inputs(const sp_design_inputs *inputs, sp_error *error)
 {
     sp_status status;

@@ -71,9 +71,6 @@ typedef struct sp_lqg_workspace {
     void *block_;
 } sp_lqg_workspace;
 
-/* The paper's design inputs (Scenario()): l = 5, Np = 30, class C at 20 m/s, lookahead = 1. */
-sp_design_inputs sp_paper_design_inputs(void);
-
 /* What the numerics need (see each module): finite values, positive masses, Ts, noise intensities
  * and force weight, nonnegative weights, roughness and speed, l and Np in 0..SP_MAX_STEPS,
  * lookahead 0 or 1 with Np = 0 when 0. */

@@ -54,15 +54,6 @@ void sp_philox4x64_10(const uint64_t counter[4], const uint64_t key[2], uint64_t
     out[3] = c3;
 }
 
-uint64_t sp_sample_bits(uint64_t seed, uint64_t stream, uint64_t index)
-{
-    const uint64_t counter[4] = {index >> 2, 0, 0, 0};
-    const uint64_t key[2] = {seed, stream};
-    uint64_t out[4];
-    sp_philox4x64_10(counter, key, out);
-    return out[index & 3u];
-}
-
 double sp_uniform_of_bits(uint64_t w)
 {
     return (double)(w >> 11) * 0x1.0p-53;

@@ -37,9 +37,6 @@ typedef struct sp_generator {
 /* Philox4x64-10: out = the bijection of counter under key. */
 void sp_philox4x64_10(const uint64_t counter[4], const uint64_t key[2], uint64_t out[4]);
 
-/* The 64-bit word of sample index of stream (seed, stream). */
-uint64_t sp_sample_bits(uint64_t seed, uint64_t stream, uint64_t index);
-
 /* (w >> 11) 2^-53, in [0, 1). */
 double sp_uniform_of_bits(uint64_t w);
 

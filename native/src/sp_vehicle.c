@@ -1,16 +1,5 @@
 #include "sp_vehicle.h"
 
-sp_quarter_car sp_paper_quarter_car(void)
-{
-    sp_quarter_car car;
-    car.sprung_mass = 250.0;
-    car.unsprung_mass = 30.0;
-    car.suspension_stiffness = 1.0e4;
-    car.suspension_damping = 1000.0;
-    car.tire_stiffness = 1.0e5;
-    return car;
-}
-
 sp_status sp_check_quarter_car(const sp_quarter_car *car, sp_error *error)
 {
     sp_status status;

@@ -21,9 +21,6 @@ typedef struct sp_quarter_car {
     double tire_stiffness;       /* kt (N/m) */
 } sp_quarter_car;
 
-/* The paper's car: 250 kg, 30 kg, 1e4 N/m, 1000 N s/m, 1e5 N/m. */
-sp_quarter_car sp_paper_quarter_car(void);
-
 /* What the numerics need: every parameter finite, both masses > 0 (they divide). The Python side
  * (vehicle.py, scenario.py) applies the full rules (stiffnesses > 0, damping >= 0). */
 sp_status sp_check_quarter_car(const sp_quarter_car *car, sp_error *error);
