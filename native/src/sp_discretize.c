@@ -131,12 +131,12 @@ void sp_precise_integration(const double A[SP_NX * SP_NX], const double Q[SP_NX 
         for (i = 0; i < NN; ++i) {
             Fn[i] = T1[i] / k;
         }
-        for (i = 0; i < N4; ++i) {           /* S = (P + P') / k, from the old P */
+        for (i = 0; i < N4; ++i) {           /* S = (P + P') / k, with the previous term's P */
             for (j = 0; j < N4; ++j) {
                 S[i * N4 + j] = (P[i * N4 + j] + P[j * N4 + i]) / k;
             }
         }
-        mul_tn(A, P, T1);                    /* P = (A'P + M) / k, from the old M */
+        mul_tn(A, P, T1);                    /* P = (A'P + M) / k, with the previous term's M */
         for (i = 0; i < NN; ++i) {
             P[i] = (T1[i] + M[i]) / k;
         }

@@ -335,7 +335,7 @@ def scenario_from_dict(data, source="scenario", base=None, name="scenario"):
     try:
         scenario = unflatten(values, name=name)
         if scenario.road.profile == "file":
-            scenario.road.make_profile()  # a missing or malformed file is an input error, now
+            scenario.road.make_profile()  # read while loading: a missing or malformed file is an error of the scenario
     except ParameterError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
     return scenario
