@@ -48,10 +48,10 @@ def controller_table():
     rows = []
     readings = (np.random.default_rng(1).standard_normal((4000, 3)) * [0.01, 1.0, 0.3]).tolist()
     for ts, l, Np in CASES:
-        lqg = design(scenario(ts, l, Np))
+        d = design(scenario(ts, l, Np))
 
         def stepping(method):
-            step = PreviewController(lqg, method=method).step
+            step = PreviewController(d, method=method).step
 
             def run():
                 for a, b, c in readings:
@@ -60,7 +60,7 @@ def controller_table():
 
         dense, structured = best_of_interleaved([stepping("dense"), stepping("structured")], 5)
         dense, structured = dense / len(readings) * 1e6, structured / len(readings) * 1e6
-        n = lqg.system.dimension
+        n = d.system.dimension
         rows.append((n, dense, structured))
         print(f"{str((ts, l, Np)):>18} {n:>4} {dense:>11.2f} {structured:>16.2f} {dense / structured:>6.1f}x")
     print_exponents(rows, (11, 16))
@@ -68,20 +68,20 @@ def controller_table():
 
 def simulator_table(runs, steps):
     sc = scenario(0.01, 30, 100)
-    lqg = design(sc)
+    d = design(sc)
     seeds = range(runs)
-    draws = draw(sc, steps, seeds, seeds, lqg.preview_steps)
+    draws = draw(sc, steps, seeds, seeds, d.preview_steps)
     results = {}
 
     def simulating(method):
         def run():
-            results[method] = simulate(lqg, steps, seeds, seeds, draws=draws, method=method)
+            results[method] = simulate(d, steps, seeds, seeds, draws=draws, method=method)
         return run
 
     methods = ("dense", "structured-numpy", "structured")
     times = dict(zip(methods, best_of_interleaved([simulating(method) for method in methods], 8)))
     per = 1e9 / (runs * steps)
-    print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {lqg.system.dimension}:")
+    print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {d.system.dimension}:")
     ref = results["dense"]
     for method in methods:
         ours = results[method]
@@ -94,9 +94,9 @@ def analysis_table():
     print(f"{'analysis':>18} {'n':>4} {'dense (s)':>10} {'structured (s)':>15} {'ratio':>7}")
     rows = []
     for ts, l, Np in CASES[:3]:
-        lqg = design(scenario(ts, l, Np))
-        dense, structured = best_of_interleaved([lambda: analyze(lqg, method="dense"), lambda: analyze(lqg)], 3)
-        n = lqg.system.dimension
+        d = design(scenario(ts, l, Np))
+        dense, structured = best_of_interleaved([lambda: analyze(d, method="dense"), lambda: analyze(d)], 3)
+        n = d.system.dimension
         rows.append((n, dense, structured))
         print(f"{str((ts, l, Np)):>18} {n:>4} {dense:>10.4f} {structured:>15.4f} {dense / structured:>6.1f}x")
     print_exponents(rows, (10, 15))
