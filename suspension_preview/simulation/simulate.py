@@ -171,13 +171,13 @@ def _batch(scenario, steps, road_seeds, noise_seeds):
     return steps, road_seeds, noise_seeds
 
 
-def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, passive=False, draws=None,
-             method="structured"):
-    """Simulate runs of the design ``lqg``'s controller on its scenario's plant and road.
+def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, without_controller=False,
+             draws=None, method="structured", *, passive=None):
+    """Simulate runs of the controller of ``design`` on its scenario's plant and road.
 
     Parameters
     ----------
-    lqg : Design
+    design : Design
     steps : int, optional
         Number of samples (default: the scenario's duration / Ts).
     road_seeds, noise_seeds : sequences of int, optional
@@ -186,7 +186,7 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
         with its two seeds (the same samples, :mod:`~suspension_preview.core.noise`).
     plant_delay : float, optional
         True actuator delay (s); default the scenario's ``plant.delay`` (or the design's delay).
-    passive : bool
+    without_controller : bool
         Apply no force (u = 0): the passive car on the same road and noise.
     draws : Draws, optional
         The samples of these seeds, if already drawn (:func:`draw`) on this scenario's road and noise
@@ -201,16 +201,20 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
         (``"structured-numpy"``); or every element of every estimate moved (the reference,
         :func:`_run`). They agree to 1e-12 of each signal's peak; an augmented system without
         :func:`~.augment.augment`'s layout, and the passive car, are stepped by the reference.
+    passive : bool, optional
+        Another name of ``without_controller`` (given, it wins).
 
     Returns
     -------
     Trajectories
     """
-    sc = lqg.scenario
+    if passive is not None:
+        without_controller = passive
+    sc = design.scenario
     steps, road_seeds, noise_seeds = _batch(sc, steps, road_seeds, noise_seeds)
-    ts = lqg.sample_time
+    ts = design.sample_time
     lt = steps_of("plant.delay", sc.true_delay if plant_delay is None else plant_delay, ts)
-    Np = lqg.preview_steps
+    Np = design.preview_steps
     if draws is None:
         draws = draw(sc, steps, road_seeds, noise_seeds, Np)
     elif draws.key != _draws_key(sc, road_seeds, noise_seeds) or draws.steps < steps or draws.count < steps + Np:
@@ -218,17 +222,17 @@ def simulate(lqg, steps=None, road_seeds=None, noise_seeds=None, plant_delay=Non
                              f"steps, {draws.count} road samples) for {steps} steps and a preview of {Np}")
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if method != "dense" and not passive and applies(lqg.system):
+    if method != "dense" and not without_controller and applies(design.system):
         run = structured_loop.library() if method == "structured" else None
         if run is not None:
-            preview, rows = structured_loop.compiled_run(run, lqg, lt, draws, steps, _STEPPED)
+            preview, rows = structured_loop.compiled_run(run, design, lt, draws, steps, _STEPPED)
         else:
-            preview, rows = structured_run(lqg, lt, draws, steps, _STEPPED)
-        return _trajectories(lqg, draws, steps, preview, rows)
-    return _run(lqg, lt, draws, steps, passive)
+            preview, rows = structured_run(design, lt, draws, steps, _STEPPED)
+        return _trajectories(design, draws, steps, preview, rows)
+    return _run(design, lt, draws, steps, without_controller)
 
 
-def _run(lqg, lt, draws, steps, passive):
+def _run(design, lt, draws, steps, without_controller):
     """The step loop. It works step-major (one row of ``runs`` values per step, contiguous) and in
     arrays it reuses: the same operations as the row-by-row definitions, so the same numbers to
     rounding (a product may sum its terms in another order).
@@ -237,12 +241,12 @@ def _run(lqg, lt, draws, steps, passive):
     of every run side by side), and handed on as their ``(runs, n)`` transposes: each operation of a
     step then runs along contiguous rows of ``runs`` values (the shift of the delay and preview
     blocks, the bulk of a step, among them)."""
-    disc, car = lqg.disc, lqg.scenario.vehicle
+    disc, car = design.disc, design.scenario.vehicle
     F, G, H = disc.F, disc.G, disc.H
-    Kc, Np, system = lqg.Kc, lqg.preview_steps, lqg.system
+    Kc, Np, system = design.Kc, design.preview_steps, design.system
     rates, sensors_by_step, rates_by_step = draws.rates, draws.sensors_by_step, draws.rates_by_step
     runs = rates.shape[0]
-    limits = measurement_limits(lqg)
+    limits = measurement_limits(design)
     everything = np.ones(len(system.channels), dtype=bool)
 
     preview = rates[:, Np:Np + steps] + draws.preview_noise[:, :steps]
@@ -257,7 +261,7 @@ def _run(lqg, lt, draws, steps, passive):
     readings = y[:, :2]
     no_command = np.zeros(runs)
     for k in range(steps):
-        u = no_command if passive else -(xh @ Kc)
+        u = no_command if without_controller else -(xh @ Kc)
         force = commands[k % lt] if lt else u
         car.outputs(x.T, force, out=truth)
         np.add(truth, sensors_by_step[k].T, out=readings)
@@ -269,18 +273,18 @@ def _run(lqg, lt, draws, steps, passive):
         rows["measured_suspension_travel"][k] = readings[:, 0]
         rows["measured_body_acceleration"][k] = readings[:, 1]
 
-        if not passive:
+        if not without_controller:
             system.measurements(readings, preview_by_step[k], out=y)
             arrived = everything if plausible(y, limits).all() else None
-            new = predict_step(xh, u, y, lqg, arrived, out=spare)
+            new = predict_step(xh, u, y, design, arrived, out=spare)
             xh, spare = new, (xh if new is spare else spare)
         x = F @ x + G[:, None] * force + H[:, None] * rates_by_step[k]
         if lt:
             commands[k % lt] = u
-    return _trajectories(lqg, draws, steps, preview, rows)
+    return _trajectories(design, draws, steps, preview, rows)
 
 
-def _trajectories(lqg, draws, steps, preview, rows):
+def _trajectories(design, draws, steps, preview, rows):
     """The :class:`Trajectories` of a step loop's ``rows`` (name -> (steps, runs), emptied) and the road's
     (copied from ``draws`` unless the loop logged them in ``rows`` too)."""
     out = {"preview_measurement": preview}
@@ -289,4 +293,4 @@ def _trajectories(lqg, draws, steps, preview, rows):
             out[name] = np.array(drawn[:, :steps])
     for name in list(rows):  # one at a time, so that the rows and their transpose coexist for one signal only
         out[name] = np.ascontiguousarray(rows.pop(name).T)
-    return Trajectories(time=lqg.sample_time * np.arange(steps), signals={name: out[name] for name in SIGNALS})
+    return Trajectories(time=design.sample_time * np.arange(steps), signals={name: out[name] for name in SIGNALS})
