@@ -5,7 +5,7 @@ import importlib.util
 import re
 from pathlib import Path
 
-from suspension_preview.fmi import native, stepper
+from suspension_preview.fmi import native, native_tables, stepper
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("native_core", ROOT / "native" / "shim" / "native_core.py")
@@ -29,10 +29,10 @@ def _cmake_options(text):
 
 
 def test_cmake_lists_passes_the_portable_flags(monkeypatch):
-    text = native.cmake_lists("Road")
+    text = native_tables.cmake_lists("Road")
     assert _cmake_options(text) == [f for f in native.PORTABLE_CFLAGS if not f.startswith("-std=")]
-    monkeypatch.setattr(native, "PORTABLE_CFLAGS", (*native.PORTABLE_CFLAGS, "-fno-fast-math"))
-    assert _cmake_options(native.cmake_lists("Road"))[-1] == "-fno-fast-math"
+    monkeypatch.setattr(native_tables, "PORTABLE_CFLAGS", (*native.PORTABLE_CFLAGS, "-fno-fast-math"))
+    assert _cmake_options(native_tables.cmake_lists("Road"))[-1] == "-fno-fast-math"
     assert "C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF" in text
     assert "{" not in text.replace("${", "")
 

@@ -247,15 +247,15 @@ GENERATED_LIMITS = {
     "FMU_MAX_PROFILE_ROWS": "suspension_preview.core.road.MAX_PROFILE_ROWS",
     "FMU_PROFILE_FIELD_SHOWN": "suspension_preview.core.road.PROFILE_FIELD_SHOWN",
     "FMU_ROAD_HEIGHT_TOLERANCE": "suspension_preview.core.plant.ROAD_HEIGHT_TOLERANCE",
-    "FMU_PATH_SIZE": "suspension_preview.fmi.native.PATH_SIZE",
+    "FMU_PATH_SIZE": "suspension_preview.fmi.native_tables.PATH_SIZE",
 }
 
 
 def test_generated_limits_equal_the_python_constants():
-    from suspension_preview.fmi import native
+    from suspension_preview.fmi import native, native_tables
 
     for fmu in native.MODELS:
-        defined = dict(re.findall(r"^#define (FMU_(?!HAS_)\w+) (.+)$", native.config_header(fmu), flags=re.M))
+        defined = dict(re.findall(r"^#define (FMU_(?!HAS_)\w+) (.+)$", native_tables.config_header(fmu), flags=re.M))
         numbers = {name: value for name, value in defined.items() if not name.endswith("_TEXT")}
         assert sorted(numbers) == sorted(GENERATED_LIMITS)
         for name, constant in GENERATED_LIMITS.items():

@@ -25,7 +25,7 @@ from suspension_preview.core.controller import PreviewController
 from suspension_preview.core.lqg import design
 from suspension_preview.core.road import MeasuredRoad
 from suspension_preview.core.scenario import Scenario, paper_bump
-from suspension_preview.fmi import native
+from suspension_preview.fmi import native, native_tables
 from suspension_preview.fmi.build import fmu_paths
 from suspension_preview.fmi.instance import FmuInstance
 from suspension_preview.fmi.master import Master
@@ -473,7 +473,7 @@ def test_fuzz_10000_calls_never_crash(native_dir):
     calls, statuses = 0, set()
     while calls < 10_000:
         name = ("controller", "plant", "road")[rng.integers(3)]
-        md_params = [p for p in native.variables(name) if p.causality == "parameter"]
+        md_params = [p for p in native_tables.variables(name) if p.causality == "parameter"]
         inst = FmuInstance(paths[name], "fuzz", logging_on=bool(rng.integers(2)))
         try:
             inst.slave.setupExperiment(startTime=0.0)

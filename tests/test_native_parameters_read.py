@@ -13,7 +13,7 @@ import pytest
 from helpers import initialized
 from suspension_preview.common.errors import ParameterError
 from suspension_preview.core.schema import Choice, Flag, Number, Seed, Text
-from suspension_preview.fmi import native
+from suspension_preview.fmi import native, native_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_PROFILE = ROOT / "scenarios" / "profiles" / "sample_profile.csv"
@@ -98,7 +98,7 @@ def shown(path, values, steps=STEPS):
 
 def cases():
     for fmu in native.MODELS:
-        for v in native.variables(fmu):
+        for v in native_tables.variables(fmu):
             if v.causality == "parameter":
                 yield pytest.param(fmu, v.name, id=f"{fmu}-{v.name}")
 
@@ -121,7 +121,7 @@ def other_profile(tmp_path_factory):
 @pytest.mark.parametrize("fmu, name", list(cases()))
 def test_changing_a_parameter_changes_what_the_fmu_shows(native_dir, other_profile, fmu, name):
     path = native.native_paths(native_dir)[fmu]
-    variable = next(v for v in native.variables(fmu) if v.name == name)
+    variable = next(v for v in native_tables.variables(fmu) if v.name == name)
     mode = dict(ONLY_IN_MODE.get((fmu, name), {}))
     other = other_value(variable, mode)
     if other == "{other}":
@@ -134,7 +134,7 @@ def test_changing_a_parameter_changes_what_the_fmu_shows(native_dir, other_profi
 
 
 def test_the_lists_name_parameters_of_their_fmus():
-    names = {fmu: {v.name for v in native.variables(fmu) if v.causality == "parameter"} for fmu in native.MODELS}
+    names = {fmu: {v.name for v in native_tables.variables(fmu) if v.causality == "parameter"} for fmu in native.MODELS}
     assert [key for key in ONLY_IN_MODE if key[1] not in names[key[0]]] == []
     every = set().union(*names.values())
     assert [name for name in OTHER_VALUES if name not in every] == []

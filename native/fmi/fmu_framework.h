@@ -5,7 +5,7 @@
  * the host's callbacks and the FMU state. A model supplies only its equations through an
  * fmu_model (below). Each FMU's variable table, validation order and start values are generated
  * from the project's parameter schema into fmu_config.h and fmu_variables.c
- * (suspension_preview/fmi/native.py); nothing here knows a parameter by name.
+ * (suspension_preview/fmi/native_tables.py); nothing here knows a parameter by name.
  *
  * Value references are the indices 0 .. count-1 of the variable table, in model-description
  * order, so one array of fmu_value indexed by value reference holds every value.

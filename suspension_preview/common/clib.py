@@ -23,7 +23,7 @@ from pathlib import Path
 
 COMPILER = "gcc"
 #: The flags that fix the numbers: ISO C99 and no fused multiply-add, so every platform rounds alike
-#: (the generated sources/CMakeLists.txt passes the same, :data:`~..fmi.native.CMAKE_LISTS`).
+#: (the generated sources/CMakeLists.txt passes the same, :data:`~..fmi.native_tables.CMAKE_LISTS`).
 PORTABLE_CFLAGS = ("-std=c99", "-ffp-contract=off")
 #: The project's C flags: the portable ones, optimized, warnings as errors. Every build of the C sources
 #: uses them (the FMUs, the core's shim ``native/shim``, the compiled stepper, the tests' sanitized and
