@@ -21,7 +21,7 @@ import pytest
 from suspension_preview.common.errors import ParameterError
 from suspension_preview.core.noise import Stream, check_generator_state
 from suspension_preview.fmi.build import fmu_paths
-from suspension_preview.fmi.slave import STATE_MAGIC, decode_state, encode_state
+from suspension_preview.fmi.slave_state import STATE_MAGIC, decode_state, encode_state
 
 from helpers import start
 

@@ -13,7 +13,7 @@ pythonfmu 0.7.0 hazards this class designs around (each verified on this project
 * The default FMU-state hooks save registered variables only: subclasses save their whole
   state (estimates, buffers, generator states) through ``capture``/``restore``. The wrapper calls
   ``_fmu_state_to_bytes``/``_fmu_state_from_bytes`` on the class, where an exception has no
-  instance to balance: here the FMU state is its serialized blob (:func:`encode_state`) and those
+  instance to balance: here the FMU state is its serialized blob (:mod:`.slave_state`) and those
   two only pass bytes along, never raising; the blob is checked when it is set.
 * The FMU's log reaches the host only when the host has turned debug logging on (fmpy's default
   is off), whatever its status: the first refusal of an instance (a bad parameter at
@@ -41,73 +41,24 @@ cost is judged against an empty pythonfmu FMU.
 """
 
 import ctypes
-import json
-import math
 import os
 import re
-import struct
 import sys
 import traceback
-import zlib
 from pathlib import Path
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 from ..common.errors import FmuError, SuspensionPreviewError
-from ..core.scenario import MAX_STEPS, REMAINDER_FRACTION, STEP_TOLERANCE
+from ..core.scenario import REMAINDER_FRACTION, STEP_TOLERANCE
 from . import exit_guard
 from .interfaces import INTERFACES
 from .parameters import resolved
+from .slave_state import checked_body, decode_state, encode_state
 
 _TYPES = {float: Real, int: Integer, str: String, bool: Boolean}
 _KIND = {i.model_name: kind for kind, i in INTERFACES.items()}  # "road": the prefix of parameter messages
-
-#: The FMU state blob (format 2): a header of magic, version, the blob's length, its CRC-32 (zlib's)
-#: over every byte after the checksum field, the GUID's length (all little-endian 64-bit), the GUID
-#: in UTF-8 padded with zero bytes to a multiple of 8, then the body as UTF-8 JSON of plain data.
-STATE_MAGIC = b"SPSTATE\0"
-STATE_VERSION = 2
-_STATE_HEADER = struct.Struct("<8sQQQQ")
-_CHECKED_FROM = 32  # the checksum covers the bytes from here to the end
-_MAX_GUID = 256
-_MODES = ("instantiated", "initialization", "stepping")
-
-
-def encode_state(guid, body):
-    """The state blob of ``body`` (JSON-able plain data) for the FMU of ``guid``."""
-    name = guid.encode()
-    text = json.dumps(body, separators=(",", ":")).encode()
-    padding = b"\0" * (-len(name) % 8)
-    length = _STATE_HEADER.size + len(name) + len(padding) + len(text)
-    checked = struct.pack("<Q", len(name)) + name + padding + text
-    return struct.pack("<8sQQQ", STATE_MAGIC, STATE_VERSION, length, zlib.crc32(checked)) + checked
-
-
-def decode_state(blob, guid):
-    """The body of a state blob for the FMU of ``guid``; raises FmuError naming what is wrong."""
-    if not isinstance(blob, bytes) or len(blob) < _STATE_HEADER.size:
-        raise FmuError(f"the state has {len(blob) if isinstance(blob, bytes) else 0} bytes, fewer than its header")
-    magic, version, length, checksum, guid_length = _STATE_HEADER.unpack_from(blob)
-    if magic != STATE_MAGIC:
-        raise FmuError("not a state of a suspension-preview FMU (no \"SPSTATE\" magic)")
-    if version != STATE_VERSION:
-        raise FmuError(f"state format version {version} is not this FMU's ({STATE_VERSION})")
-    if length != len(blob):
-        raise FmuError(f"the state says it has {length} bytes, got {len(blob)}")
-    if checksum != zlib.crc32(blob[_CHECKED_FROM:]):
-        raise FmuError("the checksum does not match the bytes: the state is corrupted")
-    end = _STATE_HEADER.size + guid_length
-    if guid_length > _MAX_GUID or end + (-guid_length % 8) > len(blob):
-        raise FmuError(f"the GUID's length must be within 0..{_MAX_GUID} and inside the blob, got {guid_length}")
-    if blob[_STATE_HEADER.size:end].decode(errors="replace") != guid:
-        raise FmuError(f"the state is of another FMU: GUID {blob[_STATE_HEADER.size:end].decode(errors='replace')!r}, "
-                       f"this FMU's is {guid}")
-    try:
-        return json.loads(blob[end + (-guid_length % 8):].decode())
-    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise FmuError(f"the state's body is not JSON: {exc}") from None
-
 
 def _leave_sys_path(resources):
     """Take out the entry for ``resources`` that pythonfmu 0.7.0 put first in ``sys.path`` for this instance.
@@ -430,49 +381,12 @@ class ProjectSlave(Fmi2Slave):
     def _fmu_state_from_bytes(data):
         return bytes(data) if isinstance(data, (bytes, bytearray)) else b""
 
-    def _checked_values(self, values):
-        """The variables' values of a state body: exactly this FMU's names, each of its type."""
-        if not isinstance(values, dict) or set(values) != set(self.values):
-            given = set(values) if isinstance(values, dict) else set()
-            raise FmuError(f"the state's values must name exactly this FMU's parameters and inputs; missing "
-                           f"{sorted(set(self.values) - given)[:5]!r}, extra {sorted(given - set(self.values))[:5]!r}")
-        out = {}
-        for name, value in values.items():
-            start = self.values[name]
-            if isinstance(start, bool):
-                ok = isinstance(value, bool)
-            elif isinstance(start, int):
-                ok = isinstance(value, int) and not isinstance(value, bool) and -2**31 <= value < 2**31
-            elif isinstance(start, float):
-                ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-                value = float(value) if ok else value
-            else:
-                ok = isinstance(value, str)
-            if not ok:
-                raise FmuError(f"the state's {name} must be a {type(start).__name__}, got {value!r:.60}")
-            out[name] = value
-        return out
-
     def _set_fmu_state(self, state):
         """Check the whole blob, then make it the instance's state; a refused blob changes nothing."""
         saved, saved_values = dict(self.__dict__), dict(self.values)
         try:
-            body = decode_state(state, self._guid())
-            if not isinstance(body, dict) or set(body) != {"values", "error", "started", "mode", "clock", "model"}:
-                raise FmuError("the state's body must hold exactly values, error, started, mode, clock and model")
-            values = self._checked_values(body["values"])
-            error, started, mode = body["error"], body["started"], body["mode"]
-            if not (error is None or isinstance(error, str)) or not isinstance(started, bool) or mode not in _MODES:
-                raise FmuError(f"the state's error (text or null), started (a flag) or mode (one of "
-                               f"{', '.join(_MODES)}) is not valid: {error!r:.60}, {started!r}, {mode!r:.20}")
-            if (mode == "instantiated" and started) or (mode == "stepping" and not started):
-                raise FmuError(f"the state's model is {'built' if started else 'missing'} in mode {mode}")
-            clock = body["clock"]
-            if not (isinstance(clock, list) and len(clock) == 2 and isinstance(clock[0], (int, float))
-                    and not isinstance(clock[0], bool) and math.isfinite(clock[0]) and type(clock[1]) is int
-                    and 0 <= clock[1] <= MAX_STEPS and (mode == "stepping" or clock[1] == 0)):
-                raise FmuError(f"the state's clock must be [a finite startTime in s, a count of samples within "
-                               f"0..{MAX_STEPS}, 0 before stepping], got {clock!r:.60}")
+            body = checked_body(decode_state(state, self._guid()), self.values)
+            values, error, started, mode, clock = (body[k] for k in ("values", "error", "started", "mode", "clock"))
             rebuild = any(self.values[name] != values[name] for name, *_ in self.PARAMETERS)
             self.values.update(values)
             if started:
