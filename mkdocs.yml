@@ -64,6 +64,7 @@ nav:
       - common.errors: api/common.errors.md
       - core.scenario: api/core.scenario.md
       - core.road: api/core.road.md
+      - core.road_profile: api/core.road_profile.md
       - core.noise: api/core.noise.md
       - core.discretize: api/core.discretize.md
       - core.augment: api/core.augment.md

@@ -243,9 +243,9 @@ GENERATED_LIMITS = {
     "FMU_REMAINDER_FRACTION": "suspension_preview.core.scenario.REMAINDER_FRACTION",
     "FMU_MAX_ROAD_HEIGHT": "suspension_preview.core.road.MAX_ROAD_HEIGHT",
     "FMU_MAX_ROAD_DISTANCE": "suspension_preview.core.road.MAX_ROAD_DISTANCE",
-    "FMU_MAX_PROFILE_BYTES": "suspension_preview.core.road.MAX_PROFILE_BYTES",
-    "FMU_MAX_PROFILE_ROWS": "suspension_preview.core.road.MAX_PROFILE_ROWS",
-    "FMU_PROFILE_FIELD_SHOWN": "suspension_preview.core.road.PROFILE_FIELD_SHOWN",
+    "FMU_MAX_PROFILE_BYTES": "suspension_preview.core.road_profile.MAX_PROFILE_BYTES",
+    "FMU_MAX_PROFILE_ROWS": "suspension_preview.core.road_profile.MAX_PROFILE_ROWS",
+    "FMU_PROFILE_FIELD_SHOWN": "suspension_preview.core.road_profile.PROFILE_FIELD_SHOWN",
     "FMU_ROAD_HEIGHT_TOLERANCE": "suspension_preview.core.plant.ROAD_HEIGHT_TOLERANCE",
     "FMU_PATH_SIZE": "suspension_preview.fmi.native_tables.PATH_SIZE",
 }
@@ -260,7 +260,7 @@ def test_generated_limits_equal_the_python_constants():
         assert sorted(numbers) == sorted(GENERATED_LIMITS)
         for name, constant in GENERATED_LIMITS.items():
             assert float(numbers[name].rstrip("L")) == resolve(constant), f"{fmu}: {name}"
-        assert defined["FMU_MAX_PROFILE_BYTES_TEXT"] == f'"{resolve("suspension_preview.core.road.MAX_PROFILE_BYTES_SHOWN")}"'
+        assert defined["FMU_MAX_PROFILE_BYTES_TEXT"] == f'"{resolve("suspension_preview.core.road_profile.MAX_PROFILE_BYTES_SHOWN")}"'
 
 
 def test_the_c_spells_no_limit_itself():

@@ -1,4 +1,4 @@
-"""Measured road profiles (road.path): the one grammar and the limits of road.py's module docstring,
+"""Measured road profiles (road.path): the one grammar and the limits of road_profile.py's module docstring,
 read alike by the Python reader and the native road FMU (built and run with fmpy); files that are
 not profiles refused at fmi2ExitInitializationMode and by the CLI, quickly, with one line quoting at
 most a field's first characters; a path relative to the scenario file, from any working directory.
@@ -21,7 +21,8 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from suspension_preview.common.errors import ParameterError
-from suspension_preview.core.road import MAX_PROFILE_BYTES, MAX_PROFILE_ROWS, MeasuredRoad, RoadWithLookahead
+from suspension_preview.core.road import MeasuredRoad, RoadWithLookahead
+from suspension_preview.core.road_profile import MAX_PROFILE_BYTES, MAX_PROFILE_ROWS
 from suspension_preview.core.scenario import Scenario
 from suspension_preview.fmi import native
 from suspension_preview.fmi.build import fmu_paths

@@ -4,7 +4,7 @@
  *
  * At t_k it shows z0(k), the mean rate w1(k) over [t_k, t_k+1] and yw(k) = w1(k + Np) + eta(k).
  * The profile file's rules, grammar and limits are written once, in the module docstring of
- * suspension_preview/core/road.py; read_profile and check_profile follow it, with its messages.
+ * suspension_preview/core/road_profile.py; read_profile and check_profile follow it, with its messages.
  */
 #if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
 #define _POSIX_C_SOURCE 200809L /* open, fstat, O_NONBLOCK */
@@ -83,7 +83,7 @@ static int is_digit(char c)
     return c >= '0' && c <= '9';
 }
 
-/* Whether [p, end) is one decimal number with optional blanks around it (road.py's _DECIMAL). */
+/* Whether [p, end) is one decimal number with optional blanks around it (road_profile.py's _DECIMAL). */
 static int is_decimal(const char *p, const char *end)
 {
     int digits = 0;
@@ -139,7 +139,7 @@ static double decimal_value(char *p, char *end)
     return strtod(p, NULL);
 }
 
-/* The field [p, end) as road.py's _field_text shows it: blanks around it removed, its first
+/* The field [p, end) as road_profile.py's _field_text shows it: blanks around it removed, its first
  * FMU_PROFILE_FIELD_SHOWN bytes quoted, bytes outside printable ASCII as \xNN, "..." after. */
 static void append_field(fmu_text *message, const char *p, const char *end)
 {
@@ -227,7 +227,7 @@ typedef struct stat file_status;
 #define IS_REGULAR(mode) S_ISREG(mode)
 #endif
 
-/* What a file that is not a regular one is, in road.py's words. */
+/* What a file that is not a regular one is, in road_profile.py's words. */
 static const char *file_kind(const file_status *st)
 {
 #ifndef _WIN32
@@ -258,7 +258,7 @@ static const char *file_kind(const file_status *st)
 }
 
 /* The bytes of the regular file at path (at most FMU_MAX_PROFILE_BYTES), NUL-terminated, through
- * the host's allocator; NULL with road.py's message. Opened without blocking, then judged by
+ * the host's allocator; NULL with road_profile.py's message. Opened without blocking, then judged by
  * fstat of the opened descriptor. */
 static char *read_profile_file(const char *path, const sp_allocator *allocator, size_t *size, fmu_text *message)
 {
@@ -330,7 +330,7 @@ static char *read_profile_file(const char *path, const sp_allocator *allocator, 
     return bytes;
 }
 
-/* Read the profile file at path into t (rows of road.py's module docstring); 0, or -1 with its
+/* Read the profile file at path into t (rows of road_profile.py's module docstring); 0, or -1 with its
  * message. */
 static int read_profile(const char *path, const sp_allocator *allocator, table *t, fmu_text *message)
 {

@@ -23,8 +23,8 @@ from xml.etree import ElementTree as ET
 from ..common.clib import PORTABLE_CFLAGS
 from ..common.errors import FmuBuildError, ParameterError, unit_suffix
 from ..core.plant import ROAD_HEIGHT_TOLERANCE
-from ..core.road import (MAX_PROFILE_BYTES, MAX_PROFILE_BYTES_SHOWN, MAX_PROFILE_ROWS, MAX_ROAD_DISTANCE, MAX_ROAD_HEIGHT,
-                         PROFILE_FIELD_SHOWN)
+from ..core.road import MAX_ROAD_DISTANCE, MAX_ROAD_HEIGHT
+from ..core.road_profile import MAX_PROFILE_BYTES, MAX_PROFILE_BYTES_SHOWN, MAX_PROFILE_ROWS, PROFILE_FIELD_SHOWN
 from ..core.scenario import (MAX_AUGMENTED_DIMENSION, MAX_STEPS, PARAMETERS, REMAINDER_FRACTION, STEP_TOLERANCE,
                              RoadSettings)
 from ..core.schema import Choice, Flag, Number, Same, Seed, Text
