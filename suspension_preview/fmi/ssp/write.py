@@ -1,5 +1,6 @@
 """Writing an SSP 1.0 file: the loop of a scenario (:func:`write_loop`), or any FMUs (:func:`write_ssp`)."""
 
+import secrets
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -188,16 +189,21 @@ def _default_experiment(root, options):
 
 def _write_archive(path, members):
     """The zip at ``path`` of ``members`` (member -> FMU path, stored, or bytes, deflated), written beside
-    it and moved into place."""
+    it under a name of its own and moved into place: a write that fails or is interrupted (Ctrl-C) leaves
+    ``path`` as it was and nothing beside it."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        for member, content in members.items():
-            if isinstance(content, Path):
-                z.write(content, member, compress_type=zipfile.ZIP_STORED)  # an FMU is a zip already
-            else:
-                z.writestr(member, content)
-    tmp.replace(path)
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(8)}.part")
+    try:
+        with zipfile.ZipFile(tmp, "x", zipfile.ZIP_DEFLATED) as z:
+            for member, content in members.items():
+                if isinstance(content, Path):
+                    z.write(content, member, compress_type=zipfile.ZIP_STORED)  # an FMU is a zip already
+                else:
+                    z.writestr(member, content)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
 
 
