@@ -117,7 +117,7 @@ def ensure_built(out_dir=None, progress=False):
     if _is_current(out_dir, digest):
         return fmu_paths(out_dir)
     _make_folder(out_dir)
-    with _build_lock(out_dir):
+    with build_lock(out_dir):
         if _is_current(out_dir, digest):  # another process built them while we waited
             return fmu_paths(out_dir)
         with announced("the FMUs", out_dir, "a few seconds", progress):
@@ -134,7 +134,7 @@ def _make_folder(out_dir):
         raise FmuFolderError(f"cannot make the FMU folder {out_dir}: {exc.strerror or exc}") from None
 
 
-class _build_lock:
+class build_lock:
     """An exclusive lock on ``out_dir/build.lock`` (waits for another build; none where fcntl is missing)."""
 
     def __init__(self, out_dir):

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ..common.clib import PORTABLE_CFLAGS, STRICT_CFLAGS, announced, cache_dir  # noqa: F401 (the flags, as fmi.native's)
 from ..common.errors import FmuBuildError
+from .build import build_lock
 from .interfaces import INTERFACES
 from .native_tables import cmake_lists, config_header, model_description, variables_source
 
@@ -179,11 +180,21 @@ def native_paths(out_dir=None):
 def ensure_native_built(out_dir=None, progress=False):
     """Build the native FMUs into ``out_dir`` (default :func:`default_dir`) unless they are there and their
     sources have not changed; ``progress`` says so on stderr when it builds (about 20 s, each platform's
-    compiler on three files)."""
+    compiler on three files). Concurrent callers wait for one another's build (a lock on ``build.lock`` in
+    ``out_dir``, as for the pythonfmu FMUs), so one of them builds."""
     out_dir = default_dir() if out_dir is None else Path(out_dir)
     paths = native_paths(out_dir)
-    stamp = out_dir / "sources.sha256"
-    if all(p.is_file() for p in paths.values()) and stamp.is_file() and stamp.read_text().strip() == sources_digest():
+    if _is_current(out_dir, paths):
         return paths
-    with announced("the native FMUs", out_dir, "about 20 s", progress):
-        return build_all_native(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with build_lock(out_dir):
+        if _is_current(out_dir, paths):  # another process built them while we waited
+            return paths
+        with announced("the native FMUs", out_dir, "about 20 s", progress):
+            return build_all_native(out_dir)
+
+
+def _is_current(out_dir, paths):
+    stamp = out_dir / "sources.sha256"
+    return (all(p.is_file() for p in paths.values()) and stamp.is_file()
+            and stamp.read_text().strip() == sources_digest())
