@@ -71,7 +71,7 @@ def test_the_native_build_says_so_and_an_up_to_date_one_says_nothing(cache, monk
 
     def copy(folder):  # what ensure_native_built looks at: the three files and the stamp of these sources
         calls.append(Path(folder))
-        Path(folder).mkdir(parents=True)
+        Path(folder).mkdir(parents=True, exist_ok=True)  # the folder holds the build lock
         for path in native.native_paths(folder).values():
             path.write_bytes(b"")
         (Path(folder) / "sources.sha256").write_text(native.sources_digest() + "\n")
