@@ -224,19 +224,19 @@ def test_an_interrupt_in_figure_2_keeps_the_rows_done(monkeypatch, tmp_path, fmu
     set marked incomplete, and the interruption reaches the caller (the CLI exits 130)."""
     import signal
 
-    import suspension_preview.commands.reproduce as rep
     from suspension_preview.common.errors import Interrupted
     from suspension_preview.reports.result_set import check
+    from suspension_preview.sweeps import paper_cells
 
     from helpers import signal_in_exchange
 
-    real = rep._figure2
+    real = paper_cells.COMPUTE["passive_bump"]  # Figure 2's first cell
 
     def figure2(*args, **kwargs):
         signal_in_exchange(monkeypatch, signal.SIGINT, 100)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(rep, "_figure2", figure2)
+    monkeypatch.setitem(paper_cells.COMPUTE, "passive_bump", figure2)
     out = tmp_path / "partial"
     with pytest.raises(Interrupted) as caught:
         reproduce(out, seeds=4, rows={"table1": [0]}, fmu_dir=fmu_dir)

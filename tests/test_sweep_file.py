@@ -14,7 +14,7 @@ AXIS = '[axes]\n"controller.preview" = [0.0, 0.1]\n'
 #: (file text, what the one-line message must say)
 BAD = [
     ('modes = "analytic"\n' + AXIS, r"unknown key modes \(known: mode, base"),
-    ('mode = "fast"\n' + AXIS, r"mode must be one of analytic, montecarlo, cosim, margin, got 'fast'"),
+    ('mode = "fast"\n' + AXIS, r"mode must be one of analytic, montecarlo, cosim, margin, paper, got 'fast'"),
     ('[axes]\n"controller.dealy" = [0.0]\n', r"unknown axis controller\.dealy: an axis is a scenario key"),
     ('[axes]\n"controller.delay" = []\n', r"axis controller\.delay is empty"),
     ('[axes]\n"controller.delay" = [0.05, 0.015]\n',

@@ -21,15 +21,21 @@ Two readings of the paper (:class:`Reading`) are computed side by side:
 * **calibrated**: the Tp = 0 rows are the delay-aware LQG without a look-ahead sensor
   (``controller.lookahead = false``), and rho4 is the effective weight :data:`CALIBRATED_FORCE_WEIGHT`.
   It contradicts the printed rho4; see that constant for where its value comes from.
+
+Every cell is one of the shipped sweep ``scenarios/sweeps/paper_reproduction.toml`` (:data:`SWEEP_FILE`,
+``mode = "paper"``), where each reading is its values of ``controller.weights.control_force`` and
+``controller.lookahead``: :func:`reproduce` computes the cells its tables need through the sweep's cell
+type (:func:`~.cells.compute_task`) on the cell engine (:mod:`.engine`), keeps their rows in a
+:class:`~.store.MemoryStore`, and :mod:`.reproduce_tables` reads them into ``tables.json``.
 """
 
 import json
 import os
-from dataclasses import dataclass
+import tomllib
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
 from threadpoolctl import threadpool_info
 
 from ..common import interrupts
@@ -37,14 +43,16 @@ from ..common.errors import CosimError, Interrupted, ParameterError, WorkerError
 from ..common.memory import check_batch
 from ..common.progress import bar as progress_bar
 from ..core.scenario import PARAMETERS, Scenario, paper_bump
-from ..core.signals import PERFORMANCE
 from ..fmi.system import ensure_family
-from ..reports import paper_report, plots, result_set
-from .reproduce_cells import (BAND, FIGURE2_SEEDS, IGNORING_PREVIEWS, NOISE_SEED0, ROAD_SEED0,  # noqa: F401
-                              Shared, bump, bump_seeds, cell_key, cells_executor, controlled, ignoring_margin,
-                              in_worker, passive_car, peaks_band, start_worker, stop_if_interrupted)
+from ..reports import paper_report, result_set
+from ..sweeps.cells import compute_task
+from ..sweeps.paper_cells import (BAND, DRAWN, FIGURE2_SEEDS, NOISE_SEED0, ROAD_SEED0,  # noqa: F401
+                                  cells_executor, shared_for, start_worker, stop_if_interrupted)
+from ..sweeps.store import MemoryStore
+from ..sweeps.sweep_file import sweep_from_dict
+from .catalog import scenarios_dir
+from .reproduce_tables import TABLES, fill, reference, roles
 
-TABLES = ("table1", "table2", "table3", "table4")
 MANIFEST = "manifest.json"
 #: What a reproduction's result set holds (:mod:`.result_set`); ``manifest.json`` names the run id and
 #: every other file's SHA-256.
@@ -71,7 +79,8 @@ def paper_values():
 
 @dataclass(frozen=True)
 class Reading:
-    """One reading of the paper's conventions.
+    """One reading of the paper's conventions: its scenarios are those of the shipped sweep's ``<name>-*``
+    parts (``tests/test_paper_sweep.py`` holds them to it).
 
     Attributes
     ----------
@@ -135,15 +144,31 @@ def default_jobs():
     return max(1, min(2, cpus))
 
 
-def _inside(paper, ours):
-    return {s: (ours["peak_band"][s][0] <= v <= ours["peak_band"][s][1]) for s, v in paper.items()
-            if s in ours["peak_band"]}
+#: The reproduction's sweep, shipped in ``scenarios/sweeps/``: the paper's rows in both readings.
+SWEEP_FILE = "paper_reproduction.toml"
+#: The previews of Tables 3-4 whose delay-ignoring designs (designed for 0 s) the sweep's
+#: ``<reading>-first_unstable`` parts search.
+IGNORING_PREVIEWS = (0.1, 0.3)
+
+
+def paper_sweep(seeds=None, control_force_weight=CALIBRATED_FORCE_WEIGHT):
+    """The shipped sweep :data:`SWEEP_FILE` with ``control_force_weight`` as the rho4 (1/N^2) of its
+    ``calibrated-*`` parts, and ``seeds`` runs per band (default: the file's; ``reproduce --seeds`` has no
+    bound but the memory, :func:`~.memory.check_batch`)."""
+    path = scenarios_dir() / "sweeps" / SWEEP_FILE
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    for part in data["part"]:
+        if part["name"].startswith("calibrated-"):
+            part["axes"]["controller.weights.control_force"] = [control_force_weight]
+    sweep = sweep_from_dict(data, source=str(path), base_dir=path.parent, name=path.stem)
+    return sweep if seeds is None else replace(sweep, seeds=seeds)
 
 
 def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, progress=False,
               control_force_weight=CALIBRATED_FORCE_WEIGHT, jobs=1):
-    """Compute the tables and Figure 2 in both readings; :func:`.paper_report.write` writes ``tables.json``,
-    ``report.md`` and the plots.
+    """Compute the cells of the paper sweep (:func:`paper_sweep`) that the tables and Figure 2 need, in both
+    readings; :func:`.reproduce_tables.fill` reads their stored rows into the tables and
+    :func:`.paper_report.write` writes ``tables.json``, ``report.md`` and the plots.
 
     Parameters
     ----------
@@ -172,34 +197,22 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
     jobs = check_jobs(jobs)
     chosen_readings = readings(control_force_weight)
     paper = paper_values()
-    chosen = {t: (range(len(paper[t])) if rows is None else rows.get(t, [])) for t in TABLES}
-    work = [(r, t, i) for r in chosen_readings for t in TABLES for i in chosen[t]]
-    scenarios = [r.scenario(paper[t][i]) for r, t, i in work] + [Scenario()]
-    largest = max(scenarios, key=lambda sc: sc.controller.delay_steps + sc.controller.preview_steps)
-    check_batch("--seeds", seeds, largest.steps, 5 + largest.controller.delay_steps + largest.controller.preview_steps,
-                processes=jobs)
-    fmus = ensure_family("python", fmu_dir, progress)
-    shared = Shared(seeds, max(sc.controller.preview_steps for sc in scenarios), fmus, threadpool_info())
-    tables = _empty_tables(seeds, chosen_readings)
+    sweep = paper_sweep(seeds, control_force_weight)
+    chosen = _chosen(sweep, rows, chosen_readings, paper)
+    _check_memory(sweep, chosen["order"], seeds, jobs)
+    shared = shared_for(sweep, chosen["order"], ensure_family("python", fmu_dir, progress), threadpool_info())
+    tables, store = _empty_tables(seeds, chosen_readings), MemoryStore()
     stopped_by = None  # the signal that stopped a worker's co-simulation
     with interrupts.deferred() as deferral, result_set.staged(out_dir, OUTPUTS) as stage:
-        bar = progress_bar(len(work) + 2, "reproduce") if progress else None
-        executor = cells_executor(shared, jobs)
         try:
-            cells = (executor, {key: executor.submit(in_worker, *task)
-                                for key, task in _tasks(work, paper, chosen_readings).items()})
-            _compute(tables, work, paper, cells, stage.path, chosen_readings, bar)
+            _run_cells(sweep, chosen["order"], shared, jobs, store, progress)
         except (CosimError, WorkerError) as exc:
             # Keep every row computed so far; say the tables are incomplete and why.
             interrupted = getattr(exc, "interrupted", False)
             tables["complete"] = False
             tables["reason"] = f"interrupted by {interrupts.by(exc.signum)}" if interrupted else str(exc)
             stopped_by = exc.signum if interrupted else None
-        finally:
-            executor.close()
-            start_worker(None, False)  # this process keeps no samples of the cells
-            if bar is not None:
-                bar.close()
+        fill(tables, sweep, chosen, store.load(), paper, chosen_readings, stage.path)
         for reading in tables["readings"].values():
             reading["in_band"] = paper_report.in_band_counts(reading, tables["passive"])
             reading["claims"] = paper_report.claims({**reading, "passive": tables["passive"]})
@@ -209,6 +222,15 @@ def reproduce(out_dir="results/paper", seeds=1000, rows=None, fmu_dir=None, prog
     if signum is not None:
         raise Interrupted(f"interrupted by {interrupts.by(signum)}; the rows computed so far are in {out_dir}", signum)
     return json.loads((out_dir / "tables.json").read_text())
+
+
+def _check_memory(sweep, cells, seeds, jobs):
+    """:func:`~.memory.check_batch` of ``seeds`` runs of the largest of the ``cells`` that draw samples, in
+    ``jobs`` processes."""
+    drawn = [sweep.scenario(c) for c in cells if c.compute in DRAWN]
+    largest = max(drawn, key=lambda sc: sc.controller.delay_steps + sc.controller.preview_steps)
+    check_batch("--seeds", seeds, largest.steps, 5 + largest.controller.delay_steps + largest.controller.preview_steps,
+                processes=jobs)
 
 
 def _empty_tables(seeds, chosen_readings):
@@ -221,105 +243,55 @@ def _empty_tables(seeds, chosen_readings):
                          for r in chosen_readings}}
 
 
-_PASSIVE, _BUMP, _BUMP_SEEDS, _MARGIN = "passive", "bump", "bump_seeds", "margin"  # keys of the cells that are not
-# a controller on a plant
-
-
-def _tasks(work, paper, chosen_readings):
-    """Every cell the rows need, in the order they ask for them: key -> (function, arguments)."""
-    tasks = {_PASSIVE: (passive_car, Scenario())}
+def _chosen(sweep, rows, chosen_readings, paper):
+    """The sweep's cells by role (:func:`.reproduce_tables.roles`), the rows asked for (``work``: reading,
+    table, index) and the cells they need (``order``), in the order the report takes them."""
+    cells = roles(sweep, [r.name for r in chosen_readings], paper)
+    picked = {t: (range(len(paper[t])) if rows is None else rows.get(t, [])) for t in TABLES}
+    work = [(r, t, i) for r in chosen_readings for t in TABLES for i in picked[t]]
+    order = list(cells[("passive",)])
     for reading, table, index in work:
-        row = paper[table][index]
-        needed = [reading.scenario(row)]
-        if "performance_index_percent" in row:
-            needed.append(reading.scenario(row, preview=0.0))
-        for sc in needed:
-            tasks.setdefault(cell_key(sc), (controlled, sc))
-    tasks[_BUMP, None] = (bump, paper_bump(), True)
+        order.append(cells[reading.name, table][index])
+        if "performance_index_percent" in paper[table][index]:
+            order.append(reference(cells[reading.name, table]))
+    order += cells[("passive_bump",)]
     for r in chosen_readings:
-        tasks[_BUMP, r.name] = (bump, r.bump(), False)
-        tasks[_BUMP_SEEDS, r.name] = (bump_seeds, r.bump())
-        for preview in IGNORING_PREVIEWS:
-            tasks[_MARGIN, r.name, preview] = (ignoring_margin, r.ignoring(preview))
-    return tasks
+        order += cells[r.name, "bump"] + cells[r.name, "bump_seeds"] + cells[r.name, "first_unstable"]
+    return {"cells": cells, "work": work, "order": list({c.index: c for c in order}.values())}
 
 
-def _compute(tables, work, paper, cells, out_dir, chosen_readings, bar):
-    """Fill ``tables`` row by row from ``cells`` (so that an interruption keeps what is done).
+def _run_cells(sweep, cells, shared, jobs, store, progress):
+    """Compute ``cells`` on the engine (:func:`~.paper_cells.cells_executor`), each a task of one cell of
+    :func:`~.cells.compute_task`, and store their rows in ``store`` in order. Cells of the same scenario
+    and ``compute`` (a row of two tables) are computed once.
 
-    A deferred SIGINT or SIGTERM stops it at the first row whose cells are not done yet (and inside
-    a co-simulation at its next step).
+    A deferred SIGINT or SIGTERM stops it at the first cell that is not done yet (and inside a
+    co-simulation at its next step).
     """
-    tables["passive"] = {**_take(cells, _PASSIVE), "paper": {"peak": paper["passive"]}}
-    tables["passive"]["inside_band"] = _inside(paper["passive"], tables["passive"])
-    for reading, table, index in work:
-        row = paper[table][index]
-        sc = reading.scenario(row)
-        ours = _take(cells, cell_key(sc))
-        entry = {"preview": row["preview"], "delay": row["delay"], "design": row["design"],
-                 "lookahead": sc.controller.lookahead,
-                 "peak": ours["peak"], "peak_median": ours["peak_median"], "peak_band": ours["peak_band"],
-                 "rms": ours["rms"], "stable": ours["stable"],
-                 "paper": {"peak": row["peak"]}, "inside_band": _inside(row["peak"], ours)}
-        if "performance_index_percent" in row:
-            reference = _take(cells, cell_key(reading.scenario(row, preview=0.0)))["performance_index"]
-            entry["performance_index_percent"] = 100.0 * ours["performance_index"] / reference
-            entry["paper"]["performance_index_percent"] = row["performance_index_percent"]
-        tables["readings"][reading.name][table].append(entry)
+    firsts = {}
+    for cell in cells:
+        firsts.setdefault((cell.compute, sweep.scenario(cell)), cell)
+    bar = progress_bar(len(cells), "reproduce") if progress else None
+    executor = cells_executor(shared, jobs)
+    try:
+        futures = {c.index: executor.submit(compute_task, sweep.base, sweep.mode, sweep.seeds, [c], None, shared)
+                   for c in firsts.values()}
+        for cell in cells:
+            result = _take(executor, futures[firsts[cell.compute, sweep.scenario(cell)].index])
+            store.write([(cell.index, figures, seconds) for _, figures, seconds in result.rows])
+            if bar is not None:
+                bar.update(1)
+    finally:
+        executor.close()
+        start_worker(None, False)  # this process keeps no samples of the cells
         if bar is not None:
-            bar.update(1)
-    _figure2(tables, paper["figure2"], chosen_readings, out_dir, cells)
-    for reading in chosen_readings:
-        tables["readings"][reading.name]["delay_ignoring_stability"] = [
-            _take(cells, (_MARGIN, reading.name, preview)) for preview in IGNORING_PREVIEWS]
-    if bar is not None:
-        bar.update(2)
+            bar.close()
 
 
-def _percentile_of(samples, value):
-    """The share of ``samples`` at or below ``value`` (%): where ``value`` sits in their distribution."""
-    return 100.0 * float(np.mean(samples <= value))
-
-
-def _take(cells, key):
-    """The result of a cell (``cells``: the executor and the futures by key); after a deferred SIGINT or
-    SIGTERM, only if it is done already."""
-    executor, futures = cells
-    future = futures[key]
+def _take(executor, future):
+    """The result of a cell; after a deferred SIGINT or SIGTERM, only if it is done already."""
     if not future.done():
         stop_if_interrupted()
     while not executor.wait(future, 0.1):
         stop_if_interrupted()
     return executor.result(future)
-
-
-#: The peaks Figure 2 compares; the paper's text gives no force peak for it (ours is shown, not judged).
-FIGURE2_SIGNALS = ("body_acceleration", "tire_deflection")
-
-
-def _figure2(tables, paper, chosen_readings, out_dir, cells):
-    """The bump test co-simulated, passive and in each reading: its peaks and ``figure2.png``."""
-    passive_run = _take(cells, (_BUMP, None))
-    runs = {r.name: _take(cells, (_BUMP, r.name)) for r in chosen_readings}
-    passive_peak = {k: float(np.max(np.abs(passive_run[k]))) for k in FIGURE2_SIGNALS}
-    sc = paper_bump()
-    tables["figure2"] = {"design_delay": sc.controller.delay, "plant_delay": sc.true_delay,
-                         "preview": sc.controller.preview, "passive_peak": passive_peak,
-                         "paper": {k: paper[k] for k in ("passive_peak", "controlled_peak", "reduction_percent")}}
-    for reading in chosen_readings:
-        peak = {k: float(np.max(np.abs(runs[reading.name][k]))) for k in PERFORMANCE}
-        seeds = {k: np.array(v) for k, v in _take(cells, (_BUMP_SEEDS, reading.name)).items()}
-        median, band = peaks_band(seeds)
-        tables["figure2"]["seeds"] = len(seeds["body_acceleration"])
-        tables["readings"][reading.name]["figure2"] = {
-            "controlled_peak": peak,
-            "reduction_percent": {k: 100.0 * (1.0 - peak[k] / passive_peak[k]) for k in FIGURE2_SIGNALS},
-            "peak_median": median, "peak_band": band,
-            "inside_band": {k: band[k][0] <= paper["controlled_peak"][k] <= band[k][1] for k in FIGURE2_SIGNALS},
-            "paper_percentile": {k: _percentile_of(seeds[k], paper["controlled_peak"][k]) for k in FIGURE2_SIGNALS},
-            "run_percentile": {k: _percentile_of(seeds[k], peak[k]) for k in FIGURE2_SIGNALS},
-        }
-    plots.result_histories(out_dir / "figure2.png",
-                         {f"{r.label} (rho4 = {r.control_force_weight:g})": runs[r.name] for r in chosen_readings},
-                         passive_run, plots.loop_title("Figure 2, bump at 10 m/s", sc.controller.delay,
-                                                       sc.true_delay, sc.controller.preview))

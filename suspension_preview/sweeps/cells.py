@@ -11,6 +11,10 @@
 * ``margin``: the design's delay margin (:func:`~.margin.delay_margin`, as ``design`` prints it): the
   contiguous intervals of whole-sample plant delays around the design delay on which the loop stays
   stable and beats the passive car (``plant.delay`` is what it varies, so a value of it is not used).
+* ``paper``: the reproduction's cells (:mod:`.paper_cells`), each part's ``compute`` saying which: a
+  table row (the co-simulated run's peaks, the median and 90 % band of the peaks over ``seeds``
+  runs, run ``i`` on road seed 1000 + i and noise seed 5000 + i in every cell, the steady-state
+  RMS, J), the passive car, a bump test, or the plant delay at which a design goes unstable.
 
 :func:`compute_task` is a pure function of its inputs, run on a worker for a group of cells. It
 designs through :func:`~.lqg.design` (cached on the design's inputs), so cells that share a design
@@ -28,6 +32,7 @@ from ..fmi.controlled_passive import controlled_then_passive
 from ..reports.recorder import RunRecorder
 from ..reports.summary import delay_margin_summary, design_summary
 from ..simulation.simulate import batch_seeds, draw, simulate
+from . import paper_cells
 from .sweep_file import cell_scenario
 
 BAND = (5.0, 95.0)  # percentiles of the montecarlo bands
@@ -102,6 +107,20 @@ COLUMNS = {
               Column(f"{key}_to_is_search_limit", bool, "", f"that run reaches searched_to (it may go on)"))),
         Column("passive_rms_body_acceleration", float, "m/s2", "passive car: steady-state RMS body acceleration"),
     ),
+    "paper": (
+        *_signal_columns("peak_", PERFORMANCE, "peak of the co-simulated run:"),
+        *(column for stat, text in (("median", "median"), ("p5", "5th percentile"), ("p95", "95th percentile"))
+          for column in _signal_columns(f"peak_{stat}_", PERFORMANCE, f"{text} over the seeds of the peak of")),
+        *_signal_columns("rms_", PERFORMANCE, "steady-state RMS of"),
+        Column("stable", bool, "", "the closed loop on the true plant is stable"),
+        Column("performance_index", float, "1", "J of eq. 51 of the design"),
+        Column("seeds", int, "1", "runs of a bump_seeds cell's band"),
+        Column("searched_to", float, "s", "largest plant delay searched (from 0 s)"),
+        Column("searched_to_samples", int, "1", "the same in samples"),
+        Column("first_unstable", float, "s", "smallest plant delay past the stable run from 0 (NaN: none "
+                                             "within searched_to)"),
+        Column("first_unstable_samples", int, "1", "the same in samples"),
+    ),
 }
 
 
@@ -119,16 +138,17 @@ class TaskResult:
     seconds: float
 
 
-def compute_task(base, mode, seeds, cells, fmu_dir=None):
+def compute_task(base, mode, seeds, cells, fmu_dir=None, shared=None):
     """Compute ``cells`` (a list of :class:`~.sweep_file.Cell`) of a sweep on ``base``.
 
     Parameters
     ----------
     base : Scenario
-    mode : str             analytic, montecarlo or cosim
+    mode : str             analytic, montecarlo, cosim, margin or paper
     seeds : int            runs per cell (montecarlo)
     cells : list of Cell
     fmu_dir : str, optional  where the FMUs are built (cosim)
+    shared : paper_cells.Shared, optional  the seeds, samples and FMUs of the paper's cells (paper)
 
     Returns
     -------
@@ -147,6 +167,8 @@ def compute_task(base, mode, seeds, cells, fmu_dir=None):
             figures = _montecarlo(scenario, seeds, drawn, passive_runs)
         elif mode == "margin":
             figures = _margin(scenario)
+        elif mode == "paper":
+            figures = paper_cells.compute(cell.compute, shared, scenario)
         else:
             figures = _cosim(scenario, fmu_dir)
         rows.append((cell.index, figures, time.perf_counter() - t0))

@@ -1,11 +1,12 @@
 """A sweep's stored cells: one JSON file per finished task in ``cells/``, each written atomically, and
-``sweep.json`` read back to resume."""
+``sweep.json`` read back to resume; or, for ``reproduce``, in memory (:class:`MemoryStore`)."""
 
 import json
 import os
 from pathlib import Path
 
 from ..common.errors import SweepError
+from .paper_cells import PAYLOAD
 
 CELLS = "cells"
 
@@ -38,10 +39,12 @@ class CellStore:
         return done
 
     def write(self, rows):
-        """Store the ``(index, figures, seconds)`` rows of one finished task."""
+        """Store the ``(index, figures, seconds)`` rows of one finished task (their columns: a paper cell's
+        :data:`~.paper_cells.PAYLOAD` is left out)."""
         self.folder.mkdir(parents=True, exist_ok=True)
         path = self.folder / f"{min(r[0] for r in rows):09d}.json"
         tmp = path.with_suffix(".tmp")
+        rows = [(i, {k: v for k, v in figures.items() if k != PAYLOAD}, seconds) for i, figures, seconds in rows]
         tmp.write_text(json.dumps({"digest": self.digest, "cells": rows}))
         os.replace(tmp, path)
 
@@ -49,6 +52,23 @@ class CellStore:
         if self.folder.is_dir():
             for path in self.folder.iterdir():
                 path.unlink()
+
+
+class MemoryStore:
+    """Finished cells kept in this process, whole (with a paper cell's :data:`~.paper_cells.PAYLOAD`): the
+    store of ``reproduce``, whose report reads them and whose folder holds only its result set."""
+
+    def __init__(self):
+        self.done = {}
+
+    def load(self):
+        """Cell index -> (figures, seconds) of every stored cell."""
+        return dict(self.done)
+
+    def write(self, rows):
+        """Store the ``(index, figures, seconds)`` rows of one finished task."""
+        for index, figures, seconds in rows:
+            self.done[index] = (figures, seconds)
 
 
 def read_json(path):

@@ -36,6 +36,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from threadpoolctl import threadpool_info
 from tqdm import tqdm
 
 from ..common import interrupts
@@ -43,8 +44,9 @@ from ..common.errors import ParameterError, SweepError
 from ..common.exits import EXIT_INCOMPLETE
 from ..core.lqg import design_key
 from ..fmi.build import default_dir, ensure_built
+from ..fmi.system import ensure_family
 from ..reports.result_set import locked
-from . import cluster, engine
+from . import cluster, engine, paper_cells
 from .cells import compute_task
 from .cluster import stop_if_interrupted
 from .outputs import SUMMARY, check_sweep, finish, write_summary  # noqa: F401  (check_sweep: for ``check``)
@@ -87,6 +89,7 @@ class SweepRun:
     stats : dict                 this run's counts, failures and seconds (``sweep.json``)
     started : float              when this run began (s since the epoch)
     spent : float                wall seconds of the earlier runs into the folder
+    shared : paper_cells.Shared  a paper sweep's seeds, samples and FMUs (None in the other modes)
     """
 
     sweep: object
@@ -103,6 +106,7 @@ class SweepRun:
     stats: dict = field(default_factory=dict)
     started: float = 0.0
     spent: float = 0.0
+    shared: object = None
 
 
 def run_sweep(sweep, out_dir, scheduler=None, workers=None, client=None, restart=False, progress=False,
@@ -166,6 +170,9 @@ def _run_locked(run, restart):
         fmu_dir = Path(run.fmu_dir).resolve() if run.fmu_dir else default_dir()
         ensure_built(fmu_dir, progress=run.progress)  # once, here: the workers find them built
         run.fmu_dir = fmu_dir
+    if run.sweep.mode == "paper" and missing and interrupts.pending() is None:
+        fmus = ensure_family("python", run.fmu_dir, run.progress)  # once, here, as for cosim
+        run.shared = paper_cells.shared_for(run.sweep, run.cells, fmus, threadpool_info())
     run.fmu_dir = run.fmu_dir and str(run.fmu_dir)
     try:
         if missing and interrupts.pending() is None:
@@ -195,8 +202,8 @@ def _compute(run, missing, store):
                    disable=not (run.progress and sys.stderr.isatty()), dynamic_ncols=True)
         submitted = time.perf_counter()
         executor = engine.Dask(cl)
-        futures = {executor.submit(compute_task, sweep.base, sweep.mode, sweep.seeds, task, run.fmu_dir): task
-                   for task in tasks}
+        futures = {executor.submit(compute_task, sweep.base, sweep.mode, sweep.seeds, task, run.fmu_dir,
+                                   run.shared): task for task in tasks}
         try:
             for future in cluster.finished(cl, futures, stats):
                 try:

@@ -2,9 +2,9 @@
 
 A sweep file is TOML::
 
-    mode = "analytic"                  # analytic | montecarlo | cosim | margin
+    mode = "analytic"                  # analytic | montecarlo | cosim | margin | paper
     base = "../paper_table1.toml"      # a scenario file (relative to this file), or [base] tables inline
-    seeds = 200                        # montecarlo only: runs per cell
+    seeds = 200                        # montecarlo and paper only: runs per cell
     [axes]                             # the Cartesian product of these ...
     "controller.preview" = [0.0, 0.1, 0.3]
     "road.speed" = { start = 10.0, stop = 30.0, step = 5.0 }   # stop included
@@ -15,7 +15,7 @@ A sweep file is TOML::
     [[part]]                           # optional: the cells are the union of the parts' products
     name = "table1"
     axes = { "controller.preview" = [0.0, 0.1] }
-
+    compute = "row"                    # paper only: what its cells compute, one of COMPUTES (default row)
 An axis is any scenario key (see :mod:`.schema`). Everything is checked when the file is read,
 before any work starts: unknown keys, empty axes, values that break a parameter's rule, and every
 cell's scenario (a delay and a preview too long together, say); a sweep of more than
@@ -35,12 +35,15 @@ from pathlib import Path
 from ..common.errors import MAX_SEED, SEED_RULE, ParameterError, ScenarioError, shown, shown_name
 from ..core.scenario import PARAMETERS, Scenario, check_kind, flatten, load_scenario, scenario_from_dict
 
-MODES = ("analytic", "montecarlo", "cosim", "margin")
+MODES = ("analytic", "montecarlo", "cosim", "margin", "paper")
+SEEDED = ("montecarlo", "paper")  # the modes that take ``seeds``
+#: What a part of a paper sweep may compute (:data:`.paper_cells.COMPUTE`).
+COMPUTES = ("row", "passive", "bump", "passive_bump", "bump_seeds", "first_unstable")
 MAX_CELLS = 1_000_000   # larger sweeps need --yes
 MAX_SEEDS = 100_000     # montecarlo runs per cell
 MAX_RANGE = 10_000_000  # values of one range axis
 _TOP = ("mode", "base", "seeds", "axes", "zip", "part")
-_PART = ("name", "axes", "zip")
+_PART = ("name", "axes", "zip", "compute")
 _RANGE = ("start", "stop", "step", "num")
 #: The tables whose values Scenario's own checks combine (the sample grid, the augmented size, the
 #: step count); a cell's other tables are checked on their own.
@@ -64,10 +67,11 @@ class Axis:
 
 @dataclass(frozen=True)
 class Part:
-    """A named product of axes; the sweep's cells are the union over its parts."""
+    """A named product of axes (none: one cell, the base); ``compute`` is a paper sweep's (:data:`COMPUTES`)."""
 
     name: str
     axes: tuple
+    compute: str = ""
 
     @property
     def size(self):
@@ -81,11 +85,12 @@ class Part:
 
 @dataclass(frozen=True)
 class Cell:
-    """One cell: its index in the sweep, its part and the values of the swept keys."""
+    """One cell: its index in the sweep, its part, the values of the swept keys and its part's ``compute``."""
 
     index: int
     part: str
     values: dict
+    compute: str = ""
 
 
 @dataclass(frozen=True)
@@ -119,7 +124,7 @@ class Sweep:
     def cells(self):
         """Every :class:`Cell`, in order."""
         index = itertools.count()
-        return [Cell(next(index), p.name, values) for p in self.parts for values in p.points()]
+        return [Cell(next(index), p.name, values, p.compute) for p in self.parts for values in p.points()]
 
     def scenario(self, cell, cache=None):
         """The scenario of ``cell`` (see :func:`cell_scenario`)."""
@@ -129,10 +134,11 @@ class Sweep:
         """The sweep as plain data: the base's every key and the axes' values (what ``sweep.json`` shows)."""
         return {
             "mode": self.mode,
-            "seeds": self.seeds if self.mode == "montecarlo" else None,
+            "seeds": self.seeds if self.mode in SEEDED else None,
             "base": {"name": self.base.name, "values": flatten(self.base)},
             "parts": [{"name": p.name, "axes": [{"keys": list(a.keys), "values": [list(v) for v in a.values]}
-                                                for a in p.axes]} for p in self.parts],
+                                                for a in p.axes], **({"compute": p.compute} if p.compute else {})}
+                      for p in self.parts],
         }
 
     def digest(self):
@@ -186,12 +192,12 @@ def sweep_from_dict(data, source="sweep", base_dir=None, name="sweep", allow_lar
     if mode not in MODES:
         fail(f"mode must be one of {', '.join(MODES)}, got {shown(mode)}")
     seeds = data.get("seeds")
-    if mode == "montecarlo":
+    if mode in SEEDED:
         if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= MAX_SEEDS:
-            fail(f"seeds must be an integer from 1 to {MAX_SEEDS} (runs per cell) with mode = 'montecarlo', "
+            fail(f"seeds must be an integer from 1 to {MAX_SEEDS} (runs per cell) with mode = {mode!r}, "
                  f"got {shown(seeds)}")
     elif seeds is not None:
-        fail(f"seeds is used only with mode = 'montecarlo', got it with mode = {mode!r}")
+        fail(f"seeds is used only with mode = 'montecarlo' or 'paper', got it with mode = {mode!r}")
     base = _base(data.get("base"), source, base_dir, name, fail)
 
     shared = _axes(data.get("axes", {}), data.get("zip", []), "", fail)
@@ -208,10 +214,10 @@ def sweep_from_dict(data, source="sweep", base_dir=None, name="sweep", allow_lar
             fail(f"part[{i}].name {part_name!r} is given twice")
         own = _axes(raw.get("axes", {}), raw.get("zip", []), f"part {part_name}: ", fail)
         _distinct(shared + own, f"part {part_name}: ", fail)
-        parts.append(Part(part_name, tuple(shared + own)))
+        parts.append(Part(part_name, tuple(shared + own), _compute(raw, mode, f"part[{i}]", fail)))
     if not parts:
-        parts = [Part("", tuple(shared))]
-    if not any(p.axes for p in parts):
+        parts = [Part("", tuple(shared), "row" if mode == "paper" else "")]
+    if mode != "paper" and not any(p.axes for p in parts):
         fail("no axes: give [axes], [[zip]] or [[part]] tables with at least one axis")
 
     sweep = Sweep(base=base, parts=tuple(parts), mode=mode, seeds=seeds or 0, source=source)
@@ -222,6 +228,16 @@ def sweep_from_dict(data, source="sweep", base_dir=None, name="sweep", allow_lar
     if mode == "montecarlo":
         _check_run_seeds(sweep, fail)
     return sweep
+
+
+def _compute(raw, mode, where, fail):
+    """A part's ``compute``: one of :data:`COMPUTES` in a paper sweep (default ``row``), none in the others."""
+    value = raw.get("compute", "row" if mode == "paper" else "")
+    if mode != "paper" and value:
+        fail(f"{where}.compute is used only with mode = 'paper', got it with mode = {mode!r}")
+    if mode == "paper" and value not in COMPUTES:
+        fail(f"{where}.compute must be one of {', '.join(COMPUTES)}, got {shown(value)}")
+    return value
 
 
 def _check_run_seeds(sweep, fail):

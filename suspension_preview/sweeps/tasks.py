@@ -3,7 +3,7 @@
 import math
 
 #: Largest task by mode (cells): small enough that an interruption loses little.
-MAX_TASK = {"analytic": 64, "montecarlo": 8, "cosim": 1, "margin": 8}
+MAX_TASK = {"analytic": 64, "montecarlo": 8, "cosim": 1, "margin": 8, "paper": 1}
 TASKS_PER_WORKER = 4  # at least this many tasks per worker, for balance
 
 
