@@ -1,5 +1,6 @@
 """The reproduction as a sweep: the shipped scenarios/sweeps/paper_reproduction.toml lists the paper's rows in both
-readings, its cells (mode = "paper") give the same rows on every executor, and `sweep` on it gives reproduce's numbers."""
+readings, its cells (mode = "paper") give the same rows on every executor, and `sweep` on it gives reproduce's
+numbers."""
 
 import dataclasses
 import logging
@@ -121,7 +122,8 @@ def test_a_sweep_of_the_shipped_file_gives_reproduces_numbers(tmp_path, fmu_dir,
         assert row["stable"] is entry["stable"]
     for row, margin in zip(rows[3:], calibrated["delay_ignoring_stability"]):
         assert row["controller.preview"] == margin["preview"]
-        assert (row["searched_to"], row["searched_to_samples"]) == (margin["searched_to"], margin["searched_to_samples"])
+        assert (row["searched_to"], row["searched_to_samples"]) == (margin["searched_to"],
+                                                                    margin["searched_to_samples"])
         assert row["first_unstable_samples"] == margin["first_unstable_samples"]
 
 
@@ -131,3 +133,47 @@ def _same(row, entry, signals):
         assert row[f"peak_median_{s}"] == entry["peak_median"][s]
         assert [row[f"peak_p5_{s}"], row[f"peak_p95_{s}"]] == entry["peak_band"][s]
         assert row[f"rms_{s}"] == entry["rms"][s]
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"mode": "analytic", "part": [{"name": "a", "compute": "row", "axes": {"controller.preview": [0.1]}}]},
+     "sweep: part[0].compute is used only with mode = 'paper', got it with mode = 'analytic'"),
+    ({"mode": "paper", "seeds": 4, "part": [{"name": "a", "compute": "fast"}]},
+     "sweep: part[0].compute must be one of row, passive, bump, passive_bump, bump_seeds, first_unstable, "
+     "got 'fast'"),
+    ({"mode": "paper", "part": [{"name": "a"}]},
+     "sweep: seeds must be an integer from 1 to 100000 (runs per cell) with mode = 'paper', got None"),
+])
+def test_a_bad_paper_part_is_one_line(data, message):
+    from suspension_preview.common.errors import ScenarioError
+    from suspension_preview.sweeps.sweep_file import sweep_from_dict
+
+    with pytest.raises(ScenarioError) as caught:
+        sweep_from_dict(data)
+    assert str(caught.value) == message
+
+
+def test_a_paper_part_without_axes_is_one_cell_of_the_base():
+    from suspension_preview.sweeps.sweep_file import sweep_from_dict
+
+    sweep = sweep_from_dict({"mode": "paper", "seeds": 4, "part": [{"name": "passive", "compute": "passive"},
+                                                                   {"name": "rows"}]})
+    assert [(c.part, c.compute, c.values) for c in sweep.cells()] == [("passive", "passive", {}), ("rows", "row", {})]
+    assert sweep.definition()["parts"][0]["compute"] == "passive" and sweep.definition()["seeds"] == 4
+
+
+def test_a_paper_sweep_whose_table_is_not_the_papers_is_refused():
+    """The report takes a table's rows from its parts in order: a row missing is one line, not a shifted table."""
+    from suspension_preview.commands.reproduce_tables import roles
+    from suspension_preview.common.errors import ScenarioError
+
+    whole = paper_sweep()
+    parts = tuple(dataclasses.replace(p, axes=tuple(dataclasses.replace(a, values=a.values[1:]) if len(a.values) > 1
+                                                    else a for a in p.axes)) if p.name == "calibrated-table3_ignoring"
+                  else p for p in whole.parts)
+    with pytest.raises(ScenarioError) as caught:
+        roles(dataclasses.replace(whole, parts=parts), [r.name for r in readings()], paper_values())
+    assert str(caught.value).endswith(": the parts calibrated-table3* must hold the 18 rows of the paper's table3 in "
+                                      "order (controller.preview, plant.delay, controller.delay)")
+    assert roles(whole, [r.name for r in readings()], paper_values())[("calibrated", "table3")][9].values[
+        "controller.delay"] == 0.0

@@ -37,10 +37,11 @@ def roles(sweep, reading_names, paper):
     for name in reading_names:
         for table in TABLES:
             cells, rows = out.get((name, table), []), paper[table]
-            if [(c.values["controller.preview"], c.values["plant.delay"]) for c in cells] != \
-                    [(r["preview"], r["delay"]) for r in rows]:
+            keys = ("controller.preview", "plant.delay", "controller.delay")
+            if [tuple(c.values[k] for k in keys) for c in cells] != \
+                    [(r["preview"], r["delay"], r["delay"] if r["design"] == "delay-aware" else 0.0) for r in rows]:
                 raise ScenarioError(f"{sweep.source}: the parts {name}-{table}* must hold the {len(rows)} rows of "
-                                    f"the paper's {table} in order (controller.preview, plant.delay)")
+                                    f"the paper's {table} in order ({', '.join(keys)})")
     return out
 
 

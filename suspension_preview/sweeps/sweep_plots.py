@@ -43,7 +43,7 @@ _FIGURES = {
 def plot(out_dir, sweep, table):
     """Draw the figures of ``table`` (a :func:`~.outputs.result_table`) into ``out_dir``; the file names."""
     written = []
-    if sweep.mode not in _FIGURES:  # margin: a few intervals per cell, read from results.csv
+    if sweep.mode not in _FIGURES:  # margin: a few intervals per cell (results.csv); paper: reproduce draws its own
         return written
     parts = table.get("part", (str, [""] * len(table["cell"][1])))[1]
     for part in sweep.parts:
