@@ -12,7 +12,7 @@ from suspension_preview.commands.catalog import scenarios_dir
 from suspension_preview.commands.reproduce import (CALIBRATED_FORCE_WEIGHT, IGNORING_PREVIEWS, TABLES, paper_sweep,
                                                    paper_values, readings, reproduce)
 from suspension_preview.core.scenario import Scenario, paper_bump
-from suspension_preview.core.signals import PASSIVE, PERFORMANCE
+from suspension_preview.core.signals import PASSIVE_SIGNALS, PERFORMANCE
 from suspension_preview.fmi.system import ensure_family
 from suspension_preview.sweeps import engine
 from suspension_preview.sweeps.cells import columns, compute_task
@@ -114,7 +114,7 @@ def test_a_sweep_of_the_shipped_file_gives_reproduces_numbers(tmp_path, fmu_dir,
     rows = _parquet(tmp_path / "sweep" / "results.parquet")
     assert [r["part"] for r in rows] == ["passive", "calibrated-table1", "calibrated-table1",
                                          "calibrated-first_unstable", "calibrated-first_unstable"]
-    _same(rows[0], tables["passive"], PASSIVE)
+    _same(rows[0], tables["passive"], PASSIVE_SIGNALS)
     calibrated = tables["readings"]["calibrated"]
     for row, entry in zip(rows[1:3], calibrated["table1"]):
         assert row["controller.preview"] == entry["preview"]

@@ -15,7 +15,7 @@ from pathlib import Path
 from ..common.errors import Interrupted, ParameterError, SuspensionPreviewError, shown_name
 from ..common.exits import EXIT_BROKEN_PIPE, EXIT_INCOMPLETE, EXIT_INTERRUPTED, EXIT_USAGE
 from ..common.interrupts import exit_code
-from ..core.signals import PASSIVE, PERFORMANCE, SIGNALS, label
+from ..core.signals import PASSIVE_SIGNALS, PERFORMANCE, SIGNALS, label
 
 
 def main(argv=None):
@@ -140,7 +140,7 @@ def _run(args):
     c, p = s["controlled"], s["passive"]
     print(f"{s['scenario']}: {s['steps']} steps of {s['sample_time']:g} s, results in {out}")
     print(f"{'peak':<26}{'controlled':>12}{'passive':>12}{'reduction':>11}")
-    for name in PASSIVE:
+    for name in PASSIVE_SIGNALS:
         r = s["reduction_percent"]["peak"][name]
         print(f"{label(name):<26}{c['peak'][name]:>12.5g}{p['peak'][name]:>12.5g}"
               f"{(f'{r:+.1f}%' if r is not None else '-'):>11}")

@@ -11,7 +11,7 @@ whose cells are not stored (an interrupted reproduction keeps the rows before it
 import numpy as np
 
 from ..common.errors import ScenarioError
-from ..core.signals import PASSIVE, PERFORMANCE
+from ..core.signals import PASSIVE_SIGNALS, PERFORMANCE
 from ..reports import plots
 from ..sweeps.paper_cells import PAYLOAD
 
@@ -80,7 +80,7 @@ def fill(tables, sweep, chosen, done, paper, chosen_readings, out_dir):
     passive = cells[("passive",)][0].index
     if passive not in figures:
         return
-    tables["passive"] = {**_ours(figures[passive], PASSIVE), "paper": {"peak": paper["passive"]}}
+    tables["passive"] = {**_ours(figures[passive], PASSIVE_SIGNALS), "paper": {"peak": paper["passive"]}}
     tables["passive"]["inside_band"] = _inside(paper["passive"], tables["passive"])
     for reading, table, index in chosen["work"]:
         if not _row(tables["readings"][reading.name][table], cells[reading.name, table], index, paper[table][index],

@@ -55,7 +55,6 @@ SIMULATED = COLUMNS[:10]
 #: The four signals of the paper's tables; the passive car has no force, so the first three.
 PERFORMANCE = ("body_acceleration", "suspension_travel", "tire_deflection", "control_force")
 PASSIVE_SIGNALS = PERFORMANCE[:3]
-PASSIVE = PASSIVE_SIGNALS  # the name cli, reproduce_cells, paper_report and sweeps.cells import
 
 
 def unit(name):

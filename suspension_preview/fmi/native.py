@@ -17,7 +17,7 @@ import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from ..common.clib import PORTABLE_CFLAGS, STRICT_CFLAGS, announced, cache_dir  # noqa: F401 (the flags, as fmi.native's)
+from ..common.clib import PORTABLE_CFLAGS, STRICT_CFLAGS, announced, cache_dir  # noqa: F401 (the flags, here too)
 from ..common.errors import FmuBuildError
 from .build import build_lock
 from .interfaces import INTERFACES

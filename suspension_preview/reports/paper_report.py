@@ -14,7 +14,7 @@ sensor. What the calibrated reading changes is computed here from the tables.
 
 from pathlib import Path
 
-from ..core.signals import PASSIVE, PERFORMANCE, SIGNALS
+from ..core.signals import PASSIVE_SIGNALS, PERFORMANCE, SIGNALS
 from . import plots
 from .files import write_json
 
@@ -339,8 +339,8 @@ def markdown(t):
     lines += ["## Passive car (the tables' uncontrolled row, the same in both readings)", "",
               "Paper (whether it lies in our band) ‖ our co-simulated 10 s run · median of the 10 s peak [band] · "
               "steady-state RMS.", "",
-              f"| {_header(PASSIVE)} |", "|" + " --- |" * len(PASSIVE),
-              "| " + " | ".join(_cell(p, s) for s in PASSIVE) + " |", ""]
+              f"| {_header(PASSIVE_SIGNALS)} |", "|" + " --- |" * len(PASSIVE_SIGNALS),
+              "| " + " | ".join(_cell(p, s) for s in PASSIVE_SIGNALS) + " |", ""]
     for table in TITLES:
         lines += _side_by_side(t, table)
     if t["figure2"] is None:

@@ -172,7 +172,7 @@ def _batch(scenario, steps, road_seeds, noise_seeds):
 
 
 def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=None, without_controller=False,
-             draws=None, method="structured", *, passive=None):
+             draws=None, method="structured"):
     """Simulate runs of the controller of ``design`` on its scenario's plant and road.
 
     Parameters
@@ -201,15 +201,11 @@ def simulate(design, steps=None, road_seeds=None, noise_seeds=None, plant_delay=
         (``"structured-numpy"``); or every element of every estimate moved (the reference,
         :func:`_run`). They agree to 1e-12 of each signal's peak; an augmented system without
         :func:`~.augment.augment`'s layout, and the passive car, are stepped by the reference.
-    passive : bool, optional
-        Another name of ``without_controller`` (given, it wins).
 
     Returns
     -------
     Trajectories
     """
-    if passive is not None:
-        without_controller = passive
     sc = design.scenario
     steps, road_seeds, noise_seeds = _batch(sc, steps, road_seeds, noise_seeds)
     ts = design.sample_time

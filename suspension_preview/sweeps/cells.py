@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.lqg import design, design_cache_info  # the cache's misses count the designs solved
-from ..core.signals import PASSIVE, PERFORMANCE, SIGNALS
+from ..core.signals import PASSIVE_SIGNALS, PERFORMANCE, SIGNALS
 from ..fmi.controlled_passive import controlled_then_passive
 from ..reports.recorder import RunRecorder
 from ..reports.summary import delay_margin_summary, design_summary
@@ -85,9 +85,10 @@ COLUMNS = {
                                                             "mean rate of the cost of eq. 23"),
         Column("augmented_state_dimension", int, "1", "dimension of the augmented state"),
         *_signal_columns("rms_", PERFORMANCE, "steady-state RMS of"),
-        *_signal_columns("passive_rms_", PASSIVE, "passive car: steady-state RMS of"),
+        *_signal_columns("passive_rms_", PASSIVE_SIGNALS, "passive car: steady-state RMS of"),
     ),
-    "montecarlo": tuple(_band_columns("", PERFORMANCE, "controlled") + _band_columns("passive_", PASSIVE, "passive")),
+    "montecarlo": tuple(_band_columns("", PERFORMANCE, "controlled")
+                        + _band_columns("passive_", PASSIVE_SIGNALS, "passive")),
     "cosim": (
         Column("complete", bool, "", "both co-simulations ran to the end"),
         Column("reason", str, "", "why a co-simulation stopped (empty when complete)"),
@@ -180,7 +181,7 @@ def _analytic(scenario):
     out = {k: ds[k] for k in ("stable", "spectral_radius", "performance_index", "closed_loop_performance_index",
                               "augmented_state_dimension")}
     out.update({f"rms_{s}": ds["rms"][s] for s in PERFORMANCE})
-    out.update({f"passive_rms_{s}": ds["passive_rms"][s] for s in PASSIVE})
+    out.update({f"passive_rms_{s}": ds["passive_rms"][s] for s in PASSIVE_SIGNALS})
     return out
 
 
@@ -215,13 +216,13 @@ def _bands(runs, names, prefix):
 
 #: Passive figures of a montecarlo cell by their inputs, kept by each worker process across tasks
 #: (random roads only: a profile file may change between two sweeps on the same cluster).
-_PASSIVE = {}
+_PASSIVE_BANDS = {}
 PASSIVE_CACHE = 64  # entries (a few kB each)
 
 
 def _montecarlo(scenario, seeds, drawn, passive_runs):
     """The figures of a montecarlo cell. ``drawn`` and ``passive_runs`` (dicts kept through a task)
-    hold the runs' inputs and the passive figures already computed (see :data:`_PASSIVE`)."""
+    hold the runs' inputs and the passive figures already computed (see :data:`_PASSIVE_BANDS`)."""
     d = design(scenario)
     road_seeds, noise_seeds = montecarlo_seeds(scenario, seeds)
     # The runs' inputs and the passive car do not depend on the controller: one draw per road, noise,
@@ -234,13 +235,13 @@ def _montecarlo(scenario, seeds, drawn, passive_runs):
     with np.errstate(over="ignore", invalid="ignore"):  # an unstable loop grows to inf: its figures say so
         out = _bands(simulate(d, road_seeds=road_seeds, noise_seeds=noise_seeds, draws=inputs), PERFORMANCE, "")
     key = (scenario.vehicle, *inputs_key)
-    passive = _PASSIVE if scenario.road.profile == "random" else passive_runs
-    if key not in passive:
-        runs = simulate(d, road_seeds=road_seeds, noise_seeds=noise_seeds, passive=True, draws=inputs)
-        if passive is _PASSIVE and len(_PASSIVE) >= PASSIVE_CACHE:
-            del _PASSIVE[next(iter(_PASSIVE))]  # the oldest
-        passive[key] = _bands(runs, PASSIVE, "passive_")
-    out.update(passive[key])
+    bands = _PASSIVE_BANDS if scenario.road.profile == "random" else passive_runs
+    if key not in bands:
+        runs = simulate(d, road_seeds=road_seeds, noise_seeds=noise_seeds, without_controller=True, draws=inputs)
+        if bands is _PASSIVE_BANDS and len(_PASSIVE_BANDS) >= PASSIVE_CACHE:
+            del _PASSIVE_BANDS[next(iter(_PASSIVE_BANDS))]  # the oldest
+        bands[key] = _bands(runs, PASSIVE_SIGNALS, "passive_")
+    out.update(bands[key])
     return out
 
 

@@ -20,8 +20,8 @@ import numpy as np
 
 from ..common import interrupts
 from ..common.errors import CosimInterrupted
-from ..core.lqg import design
-from ..core.signals import PASSIVE, PERFORMANCE
+from ..core.lqg import design as design_of
+from ..core.signals import PASSIVE_SIGNALS, PERFORMANCE
 from ..fmi.controlled_passive import controlled_then_passive
 from ..fmi.parameters import start_values
 from ..fmi.system import Loop
@@ -98,10 +98,10 @@ class Shared:
                                preview_steps=self.preview_steps)
         return self._draws
 
-    def cosimulate(self, sc, passive=False):
+    def cosimulate(self, sc, without_controller=False):
         """One of :func:`~.controlled_passive.controlled_then_passive`'s runs, its rows in memory; raises
         the :class:`~.fmi.master.CosimError` that stopped it."""
-        label = "passive" if passive else "controlled"
+        label = "passive" if without_controller else "controlled"
         with self.exact():  # the controller FMU designs its controller itself
             outcome = controlled_then_passive(sc, labels=(label,), loop=Loop(self.fmu_paths, start_values(sc)))
         if label in outcome.errors:
@@ -110,11 +110,11 @@ class Shared:
             stop_if_interrupted()
         return outcome.results[label]
 
-    def simulate(self, sc, passive=False):
+    def simulate(self, sc, without_controller=False):
         with self.exact():
-            lqg = design(sc)
-        return simulate(lqg, road_seeds=self.road_seeds, noise_seeds=self.noise_seeds, passive=passive,
-                        draws=self.draws(sc))
+            design = design_of(sc)
+        return simulate(design, road_seeds=self.road_seeds, noise_seeds=self.noise_seeds,
+                        without_controller=without_controller, draws=self.draws(sc))
 
     def design_summary(self, sc):
         with self.exact():
@@ -148,11 +148,11 @@ def row(shared, sc):
 
 def passive_car(shared, sc):
     """The passive car: its co-simulated run's peaks, their band over the seeds, its steady-state RMS."""
-    run = shared.cosimulate(sc, passive=True)
-    batch = shared.simulate(sc, passive=True)
+    run = shared.cosimulate(sc, without_controller=True)
+    batch = shared.simulate(sc, without_controller=True)
     rms = passive(sc)
-    return {**_peaks(run, PASSIVE), **band_figures({s: batch.peak(s) for s in PASSIVE}),
-            **{f"rms_{s}": rms[s] for s in PASSIVE}}
+    return {**_peaks(run, PASSIVE_SIGNALS), **band_figures({s: batch.peak(s) for s in PASSIVE_SIGNALS}),
+            **{f"rms_{s}": rms[s] for s in PASSIVE_SIGNALS}}
 
 
 def bump(shared, sc):
@@ -163,17 +163,17 @@ def bump(shared, sc):
 
 def passive_bump(shared, sc):
     """The passive car's co-simulated bump test."""
-    run = shared.cosimulate(sc, passive=True)
-    return {**_peaks(run, PASSIVE), PAYLOAD: {"run": run}}
+    run = shared.cosimulate(sc, without_controller=True)
+    return {**_peaks(run, PASSIVE_SIGNALS), PAYLOAD: {"run": run}}
 
 
 def bump_seeds(shared, sc):
     """The bump test of ``sc`` over ``min(FIGURE2_SEEDS, seeds)`` noise seeds (the batched simulator): the
     band of the controlled peaks, each run's peak per signal under :data:`PAYLOAD`."""
     with shared.exact():
-        lqg = design(sc)
+        design = design_of(sc)
     n = min(FIGURE2_SEEDS, len(shared.noise_seeds))
-    runs = simulate(lqg, road_seeds=shared.road_seeds[:n], noise_seeds=shared.noise_seeds[:n])
+    runs = simulate(design, road_seeds=shared.road_seeds[:n], noise_seeds=shared.noise_seeds[:n])
     peaks = {s: runs.peak(s).tolist() for s in PERFORMANCE}
     return {**band_figures({s: np.array(v) for s, v in peaks.items()}), "seeds": n, PAYLOAD: {"peaks": peaks}}
 
@@ -182,8 +182,7 @@ def first_unstable(shared, sc):
     """Where the design of ``sc`` goes unstable: the first whole-sample plant delay past the stable run
     from 0 (:func:`~.margin.delay_margin`), or None within the searched range."""
     with shared.exact():
-        lqg = design(sc)
-        m = delay_margin(lqg)
+        m = delay_margin(design_of(sc))
     ts, stable = m.sample_time, m.stable
     first = None if stable.upper_is_search_limit else stable.upper_steps + 1
     return {"searched_to": round(m.search_limit_steps * ts, 12), "searched_to_samples": m.search_limit_steps,
