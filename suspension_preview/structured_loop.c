@@ -1,14 +1,17 @@
 /* The batched simulator's structured closed loop in C (structured_loop.py; the numpy loop is
  * structured_simulation.py, whose step this is).
  *
- * Runs are stepped LANES at a time, each group through all its steps; its state is the estimates'
+ * Runs are stepped LANES at a time, each group through all its steps (its state stays in the L1
+ * cache); before them the group's look-ahead readings and road rows are written (known_rows), after
+ * them its forces (the commands, lt steps later: force_rows). The group's state is the estimates'
  * window (n + SLACK rows of LANES values: xh(k) is rows head .. head + n - 1, moved on by one per step,
  * which shifts both chains, and back to the start when head reaches SLACK), the commands' ring (lt rows:
  * u(j) in row j % lt) and z's first rows. A step is
  *
  *   z = [x; f; w1(k); sensor noise (2); yw(k); u(k); the columns of xh that Q reads],
  *   Q z (each row summed over Q's nonzero entries in column order, one product and one sum at a time),
- *   the logged values and the road's (into a tile of TILE steps, then into each run's rows),
+ *   the logged values (a row of LANES values per signal into a tile of TILE steps, then 4 x 4 blocks
+ *   transposed into each run's rows),
  *   the plausibility of the readings (|reading| <= limit; NaN fails), for the group at once and run by
  *   run only when one fails: a run with a dropout gets the rows of its pattern of channels (that
  *   pattern's matrix times z, summed over every column),
@@ -26,14 +29,15 @@
 #include <emmintrin.h>
 #endif
 
-#define LANES 32 /* as ADD_SCALED and STORE assume */
+#define LANES 16 /* as ADD_SCALED and STORE assume; the group's window, (n + SLACK) x LANES values, in L1 */
 /* Steps between two moves of the window back to the buffer's start: the buffer stays small (n + SLACK
- * rows, in the L2 cache), the move costs n rows every SLACK steps. */
+ * rows, in the L1 cache up to n ~ 200), the move costs n rows every SLACK steps. */
 #define SLACK 16
 /* How many steps ahead the samples are fetched into the cache. */
 #define AHEAD 8
 /* Steps of the logged values kept in a group's tile (one cache line of each signal of each run) before
- * they are written into the runs' rows, with stores that bypass the cache where a line is whole. */
+ * they are written into the runs' rows, with stores that bypass the cache where a line is whole (a
+ * multiple of 4: flush's blocks). */
 #define TILE 8
 /* Rows of z (as _FORCE .. _ESTIMATE of structured_simulation.py). */
 enum { FORCE = 4, RATE = 5, NOISE = 6, PREVIEW = 8, COMMAND = 9, ESTIMATE = 10 };
@@ -41,7 +45,7 @@ enum { FORCE = 4, RATE = 5, NOISE = 6, PREVIEW = 8, COMMAND = 9, ESTIMATE = 10 }
 enum { ACCELERATION = 4, READINGS = 5 };
 /* Logged signals, in the order of structured_loop.LOGGED. */
 enum { LOG_COMMAND, LOG_TRAVEL, LOG_TIRE, LOG_ACCELERATION, LOG_MEASURED_TRAVEL, LOG_MEASURED_ACCELERATION,
-       LOG_FORCE, LOG_PREVIEW, LOG_ROAD_RATE, LOG_ROAD_HEIGHT, LOGGED };
+       LOG_FORCE, LOG_PREVIEW, LOG_ROAD_RATE, LOG_ROAD_HEIGHT, LOGGED, STEPPED = LOG_FORCE };
 
 struct sp_loop {
     int64_t runs, steps, n, m, lt, preview_steps;
@@ -61,6 +65,8 @@ struct sp_loop {
     const int64_t *dropout_rows;
     const double *dropout_Q;
     const double *rates;                /* (steps + preview_steps, runs), m/s */
+    const double *rates_by_run;         /* the same, (runs, rate_steps) */
+    int64_t rate_steps;
     const double *sensors;              /* (steps, 2, runs), m and m/s^2 */
     const double *preview_noise;        /* (runs, noise_steps), m/s */
     int64_t noise_steps;
@@ -73,9 +79,8 @@ struct sp_loop {
  * LANES / 4 of them, summed into eight variables, which stay in registers. */
 typedef double quad_t __attribute__((vector_size(4 * sizeof(double))));
 
-#define ZERO quad_t acc0 = {0.0, 0.0, 0.0, 0.0}, acc1 = acc0, acc2 = acc0, acc3 = acc0, acc4 = acc0, acc5 = acc0, \
-    acc6 = acc0, acc7 = acc0
-#define EACH(op) op(0) op(1) op(2) op(3) op(4) op(5) op(6) op(7)
+#define ZERO quad_t acc0 = {0.0, 0.0, 0.0, 0.0}, acc1 = acc0, acc2 = acc0, acc3 = acc0
+#define EACH(op) op(0) op(1) op(2) op(3)
 #define ADD_QUAD(i) { quad_t v; memcpy(&v, at + 4 * (i), sizeof v); acc##i += g * v; }
 #define STORE_QUAD(i) memcpy(to + 4 * (i), &acc##i, sizeof acc##i);
 /* acc0 .. acc7 += the scalar times the LANES values at values. */
@@ -92,23 +97,79 @@ typedef double quad_t __attribute__((vector_size(4 * sizeof(double))));
 #define FOR_EACH_MACHINE
 #endif
 
-/* The tile's count steps from step start into the rows of the group's runs. */
-static void flush(const struct sp_loop *s, int64_t first, int64_t lanes, int64_t start, int64_t count,
+/* 4 x 4 values: row j of the result is column j of rows r0 .. r3 (moves only, no arithmetic). */
+typedef int64_t index_t __attribute__((vector_size(4 * sizeof(int64_t))));
+#if defined(__clang__)
+#define SHUFFLE(a, b, i, j, k, l) __builtin_shufflevector(a, b, i, j, k, l)
+#else
+#define SHUFFLE(a, b, i, j, k, l) __builtin_shuffle(a, b, (index_t){i, j, k, l})
+#endif
+static inline void transpose(quad_t *r)
+{
+    const quad_t t0 = SHUFFLE(r[0], r[1], 0, 4, 2, 6), t1 = SHUFFLE(r[0], r[1], 1, 5, 3, 7),
+                 t2 = SHUFFLE(r[2], r[3], 0, 4, 2, 6), t3 = SHUFFLE(r[2], r[3], 1, 5, 3, 7);
+    r[0] = SHUFFLE(t0, t2, 0, 1, 4, 5);
+    r[1] = SHUFFLE(t1, t3, 0, 1, 4, 5);
+    r[2] = SHUFFLE(t0, t2, 2, 3, 6, 7);
+    r[3] = SHUFFLE(t1, t3, 2, 3, 6, 7);
+}
+
+/* The tile's count steps from step start (a row of LANES values per signal and step) into the rows of
+ * the group's runs, four runs by four steps at a time. */
+FOR_EACH_MACHINE static void flush(const struct sp_loop *s, int64_t first, int64_t lanes, int64_t start, int64_t count,
                   const double *tile)
 {
-    for (int64_t i = 0; i < LOGGED; i++)
-        for (int64_t l = 0; l < lanes; l++) {
-            double *to = s->logged[i] + (first + l) * s->steps + start;
-            const double *from = tile + (i * LANES + l) * TILE;
-#if defined(__SSE2__)
-            if (count == TILE && (uintptr_t)to % 64 == 0) {
-                for (int j = 0; j < TILE; j += 2)
-                    _mm_stream_pd(to + j, _mm_loadu_pd(from + j));
-                continue;
+    for (int64_t i = 0; i < STEPPED; i++)
+        for (int64_t q = 0; q < lanes; q += 4) {
+            quad_t lines[4][TILE / 4];  /* four runs' TILE steps */
+            for (int h = 0; h < TILE / 4; h++) {
+                quad_t r[4];
+                for (int j = 0; j < 4; j++)
+                    memcpy(&r[j], tile + ((i * TILE) + 4 * h + j) * LANES + q, sizeof r[j]);
+                transpose(r);
+                for (int j = 0; j < 4; j++)
+                    lines[j][h] = r[j];
             }
+            for (int64_t j = 0; j < 4 && q + j < lanes; j++) {
+                double *to = s->logged[i] + (first + q + j) * s->steps + start;
+                const double *from = (const double *)lines[j];
+#if defined(__SSE2__)
+                if (count == TILE && (uintptr_t)to % 64 == 0) {
+                    for (int t = 0; t < TILE; t += 2)
+                        _mm_stream_pd(to + t, _mm_loadu_pd(from + t));
+                    continue;
+                }
 #endif
-            memcpy(to, from, (size_t)count * sizeof *to);
+                memcpy(to, from, (size_t)count * sizeof *to);
+            }
         }
+}
+
+/* The rows of the group's runs that do not need the loop: the look-ahead readings (the road's rate
+ * preview_steps later plus the sensor's noise), the road's rate and height. */
+static void known_rows(const struct sp_loop *s, int64_t first, int64_t lanes)
+{
+    const size_t bytes = (size_t)s->steps * sizeof(double);
+    for (int64_t l = 0; l < lanes; l++) {
+        const int64_t run = first + l;
+        const double *rate = s->rates_by_run + run * s->rate_steps, *noise = s->preview_noise + run * s->noise_steps;
+        double *preview = s->logged[LOG_PREVIEW] + run * s->steps;
+        for (int64_t k = 0; k < s->steps; k++)
+            preview[k] = rate[s->preview_steps + k] + noise[k];
+        memcpy(s->logged[LOG_ROAD_RATE] + run * s->steps, rate, bytes);
+        memcpy(s->logged[LOG_ROAD_HEIGHT] + run * s->steps, s->heights + run * s->height_steps, bytes);
+    }
+}
+
+/* The forces of the group's runs: the commands, lt steps later (none before). */
+static void force_rows(const struct sp_loop *s, int64_t first, int64_t lanes)
+{
+    const int64_t steps = s->steps, lt = s->lt < steps ? s->lt : steps;
+    for (int64_t l = 0; l < lanes; l++) {
+        double *force = s->logged[LOG_FORCE] + (first + l) * steps;
+        memset(force, 0, (size_t)lt * sizeof *force);
+        memcpy(force + lt, s->logged[LOG_COMMAND] + (first + l) * steps, (size_t)(steps - lt) * sizeof *force);
+    }
 }
 
 /* Whether every lane's m readings (rows of LANES values from readings) are within +-limits (NaN is not). */
@@ -148,6 +209,7 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
     memset(buffer, 0, (size_t)(n + SLACK) * row);
     memset(ring, 0, (size_t)(lt ? lt : 1) * row);
     memset(head_rows, 0, ESTIMATE * row);
+    known_rows(s, first, lanes);
     for (int64_t k = 0; k < steps; k++) {
         if (head == SLACK) {
             memmove(buffer, buffer + head * LANES, (size_t)n * row);
@@ -166,9 +228,8 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
         take(head_rows + RATE * LANES, s->rates + k * runs + first, lanes);
         take(head_rows + NOISE * LANES, s->sensors + (2 * k) * runs + first, lanes);
         take(head_rows + (NOISE + 1) * LANES, s->sensors + (2 * k + 1) * runs + first, lanes);
-        for (int64_t l = 0; l < lanes; l++)
-            preview[l] = s->rates[(k + s->preview_steps) * runs + first + l]
-                         + s->preview_noise[(first + l) * s->noise_steps + k];
+        for (int64_t l = 0; l < lanes; l++)  /* known_rows' */
+            preview[l] = s->logged[LOG_PREVIEW][(first + l) * steps + k];
         for (int64_t j = 0; j < s->estimated; j++)
             z[ESTIMATE + j] = buffer + (head + s->columns[j]) * LANES;
         for (int64_t j = 0; j < s->height; j++) {
@@ -178,19 +239,13 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
             STORE(out + j * LANES);
         }
 
-        double *at = tile + k % TILE;
-        for (int64_t l = 0; l < LANES; l++, at += TILE) {
-            at[LOG_COMMAND * LANES * TILE] = head_rows[COMMAND * LANES + l];
-            at[LOG_TRAVEL * LANES * TILE] = head_rows[l];
-            at[LOG_TIRE * LANES * TILE] = head_rows[LANES + l];
-            at[LOG_ACCELERATION * LANES * TILE] = out[ACCELERATION * LANES + l];
-            at[LOG_MEASURED_TRAVEL * LANES * TILE] = out[READINGS * LANES + l];
-            at[LOG_MEASURED_ACCELERATION * LANES * TILE] = out[(READINGS + 1) * LANES + l];
-            at[LOG_FORCE * LANES * TILE] = head_rows[FORCE * LANES + l];
-            at[LOG_PREVIEW * LANES * TILE] = preview[l];
-            at[LOG_ROAD_RATE * LANES * TILE] = head_rows[RATE * LANES + l];
-            at[LOG_ROAD_HEIGHT * LANES * TILE] = l < lanes ? s->heights[(first + l) * s->height_steps + k] : 0.0;
-        }
+        double *at = tile + (k % TILE) * LANES;  /* the stepped signals' rows of step k */
+        memcpy(at + LOG_COMMAND * TILE * LANES, head_rows + COMMAND * LANES, row);
+        memcpy(at + LOG_TRAVEL * TILE * LANES, head_rows, row);
+        memcpy(at + LOG_TIRE * TILE * LANES, head_rows + LANES, row);
+        memcpy(at + LOG_ACCELERATION * TILE * LANES, out + ACCELERATION * LANES, row);
+        memcpy(at + LOG_MEASURED_TRAVEL * TILE * LANES, out + READINGS * LANES, row);
+        memcpy(at + LOG_MEASURED_ACCELERATION * TILE * LANES, out + (READINGS + 1) * LANES, row);
         if (k % TILE == TILE - 1 || k == steps - 1)
             flush(s, first, lanes, k - k % TILE, k % TILE + 1, tile);
 
@@ -229,6 +284,10 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
         STORE(head_rows + COMMAND * LANES);
         memcpy(head_rows, out, 4 * row);
     }
+#if defined(__SSE2__)
+    _mm_sfence();  /* the streamed commands done before force_rows reads them */
+#endif
+    force_rows(s, first, lanes);
 }
 
 /* Steps every run; returns 0, or 1 when memory for a group's state cannot be had. */
@@ -241,7 +300,7 @@ int sp_structured_run(const struct sp_loop *s)
     double *out = malloc((size_t)s->height * LANES * sizeof(double));
     double *late = malloc((size_t)(room ? room : 1) * LANES * sizeof(double));
     const double **z = malloc((size_t)s->width * sizeof *z);
-    double *tile = malloc(LOGGED * LANES * TILE * sizeof(double));
+    double *tile = calloc(STEPPED * LANES * TILE, sizeof(double));  /* a last tile's unused rows too */
     int64_t pattern[LANES];
     int status = 1;
     if (buffer && ring && head_rows && out && late && z && tile) {

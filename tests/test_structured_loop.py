@@ -38,7 +38,7 @@ def compiled_runs(monkeypatch):
 
 
 @pytest.mark.parametrize("case", CASES)
-@pytest.mark.parametrize("runs", [1, 37])  # fewer runs than a group of the C loop (32), and a group and a part
+@pytest.mark.parametrize("runs", [1, 37])  # fewer runs than a group of the C loop (16), and two groups and a part
 def test_the_compiled_loop_equals_the_numpy_loop_and_the_reference(case, runs, monkeypatch):
     sc, plant_delay = CASES[case]
     lqg = design(sc)
