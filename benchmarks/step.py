@@ -10,7 +10,8 @@ Run ``python benchmarks/step.py [--runs 1000] [--steps 1000]``. With BLAS on one
 - the batched simulator, ``--runs`` seeds x ``--steps`` steps at (l, Np) = (30, 100), ``simulate(...,
   method="dense")`` (the reference loop) against ``"structured-numpy"`` (the structured loop in numpy) and
   ``"structured"`` (the structured loop compiled, :mod:`suspension_preview.structured_loop`), in nanoseconds
-  per run and step, with the largest difference of a signal relative to its peak;
+  per run and step, with the largest difference of a signal relative to its peak, and ``simulate`` end to
+  end (drawing its samples itself), dense against structured (``benchmarks/batched.py``, this table alone);
 - the closed-loop analysis (``analyze``) at n = 40, 135, 265, dense against structured, in seconds,
 
 their ratios, and the scaling exponent k of each column (time ~ n^k, least squares on the logarithms).
@@ -21,19 +22,14 @@ import argparse
 import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
 
-from design import best_of_interleaved, exponent  # benchmarks/design.py, next to this script
-from suspension_preview import Scenario, design, simulate
+from batched import scenario, simulator_table  # benchmarks/batched.py, next to this script
+from design import best_of_interleaved, exponent
+from suspension_preview import design
 from suspension_preview.analysis import analyze
 from suspension_preview.controller import PreviewController
-from suspension_preview.simulate import SIGNALS, draw
 
 #: (sample time (s), l, Np), giving n = 4 + l + Np + 1 = 40, 135, 265, 555.
 CASES = [(0.01, 5, 30), (0.01, 30, 100), (0.01, 10, 250), (0.001, 50, 500)]
-
-
-def scenario(ts, l, Np):
-    return Scenario().replace({"controller.sample_time": ts, "controller.delay": l * ts,
-                               "controller.preview": Np * ts, "simulation.duration": max(1.0, 10 * ts)})
 
 
 def print_exponents(rows, widths):
@@ -64,30 +60,6 @@ def controller_table():
         rows.append((n, dense, structured))
         print(f"{str((ts, l, Np)):>18} {n:>4} {dense:>11.2f} {structured:>16.2f} {dense / structured:>6.1f}x")
     print_exponents(rows, (11, 16))
-
-
-def simulator_table(runs, steps):
-    sc = scenario(0.01, 30, 100)
-    lqg = design(sc)
-    seeds = range(runs)
-    draws = draw(sc, steps, seeds, seeds, lqg.preview_steps)
-    results = {}
-
-    def simulating(method):
-        def run():
-            results[method] = simulate(lqg, steps, seeds, seeds, draws=draws, method=method)
-        return run
-
-    methods = ("dense", "structured-numpy", "structured")
-    times = dict(zip(methods, best_of_interleaved([simulating(method) for method in methods], 8)))
-    per = 1e9 / (runs * steps)
-    print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {lqg.system.dimension}:")
-    ref = results["dense"]
-    for method in methods:
-        ours = results[method]
-        error = max(np.abs(ours[s] - ref[s]).max() / max(np.abs(ref[s]).max(), 1e-300) for s in SIGNALS)
-        print(f"{method:>18} {times[method] * per:>6.0f} ns per run and step, {times['dense'] / times[method]:>5.1f}x"
-              f" the dense; largest difference {error:.1e} of a signal's peak")
 
 
 def analysis_table():
