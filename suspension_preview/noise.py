@@ -32,13 +32,23 @@ Sample n of stream (seed, stream) is a pure function of (seed, stream, n), defin
    aarch64.
 
 The extreme normals are ``+-8.2924`` (``U = 2^-54``, the outermost cell); 53 bits is the resolution.
+
+The batched draws (:func:`standard_normals_of_seeds`, :func:`standard_normals`) take their words from
+numpy's Philox and transform them in compiled code (``noise_batch.c``: ``sp_noise.c``'s definition
+included, its central branch vectorized; :func:`compiled_normals`), compiled with gcc at first use into
+the per-user cache without a word on stderr; where it cannot be, one line on stderr says why, once per
+process, and numpy transforms them (:func:`normals_of_bits`): the same bits either way.
 """
 
+import hashlib
 import math
+import sys
+from ctypes import c_int64, c_void_p
+from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError, check_count, check_record, check_seed, shown
+from .errors import FmuBuildError, ParameterError, check_count, check_record, check_seed, shown
 
 #: Stream of the random road rate w1 (seeded by ``road.seed``).
 ROAD_STREAM = 0
@@ -325,13 +335,52 @@ def standard_normals(seed, stream, count, start=0, out=None):
 
 def standard_normals_of_seeds(seeds, stream, count, start=0, out=None):
     """:func:`standard_normals` of each seed, shape (len(seeds), count) (``out`` if given, C-contiguous):
-    the words of every seed drawn first, one call each, then transformed together."""
+    the words of every seed drawn first, one call each, then transformed together (compiled,
+    :func:`compiled_normals`, or in numpy, :func:`normals_of_bits`)."""
     out = np.empty((len(seeds), count)) if out is None else out
     words, bits = np.empty((len(seeds), count), dtype=np.uint64), np.random.Philox(0)
     for i, seed in enumerate(seeds):
         words[i] = raw_words(seed, stream, count, start, bits)
-    normals_of_bits(words, out)
+    transform = compiled_normals() if words.size else None
+    if transform is None:
+        normals_of_bits(words, out)
+    else:
+        transform(words.ctypes.data, words.size, out.ctypes.data)
     return out
+
+
+#: The C file of the compiled transform; it includes the native core's ``sp_noise.c``.
+BATCH_SOURCE = Path(__file__).with_name("noise_batch.c")
+#: The native core's files ``noise_batch.c`` is built from (their digest is part of its flags, so that
+#: the cached library follows them).
+CORE_FILES = ("sp_noise.c", "sp_noise.h", "sp_errors.h")
+_COMPILED = []  # the compiled transform (or None), once looked up
+
+
+def batch_cflags():
+    """The flags ``noise_batch.c`` is compiled with: the project's strict C flags (no fused multiply-add),
+    -O3, the native core's folder and the digest of its :data:`CORE_FILES`. Raises
+    :class:`~suspension_preview.errors.FmuBuildError` without the native sources."""
+    from .fmi.native import CORE_DIR, STRICT_CFLAGS  # the build helpers, loaded on first use
+    digest = hashlib.sha256(b"".join((CORE_DIR / name).read_bytes() for name in CORE_FILES)).hexdigest()[:16]
+    return (*STRICT_CFLAGS, "-O3", "-fPIC", "-shared", f"-I{CORE_DIR}", f"-DSP_NOISE_DIGEST={digest}")
+
+
+def compiled_normals():
+    """The compiled ``sp_normals_of_bits(words, count, out)`` (:func:`normal_of_bits` of ``count`` words
+    into ``out``), or None where it cannot be had (the reason said on stderr once per process)."""
+    if not _COMPILED:
+        from .fmi.stepper import compiled
+        try:
+            flags = batch_cflags()
+        except (FmuBuildError, OSError) as exc:
+            print(f"suspension-preview: the draws' compiled transform is unavailable ({exc}); numpy transforms them",
+                  file=sys.stderr, flush=True)
+            _COMPILED.append(None)
+        else:
+            _COMPILED.append(compiled(BATCH_SOURCE, flags, "sp_normals_of_bits", ((c_void_p, c_int64, c_void_p), None),
+                                      "the draws' compiled transform", "numpy transforms them"))
+    return _COMPILED[0]
 
 
 def check_generator_state(name, state, stream, index):

@@ -25,17 +25,18 @@ def one_blas_thread():
 def private_cache(tmp_path_factory):
     """XDG_CACHE_HOME in a temporary folder for the whole session (child processes inherit it): FMUs a
     command builds into its default folder stay out of the user's home. The master's and the simulator's
-    compiled step loops are compiled into it first, so that no command's output depends on which test ran
-    first."""
+    compiled step loops and the draws' transform are compiled into it first, so that no command's output
+    depends on which test ran first."""
     import os
 
-    from suspension_preview import structured_loop
+    from suspension_preview import noise, structured_loop
     from suspension_preview.fmi import stepper
 
     before = os.environ.get("XDG_CACHE_HOME")
     os.environ["XDG_CACHE_HOME"] = str(tmp_path_factory.mktemp("cache"))
     stepper.library()  # the master's compiled step loop, there before any test: its first use says nothing
     structured_loop.library()  # and the simulator's
+    noise.compiled_normals()  # and the draws' (built without a word)
     yield
     if before is None:
         del os.environ["XDG_CACHE_HOME"]

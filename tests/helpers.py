@@ -5,6 +5,7 @@ Tools outside Python: ``need`` skips a test with the reason when a program is no
 """
 
 import importlib.util
+import math
 import os
 import shutil
 import subprocess
@@ -144,6 +145,18 @@ def largest_difference(ours, ref):
     from suspension_preview.simulate import SIGNALS
 
     return max(np.abs(ours[name] - ref[name]).max() / max(np.abs(ref[name]).max(), 1e-300) for name in SIGNALS)
+
+
+def transform_words(count, seed=20261220):
+    """Seeded 64-bit words with the transform's edges: 0, all ones, both sides of 1/2, of |q| = 0.425
+    and of p = exp(-25)."""
+    words = np.random.default_rng(seed).integers(0, 2**64, size=count, dtype=np.uint64, endpoint=False)
+    edges = [0, 2**64 - 1, 2**63, 2**63 - 1, 1 << 11, (2**53 - 1) << 11]
+    for u in (0.075, 0.925, math.exp(-25.0), 1.0 - math.exp(-25.0)):
+        m = int(u * 2**53)
+        edges += [(m + d) << 11 for d in range(-2, 3)]
+    words[:len(edges)] = edges
+    return words
 
 
 def signal_in_exchange(monkeypatch, signum, at):

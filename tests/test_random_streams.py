@@ -23,7 +23,7 @@ from suspension_preview.noise import (PREVIEW_STREAM, ROAD_STREAM, SENSOR_STREAM
                                       normals_of_bits, philox4x64, portable_log, raw_words, sample_bits,
                                       standard_normals, uniform_of_bits)
 
-from helpers import ROOT
+from helpers import ROOT, transform_words
 
 M = 2**64 - 1
 #: Random123's kat_vectors for philox4x64 10: (counter, key, output), the words as in the file.
@@ -45,18 +45,6 @@ def core(tmp_path_factory):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.NativeCore(module.build(tmp_path_factory.mktemp("streams")))
-
-
-def _words(count, seed=20261220):
-    """Seeded 64-bit words with the transform's edges: 0, all ones, both sides of 1/2, of |q| = 0.425
-    and of p = exp(-25)."""
-    words = np.random.default_rng(seed).integers(0, 2**64, size=count, dtype=np.uint64, endpoint=False)
-    edges = [0, M, 2**63, 2**63 - 1, 1 << 11, (2**53 - 1) << 11]
-    for u in (0.075, 0.925, math.exp(-25.0), 1.0 - math.exp(-25.0)):
-        m = int(u * 2**53)
-        edges += [(m + d) << 11 for d in range(-2, 3)]
-    words[:len(edges)] = edges
-    return words
 
 
 @pytest.mark.parametrize("counter, key, expected", KNOWN_ANSWERS)
@@ -92,7 +80,7 @@ def test_c_and_python_give_the_same_bits(core):
     """The same words give the same uniforms, normals and logs in C, scalar Python and numpy, bit for
     bit (10^5 seeded words and the transform's edges), and the C generator of (seed, stream) gives the
     normals of standard_normals and of Stream, from sample 0 and after a seek."""
-    words = _words(100_000)
+    words = transform_words(100_000)
     vector = normals_of_bits(words.copy())
     assert np.array_equal(core.of_bits("normal", words).view(np.uint64), vector.view(np.uint64))
     scalar = np.array([normal_of_bits(int(w)) for w in words[:20_000]])
@@ -163,7 +151,7 @@ def test_win64_gives_the_same_bits(tmp_path):
 def test_normal_is_the_inverse_normal_cdf():
     """z = Phi^-1((m + 1/2) 2^-53) within 2e-15 relative of scipy's ndtri, on 10^6 words and the edges
     (the outermost cells give -+8.2924), odd in the word's complement."""
-    words = _words(1_000_000)
+    words = transform_words(1_000_000)
     z = normals_of_bits(words.copy())
     m = (words >> np.uint64(11)).astype(float)
     q = (m - (2.0**52 - 0.5)) * 2.0**-53            # U - 1/2, exactly
