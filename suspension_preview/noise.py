@@ -33,17 +33,18 @@ Sample n of stream (seed, stream) is a pure function of (seed, stream, n), defin
 
 The extreme normals are ``+-8.2924`` (``U = 2^-54``, the outermost cell); 53 bits is the resolution.
 
-The batched draws (:func:`standard_normals_of_seeds`, :func:`standard_normals`) take their words from
-numpy's Philox and transform them in compiled code (``noise_batch.c``: ``sp_noise.c``'s definition
-included, its central branch vectorized; :func:`compiled_normals`), compiled with gcc at first use into
-the per-user cache without a word on stderr; where it cannot be, one line on stderr says why, once per
-process, and numpy transforms them (:func:`normals_of_bits`): the same bits either way.
+The batched draws (:func:`standard_normals_of_seeds`, :func:`standard_normals`) are made in compiled
+code (``noise_batch.c``, :func:`compiled_normals`: ``sp_noise.c``'s definition included, Philox's rounds
+with the compiler's 128-bit products, AS241's central branch vectorized), compiled with gcc at first
+use into the per-user cache without a word on stderr; where it cannot be, one line on stderr says why,
+once per process, and numpy draws them (numpy's Philox, :func:`normals_of_bits`): the same bits either
+way.
 """
 
 import hashlib
 import math
 import sys
-from ctypes import c_int64, c_void_p
+from ctypes import c_int64, c_uint64, c_void_p
 from pathlib import Path
 
 import numpy as np
@@ -335,51 +336,57 @@ def standard_normals(seed, stream, count, start=0, out=None):
 
 def standard_normals_of_seeds(seeds, stream, count, start=0, out=None):
     """:func:`standard_normals` of each seed, shape (len(seeds), count) (``out`` if given, C-contiguous):
-    the words of every seed drawn first, one call each, then transformed together (compiled,
-    :func:`compiled_normals`, or in numpy, :func:`normals_of_bits`)."""
+    in one compiled call (:func:`compiled_normals`), or in numpy: the words of every seed drawn first,
+    one call each, then transformed together (:func:`normals_of_bits`)."""
     out = np.empty((len(seeds), count)) if out is None else out
+    draw = compiled_normals() if out.size and out.dtype == np.float64 and out.flags.c_contiguous else None
+    if draw is not None:
+        keys = np.array([stream_key(seed, stream)[0] for seed in seeds], dtype=np.uint64)
+        start = check_count("start", start, 0, MAX_INDEX - check_count("count", count, 0, MAX_INDEX))
+        draw(keys.ctypes.data, len(seeds), stream_key(0, stream)[1], count, start, out.ctypes.data)
+        return out
     words, bits = np.empty((len(seeds), count), dtype=np.uint64), np.random.Philox(0)
     for i, seed in enumerate(seeds):
         words[i] = raw_words(seed, stream, count, start, bits)
-    transform = compiled_normals() if words.size else None
-    if transform is None:
-        normals_of_bits(words, out)
-    else:
-        transform(words.ctypes.data, words.size, out.ctypes.data)
+    normals_of_bits(words, out)
     return out
 
 
-#: The C file of the compiled transform; it includes the native core's ``sp_noise.c``.
+#: The C file of the compiled draws; it includes the native core's ``sp_noise.c``.
 BATCH_SOURCE = Path(__file__).with_name("noise_batch.c")
 #: The native core's files ``noise_batch.c`` is built from (their digest is part of its flags, so that
 #: the cached library follows them).
 CORE_FILES = ("sp_noise.c", "sp_noise.h", "sp_errors.h")
-_COMPILED = []  # the compiled transform (or None), once looked up
+_COMPILED = []  # the compiled draws (or None), once looked up
+_SP_NORMALS_OF_SEEDS = ((c_void_p, c_int64, c_uint64, c_int64, c_int64, c_void_p), None)
 
 
 def batch_cflags():
     """The flags ``noise_batch.c`` is compiled with: the project's strict C flags (no fused multiply-add),
     -O3, the native core's folder and the digest of its :data:`CORE_FILES`. Raises
     :class:`~suspension_preview.errors.FmuBuildError` without the native sources."""
-    from .fmi.native import CORE_DIR, STRICT_CFLAGS  # the build helpers, loaded on first use
+    from .fmi.native import CORE_DIR, STRICT_CFLAGS
     digest = hashlib.sha256(b"".join((CORE_DIR / name).read_bytes() for name in CORE_FILES)).hexdigest()[:16]
     return (*STRICT_CFLAGS, "-O3", "-fPIC", "-shared", f"-I{CORE_DIR}", f"-DSP_NOISE_DIGEST={digest}")
 
 
 def compiled_normals():
-    """The compiled ``sp_normals_of_bits(words, count, out)`` (:func:`normal_of_bits` of ``count`` words
-    into ``out``), or None where it cannot be had (the reason said on stderr once per process)."""
+    """The compiled ``sp_normals_of_seeds(seeds, runs, stream, count, start, out)`` (the normals of
+    samples ``start .. start + count - 1`` of stream ``(seeds[i], stream)`` into row i of ``out``, runs x
+    count), or None where it cannot be had (the reason said on stderr once per process)."""
     if not _COMPILED:
-        from .fmi.stepper import compiled
         try:
+            from .fmi.stepper import compiled  # the build helpers, loaded on first use
             flags = batch_cflags()
+        except ImportError:  # the copy of the package an FMU bundles has no build helpers: numpy draws
+            _COMPILED.append(None)
         except (FmuBuildError, OSError) as exc:
-            print(f"suspension-preview: the draws' compiled transform is unavailable ({exc}); numpy transforms them",
+            print(f"suspension-preview: the compiled sampler is unavailable ({exc}); numpy draws the samples",
                   file=sys.stderr, flush=True)
             _COMPILED.append(None)
         else:
-            _COMPILED.append(compiled(BATCH_SOURCE, flags, "sp_normals_of_bits", ((c_void_p, c_int64, c_void_p), None),
-                                      "the draws' compiled transform", "numpy transforms them"))
+            _COMPILED.append(compiled(BATCH_SOURCE, flags, "sp_normals_of_seeds", _SP_NORMALS_OF_SEEDS,
+                                      "the compiled sampler", "numpy draws the samples"))
     return _COMPILED[0]
 
 

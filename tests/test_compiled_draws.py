@@ -1,18 +1,21 @@
-"""The batched draws' compiled transform (suspension_preview/noise_batch.c, noise.compiled_normals)
-against numpy's and the scalar definition, its cache key and its fallback to numpy.
+"""The batched draws in compiled code (suspension_preview/noise_batch.c, noise.compiled_normals): its
+words and its transform against numpy's and the scalar definition, its cache key and its fallback to
+numpy.
 
-Tolerance: none; the compiled transform, numpy's and the scalar one give the same bits (each step an
+Tolerance: none; the compiled draws, numpy's and the scalar ones give the same bits (each step an
 integer operation or one correctly rounded IEEE operation, no fused multiply-add).
 """
 
+import ctypes
 import hashlib
 
 import numpy as np
 import pytest
 
 from suspension_preview import noise
+from suspension_preview.errors import ParameterError
 from suspension_preview.fmi import stepper
-from suspension_preview.fmi.native import CORE_DIR
+from suspension_preview.fmi.native import CORE_DIR, STRICT_CFLAGS
 from suspension_preview.noise import (PREVIEW_STREAM, ROAD_STREAM, SENSOR_STREAM, normal_of_bits, normals_of_bits,
                                       standard_normals, standard_normals_of_seeds)
 
@@ -25,8 +28,9 @@ def bits_of(array):
 
 @pytest.mark.parametrize("count", [1, 7, 512, 513, 100_000])  # within a block of 512, one, one and a word, many
 def test_the_compiled_transform_gives_numpys_and_the_scalar_bits(count):
-    transform = noise.compiled_normals()
-    assert transform is not None  # gcc is there (the test tier's requirement)
+    assert noise.compiled_normals() is not None  # gcc is there (the test tier's requirement)
+    transform = ctypes.CDLL(str(stepper.library_path(noise.BATCH_SOURCE, noise.batch_cflags()))).sp_normals_of_bits
+    transform.argtypes, transform.restype = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p), None
     words = transform_words(100_000)[:count]  # the transform's edges first
     ours = np.full(count, np.nan)
     transform(words.ctypes.data, count, ours.ctypes.data)
@@ -37,12 +41,14 @@ def test_the_compiled_transform_gives_numpys_and_the_scalar_bits(count):
 
 
 @pytest.mark.parametrize("stream", [ROAD_STREAM, SENSOR_STREAM, PREVIEW_STREAM])
-@pytest.mark.parametrize("start", [0, 3, 5])
-def test_the_batched_draws_are_numpys_bit_for_bit(stream, start, monkeypatch):
-    seeds, count = [0, 1, 17, 2**31 - 1], 1001
+@pytest.mark.parametrize("start", [0, 3, 5, 2**40 + 1])
+@pytest.mark.parametrize("count", [1, 1001])  # a block of 512 words and a part
+def test_the_batched_draws_are_numpys_bit_for_bit(stream, start, count, monkeypatch):
+    seeds = [0, 1, 17, 2**31 - 1]
+    assert noise.compiled_normals() is not None
     ours = standard_normals_of_seeds(seeds, stream, count, start)
     one = standard_normals(17, stream, count, start)
-    monkeypatch.setattr(noise, "_COMPILED", [None])  # numpy transforms them
+    monkeypatch.setattr(noise, "_COMPILED", [None])  # numpy draws them
     assert np.array_equal(bits_of(ours), bits_of(standard_normals_of_seeds(seeds, stream, count, start)))
     assert np.array_equal(bits_of(one), bits_of(ours[2]))
 
@@ -51,18 +57,23 @@ def test_the_cached_library_follows_the_native_core_it_includes():
     digest = hashlib.sha256(b"".join((CORE_DIR / name).read_bytes() for name in noise.CORE_FILES)).hexdigest()
     flags = noise.batch_cflags()
     assert f"-DSP_NOISE_DIGEST={digest[:16]}" in flags and f"-I{CORE_DIR}" in flags
-    assert "-ffp-contract=off" in flags
+    assert flags[:len(STRICT_CFLAGS)] == STRICT_CFLAGS  # no fused multiply-add among them
     assert '#include "sp_noise.c"' in noise.BATCH_SOURCE.read_text()
 
 
-def test_without_a_compiler_the_draws_say_so_once_and_numpy_transforms_them(tmp_path, monkeypatch, capsys):
+def test_without_a_compiler_the_draws_say_so_once_and_numpy_makes_them(tmp_path, monkeypatch, capsys):
     expected = standard_normals_of_seeds([3, 4], SENSOR_STREAM, 300)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     monkeypatch.setattr(stepper, "COMPILER", "no-such-compiler")
     monkeypatch.setattr(stepper, "_LOADED", {})
     monkeypatch.setattr(noise, "_COMPILED", [])
     ours = [standard_normals_of_seeds([3, 4], SENSOR_STREAM, 300) for _ in range(2)]
-    assert capsys.readouterr().err == ("suspension-preview: the draws' compiled transform is unavailable "
-                                       "(no-such-compiler is not on PATH); numpy transforms them\n")
+    assert capsys.readouterr().err == ("suspension-preview: the compiled sampler is unavailable "
+                                       "(no-such-compiler is not on PATH); numpy draws the samples\n")
     assert noise._COMPILED == [None]
     assert all(np.array_equal(bits_of(z), bits_of(expected)) for z in ours)
+
+
+def test_a_bad_start_is_named():
+    with pytest.raises(ParameterError, match=r"^start must be an integer within 0\.\.4611686018427387894, got -1$"):
+        standard_normals_of_seeds([1], ROAD_STREAM, 10, -1)
