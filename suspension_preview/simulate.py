@@ -9,6 +9,7 @@ without the look-ahead sensor), and the plant advances with
 ``x(k+1) = F x + G u(k - l_t) + H w1(k)``.
 """
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -62,7 +63,8 @@ def sensor_noise(scenario, seeds, steps):
     """
     ts, n = scenario.controller.sample_time, scenario.noise
     scale = np.sqrt(np.array([n.suspension_travel, n.body_acceleration]) / ts)
-    sensors = standard_normals_of_seeds(seeds, SENSOR_STREAM, 2 * steps).reshape(len(seeds), steps, 2)
+    sensors = np.empty((len(seeds), steps, 2))
+    standard_normals_of_seeds(seeds, SENSOR_STREAM, 2 * steps, out=sensors.reshape(len(seeds), 2 * steps))
     preview = standard_normals_of_seeds(seeds, PREVIEW_STREAM, steps)
     sensors *= scale
     preview *= math.sqrt(n.preview / ts)
@@ -99,9 +101,10 @@ class Draws:
     key : tuple                     what they were drawn for (:func:`_draws_key`)
     heights : (runs, count + 1)     road heights z0 (m)
     rates : (runs, count)           road rates w1 (m/s)
-    rates_by_step : (count, runs)   the same rates, step-major (the step loop's layout)
-    sensors_by_step : (steps, 2, runs)   sensor noise, variances Rv / Ts (m, m/s^2), step- and sensor-major
+    sensors : (runs, steps, 2)      sensor noise, variances Rv / Ts (m, m/s^2)
     preview_noise : (runs, steps)   look-ahead sensor noise eta, variance R_eta / Ts (m/s)
+    rates_by_step : (count, runs)   the rates, step-major (the numpy step loops' layout; made on first use)
+    sensors_by_step : (steps, 2, runs)   the sensor noise, step- and sensor-major (as rates_by_step)
 
     The arrays are read-only.
     """
@@ -109,12 +112,19 @@ class Draws:
     key: tuple
     heights: np.ndarray
     rates: np.ndarray
-    rates_by_step: np.ndarray
-    sensors_by_step: np.ndarray
+    sensors: np.ndarray
     preview_noise: np.ndarray
 
     def __post_init__(self):
         freeze_arrays(self)
+
+    @functools.cached_property
+    def rates_by_step(self):
+        return _read_only(np.ascontiguousarray(self.rates.T))
+
+    @functools.cached_property
+    def sensors_by_step(self):
+        return _read_only(np.ascontiguousarray(self.sensors.transpose(1, 2, 0)))
 
     @property
     def steps(self):
@@ -139,11 +149,15 @@ def draw(scenario, steps=None, road_seeds=None, noise_seeds=None, preview_steps=
     preview_steps = scenario.controller.preview_steps if preview_steps is None else preview_steps
     heights, rates = road_samples(scenario, road_seeds, steps + preview_steps)
     sensors, eta = sensor_noise(scenario, noise_seeds, steps)
-    arrays = {"heights": heights, "rates": rates, "rates_by_step": np.ascontiguousarray(rates.T),
-              "sensors_by_step": np.ascontiguousarray(sensors.transpose(1, 2, 0)), "preview_noise": eta}
+    arrays = {"heights": heights, "rates": rates, "sensors": sensors, "preview_noise": eta}
     for array in arrays.values():
         array.setflags(write=False)  # fresh arrays: read-only as they are, not copied
     return Draws(key=_draws_key(scenario, road_seeds, noise_seeds), **arrays)
+
+
+def _read_only(array):
+    array.setflags(write=False)
+    return array
 
 
 def _draws_key(scenario, road_seeds, noise_seeds):

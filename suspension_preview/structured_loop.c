@@ -8,7 +8,8 @@
  * which shifts both chains, and back to the start when head reaches SLACK), the commands' ring (lt rows:
  * u(j) in row j % lt) and z's first rows. A step is
  *
- *   z = [x; f; w1(k); sensor noise (2); yw(k); u(k); the columns of xh that Q reads],
+ *   z = [x; f; w1(k); sensor noise (2); yw(k); u(k); the columns of xh that Q reads] (the samples
+ *   read from each run's rows, as the draws hold them),
  *   Q z (each row summed over Q's nonzero entries in column order, one product and one sum at a time),
  *   the logged values (a row of LANES values per signal into a tile of TILE steps, then 4 x 4 blocks
  *   transposed into each run's rows),
@@ -33,8 +34,6 @@
 /* Steps between two moves of the window back to the buffer's start: the buffer stays small (n + SLACK
  * rows, in the L1 cache up to n ~ 200), the move costs n rows every SLACK steps. */
 #define SLACK 16
-/* How many steps ahead the samples are fetched into the cache. */
-#define AHEAD 8
 /* Steps of the logged values kept in a group's tile (one cache line of each signal of each run) before
  * they are written into the runs' rows, with stores that bypass the cache where a line is whole (a
  * multiple of 4: flush's blocks). */
@@ -64,10 +63,9 @@ struct sp_loop {
     const int64_t *dropout_start;
     const int64_t *dropout_rows;
     const double *dropout_Q;
-    const double *rates;                /* (steps + preview_steps, runs), m/s */
-    const double *rates_by_run;         /* the same, (runs, rate_steps) */
-    int64_t rate_steps;
-    const double *sensors;              /* (steps, 2, runs), m and m/s^2 */
+    const double *rates;                /* (runs, rate_steps), m/s */
+    int64_t rate_steps;                 /* >= steps + preview_steps */
+    const double *sensors;              /* (runs, noise_steps, 2), m and m/s^2 */
     const double *preview_noise;        /* (runs, noise_steps), m/s */
     int64_t noise_steps;
     const double *heights;              /* (runs, height_steps), m */
@@ -152,7 +150,7 @@ static void known_rows(const struct sp_loop *s, int64_t first, int64_t lanes)
     const size_t bytes = (size_t)s->steps * sizeof(double);
     for (int64_t l = 0; l < lanes; l++) {
         const int64_t run = first + l;
-        const double *rate = s->rates_by_run + run * s->rate_steps, *noise = s->preview_noise + run * s->noise_steps;
+        const double *rate = s->rates + run * s->rate_steps, *noise = s->preview_noise + run * s->noise_steps;
         double *preview = s->logged[LOG_PREVIEW] + run * s->steps;
         for (int64_t k = 0; k < s->steps; k++)
             preview[k] = rate[s->preview_steps + k] + noise[k];
@@ -186,22 +184,11 @@ static int plausible(const double *readings, int64_t m, const double *limits)
     return (every[0] & every[1] & every[2] & every[3]) != 0;
 }
 
-/* The lanes' values of a step-major row (those past the last run zero). */
-static void take(double *to, const double *row, int64_t lanes)
-{
-    if (lanes == LANES) {
-        memcpy(to, row, LANES * sizeof *to);  /* a fixed size: a few vector moves */
-        return;
-    }
-    memset(to, 0, LANES * sizeof *to);
-    memcpy(to, row, (size_t)lanes * sizeof *to);
-}
-
 FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64_t lanes, double *buffer,
                                    double *ring, double *head_rows, const double **z, double *out, double *late,
                                    int64_t *pattern, double *tile)
 {
-    const int64_t n = s->n, m = s->m, lt = s->lt, runs = s->runs, steps = s->steps;
+    const int64_t n = s->n, m = s->m, lt = s->lt, steps = s->steps;
     const int64_t everything = ((int64_t)1 << m) - 1, room = s->dropout_start[everything];
     const size_t row = LANES * sizeof(double);
     double *preview = head_rows + PREVIEW * LANES;
@@ -215,21 +202,14 @@ FOR_EACH_MACHINE static void group(const struct sp_loop *s, int64_t first, int64
             memmove(buffer, buffer + head * LANES, (size_t)n * row);
             head = 0;
         }
-        if (k + AHEAD < steps) {  /* the samples of a later step, AHEAD steps ahead: rows far apart */
-            const int64_t later = k + AHEAD;
-            const double *rows_ahead[] = {s->rates + later * runs + first, s->sensors + (2 * later) * runs + first,
-                                          s->sensors + (2 * later + 1) * runs + first,
-                                          s->rates + (later + s->preview_steps) * runs + first};
-            for (size_t i = 0; i < sizeof rows_ahead / sizeof *rows_ahead; i++)
-                for (int64_t l = 0; l < lanes; l += 8)
-                    __builtin_prefetch(rows_ahead[i] + l);
-        }
         memcpy(head_rows + FORCE * LANES, lt ? ring + (k % lt) * LANES : head_rows + COMMAND * LANES, row);
-        take(head_rows + RATE * LANES, s->rates + k * runs + first, lanes);
-        take(head_rows + NOISE * LANES, s->sensors + (2 * k) * runs + first, lanes);
-        take(head_rows + (NOISE + 1) * LANES, s->sensors + (2 * k + 1) * runs + first, lanes);
-        for (int64_t l = 0; l < lanes; l++)  /* known_rows' */
-            preview[l] = s->logged[LOG_PREVIEW][(first + l) * steps + k];
+        for (int64_t l = 0; l < lanes; l++) {  /* step k of each run's rows (the lanes past the last run 0) */
+            const double *noise = s->sensors + ((first + l) * s->noise_steps + k) * 2;
+            head_rows[RATE * LANES + l] = s->rates[(first + l) * s->rate_steps + k];
+            head_rows[NOISE * LANES + l] = noise[0];
+            head_rows[(NOISE + 1) * LANES + l] = noise[1];
+            preview[l] = s->logged[LOG_PREVIEW][(first + l) * steps + k];  /* known_rows' */
+        }
         for (int64_t j = 0; j < s->estimated; j++)
             z[ESTIMATE + j] = buffer + (head + s->columns[j]) * LANES;
         for (int64_t j = 0; j < s->height; j++) {

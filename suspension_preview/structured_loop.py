@@ -48,8 +48,8 @@ class Loop(Structure):
         ("entries_start", c_void_p), ("entries_column", c_void_p), ("entries_value", c_void_p),
         ("estimated", c_int64), ("columns", c_void_p), ("rows_count", c_int64), ("rows", c_void_p),
         ("minus_Kc", c_void_p), ("limits", c_void_p), ("dropout_start", c_void_p), ("dropout_rows", c_void_p),
-        ("dropout_Q", c_void_p), ("rates", c_void_p), ("rates_by_run", c_void_p), ("rate_steps", c_int64),
-        ("sensors", c_void_p), ("preview_noise", c_void_p),
+        ("dropout_Q", c_void_p), ("rates", c_void_p), ("rate_steps", c_int64), ("sensors", c_void_p),
+        ("preview_noise", c_void_p),
         ("noise_steps", c_int64), ("heights", c_void_p), ("height_steps", c_int64), ("logged", c_void_p)]
 
 
@@ -86,15 +86,13 @@ def plan(lqg, lt, draws, steps, logged):
     :func:`aligned` per name of :data:`LOGGED`), and the arrays it points into (to be kept alive while it
     is used)."""
     sizes, matrices = step_matrices(lqg)
-    samples = [np.ascontiguousarray(a) for a in (draws.rates_by_step, draws.rates, draws.sensors_by_step,
-                                                 draws.preview_noise, draws.heights)]
+    samples = [np.ascontiguousarray(a) for a in (draws.rates, draws.sensors, draws.preview_noise, draws.heights)]
     pointers = {name: array.ctypes.data for name, array in matrices.items()}
     planes = (c_void_p * len(LOGGED))(*(a.ctypes.data for a in logged))
     loop = Loop(runs=draws.rates.shape[0], steps=steps, lt=lt, preview_steps=lqg.preview_steps,
                 noise_steps=draws.steps, height_steps=draws.heights.shape[1], rate_steps=draws.count,
                 logged=ctypes.addressof(planes), **sizes, **pointers,
-                **dict(zip(("rates", "rates_by_run", "sensors", "preview_noise", "heights"),
-                           (a.ctypes.data for a in samples))))
+                **dict(zip(("rates", "sensors", "preview_noise", "heights"), (a.ctypes.data for a in samples))))
     return loop, (matrices, samples, planes)
 
 
