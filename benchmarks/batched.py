@@ -15,6 +15,7 @@ Run ``python benchmarks/batched.py [--runs 1000] [--steps 1000] [--repeat 8]``. 
 """
 
 import argparse
+import os
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -53,7 +54,8 @@ def simulator_table(runs, steps, repeat=8):
     whole = [end_to_end("dense"), end_to_end("structured"), lambda: draw(sc, steps, seeds, seeds, lqg.preview_steps)]
     spent = [t * per for t in best_of_interleaved(loops + whole, repeat)]
     times = dict(zip(METHODS, spent))
-    print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {lqg.system.dimension}:")
+    print(f"batched simulator, {runs} runs x {steps} steps at (l, Np) = (30, 100), n = {lqg.system.dimension} "
+          f"(load average {os.getloadavg()[0]:.1f}):")
     ref = results["dense"]
     for method in METHODS:
         ours = results[method]
