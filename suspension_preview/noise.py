@@ -373,14 +373,15 @@ def batch_cflags():
 def compiled_normals():
     """The compiled ``sp_normals_of_seeds(seeds, runs, stream, count, start, out)`` (the normals of
     samples ``start .. start + count - 1`` of stream ``(seeds[i], stream)`` into row i of ``out``, runs x
-    count), or None where it cannot be had (the reason said on stderr once per process)."""
+    count), or None where it cannot be had: the reason said on stderr once per process, but in an FMU's
+    copy of the package (no native sources beside it), which draws in numpy without a word."""
     if not _COMPILED:
         try:
             from .fmi.stepper import compiled  # the build helpers, loaded on first use
             flags = batch_cflags()
-        except ImportError:  # the copy of the package an FMU bundles has no build helpers: numpy draws
-            _COMPILED.append(None)
-        except (FmuBuildError, OSError) as exc:
+        except (ImportError, FmuBuildError):
+            _COMPILED.append(None)  # the copy of the package an FMU bundles (no native sources): numpy draws
+        except OSError as exc:
             print(f"suspension-preview: the compiled sampler is unavailable ({exc}); numpy draws the samples",
                   file=sys.stderr, flush=True)
             _COMPILED.append(None)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from suspension_preview import noise
-from suspension_preview.errors import ParameterError
+from suspension_preview.errors import FmuBuildError, ParameterError
 from suspension_preview.fmi import stepper
 from suspension_preview.fmi.native import CORE_DIR, STRICT_CFLAGS
 from suspension_preview.noise import (PREVIEW_STREAM, ROAD_STREAM, SENSOR_STREAM, normal_of_bits, normals_of_bits,
@@ -77,3 +77,16 @@ def test_without_a_compiler_the_draws_say_so_once_and_numpy_makes_them(tmp_path,
 def test_a_bad_start_is_named():
     with pytest.raises(ParameterError, match=r"^start must be an integer within 0\.\.4611686018427387894, got -1$"):
         standard_normals_of_seeds([1], ROAD_STREAM, 10, -1)
+
+
+def test_a_copy_of_the_package_without_the_native_sources_draws_in_numpy_without_a_word(monkeypatch, capsys):
+    """As in an FMU, which bundles the package without native/: no compiler run, nothing on stderr."""
+    expected = standard_normals_of_seeds([3, 4], PREVIEW_STREAM, 300)
+
+    def no_sources():
+        raise FmuBuildError("the native C sources (native/src, native/fmi) are not next to the package")
+    monkeypatch.setattr(noise, "batch_cflags", no_sources)
+    monkeypatch.setattr(noise, "_COMPILED", [])
+    ours = standard_normals_of_seeds([3, 4], PREVIEW_STREAM, 300)
+    assert noise._COMPILED == [None] and capsys.readouterr().err == ""
+    assert np.array_equal(bits_of(ours), bits_of(expected))
