@@ -54,6 +54,16 @@ def announced(what, out_dir, expected, progress=True):
     print(f"built {what} in {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
 
 
+def native_dir():
+    """The native family's C sources: ``native/`` of a checkout, or the copy installed as
+    ``suspension_preview/native``; None where neither is there (the copy of the package an FMU bundles)."""
+    package = Path(__file__).resolve().parents[1]
+    for candidate in (package / "native", package.parent / "native"):
+        if (candidate / "src").is_dir() and (candidate / "fmi").is_dir():
+            return candidate
+    return None
+
+
 def library_path(source, flags):
     """Where the compiled ``source`` of ``flags`` and this machine is kept:
     ``<cache>/<stem>/<stem>-<digest>.so``."""

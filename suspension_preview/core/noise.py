@@ -32,12 +32,25 @@ Sample n of stream (seed, stream) is a pure function of (seed, stream, n), defin
    aarch64.
 
 The extreme normals are ``+-8.2924`` (``U = 2^-54``, the outermost cell); 53 bits is the resolution.
+
+The batched draws (:func:`standard_normals_of_seeds`, :func:`standard_normals`) are made in compiled
+code (``noise_batch.c``, :func:`compiled_normals`: ``sp_noise.c``'s definition included, Philox's rounds
+with the compiler's 128-bit products, AS241's central branch vectorized), compiled with gcc at first
+use into the per-user cache without a word on stderr; where it cannot be, one line on stderr says why,
+once per process, and numpy draws them (numpy's Philox, :func:`normals_of_bits`): the same bits either
+way.
 """
 
+import hashlib
 import math
+import sys
+from ctypes import c_int64, c_uint64, c_void_p
+from pathlib import Path
 
 import numpy as np
 
+from ..common import clib
+from ..common.clib import STRICT_CFLAGS
 from ..common.errors import ParameterError, check_count, check_record, check_seed, shown
 
 #: Stream of the random road rate w1 (seeded by ``road.seed``).
@@ -325,13 +338,60 @@ def standard_normals(seed, stream, count, start=0, out=None):
 
 def standard_normals_of_seeds(seeds, stream, count, start=0, out=None):
     """:func:`standard_normals` of each seed, shape (len(seeds), count) (``out`` if given, C-contiguous):
-    the words of every seed drawn first, one call each, then transformed together."""
+    in one compiled call (:func:`compiled_normals`), or in numpy: the words of every seed drawn first,
+    one call each, then transformed together (:func:`normals_of_bits`)."""
     out = np.empty((len(seeds), count)) if out is None else out
+    draw = compiled_normals() if out.size and out.dtype == np.float64 and out.flags.c_contiguous else None
+    if draw is not None:
+        keys = np.array([stream_key(seed, stream)[0] for seed in seeds], dtype=np.uint64)
+        start = check_count("start", start, 0, MAX_INDEX - check_count("count", count, 0, MAX_INDEX))
+        draw(keys.ctypes.data, len(seeds), stream_key(0, stream)[1], count, start, out.ctypes.data)
+        return out
     words, bits = np.empty((len(seeds), count), dtype=np.uint64), np.random.Philox(0)
     for i, seed in enumerate(seeds):
         words[i] = raw_words(seed, stream, count, start, bits)
     normals_of_bits(words, out)
     return out
+
+
+#: The C file of the compiled draws; it includes the native core's ``sp_noise.c``.
+BATCH_SOURCE = Path(__file__).with_name("noise_batch.c")
+#: The native core's files ``noise_batch.c`` is built from (their digest is part of its flags, so that
+#: the cached library follows them).
+CORE_FILES = ("sp_noise.c", "sp_noise.h", "sp_errors.h")
+_COMPILED = []  # the compiled draws (or None), once looked up
+_SP_NORMALS_OF_SEEDS = ((c_void_p, c_int64, c_uint64, c_int64, c_int64, c_void_p), None)
+
+
+def batch_cflags():
+    """The flags ``noise_batch.c`` is compiled with: the project's strict C flags (no fused multiply-add),
+    -O3, the native core's folder and the digest of its :data:`CORE_FILES`; None without the native sources
+    (:func:`~.clib.native_dir`: the copy of the package an FMU bundles)."""
+    native = clib.native_dir()
+    if native is None:
+        return None
+    core = native / "src"
+    digest = hashlib.sha256(b"".join((core / name).read_bytes() for name in CORE_FILES)).hexdigest()[:16]
+    return (*STRICT_CFLAGS, "-O3", "-fPIC", "-shared", f"-I{core}", f"-DSP_NOISE_DIGEST={digest}")
+
+
+def compiled_normals():
+    """The compiled ``sp_normals_of_seeds(seeds, runs, stream, count, start, out)`` (the normals of
+    samples ``start .. start + count - 1`` of stream ``(seeds[i], stream)`` into row i of ``out``, runs x
+    count), or None where it cannot be had: the reason said on stderr once per process, but in an FMU's
+    copy of the package (no native sources beside it), which draws in numpy without a word."""
+    if not _COMPILED:
+        try:
+            flags = batch_cflags()
+        except OSError as exc:
+            print(f"suspension-preview: the compiled sampler is unavailable ({exc}); numpy draws the samples",
+                  file=sys.stderr, flush=True)
+            _COMPILED.append(None)
+        else:  # no flags: the copy of the package an FMU bundles (no native sources), numpy draws
+            _COMPILED.append(None if flags is None else
+                             clib.compiled(BATCH_SOURCE, flags, "sp_normals_of_seeds", _SP_NORMALS_OF_SEEDS,
+                                           "the compiled sampler", "numpy draws the samples"))
+    return _COMPILED[0]
 
 
 def check_generator_state(name, state, stream, index):

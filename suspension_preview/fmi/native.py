@@ -17,7 +17,8 @@ import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from ..common.clib import PORTABLE_CFLAGS, STRICT_CFLAGS, announced, cache_dir  # noqa: F401 (the flags, here too)
+from ..common.clib import (PORTABLE_CFLAGS, STRICT_CFLAGS, announced, cache_dir,  # noqa: F401 (the flags, here too)
+                           native_dir)
 from ..common.errors import FmuBuildError
 from .build import build_lock
 from .interfaces import INTERFACES
@@ -25,12 +26,12 @@ from .native_tables import cmake_lists, config_header, model_description, variab
 
 
 def _native_dir():
-    """The C sources: ``native/`` of a checkout, or the copy installed as ``suspension_preview/native``."""
-    package = Path(__file__).resolve().parents[1]
-    for candidate in (package / "native", package.parent / "native"):
-        if (candidate / "src").is_dir() and (candidate / "fmi").is_dir():
-            return candidate
-    raise FmuBuildError(f"the native C sources (native/src, native/fmi) are not next to {package}")
+    """The C sources (:func:`.clib.native_dir`), or FmuBuildError where they are missing."""
+    found = native_dir()
+    if found is None:
+        raise FmuBuildError(f"the native C sources (native/src, native/fmi) are not next to "
+                            f"{Path(__file__).resolve().parents[1]}")
+    return found
 
 
 NATIVE_DIR = _native_dir()
