@@ -14,21 +14,11 @@ sensor. What the calibrated reading changes is computed here from the tables.
 
 from pathlib import Path
 
-from ..core.signals import PASSIVE_SIGNALS, PERFORMANCE, SIGNALS
+from ..core.signals import PASSIVE_SIGNALS, PERFORMANCE
 from . import plots
 from .files import write_json
-
-#: The paper's tables in order, with their titles.
-TITLES = {"table1": "Table 1: delay 0.05 s, varying preview", "table2": "Table 2: delay 0.3 s, varying preview",
-          "table3": "Table 3: preview 0.1 s, varying delay", "table4": "Table 4: preview 0.3 s, varying delay"}
-
-#: Signal -> (the paper's symbol, display scale, decimals) in the tables.
-_DISPLAY = {"body_acceleration": ("z̈s", 1.0, 3), "suspension_travel": ("zs−zu", 100.0, 2),
-            "tire_deflection": ("zu−z0", 100.0, 2), "control_force": ("u", 1.0, 0)}
-_PREFIX = {1.0: "", 100.0: "c"}
-#: Unit of the RMS body acceleration the claims quote (as printed for people).
-_ACCELERATION = SIGNALS["body_acceleration"].label
-
+from .paper_discussion import discussion
+from .paper_labels import ACCELERATION, DISPLAY, TITLES, table_unit
 
 #: How close to the paper a relative-index cell must be to count as reproduced (points).
 INDEX_TOLERANCE = 2.0
@@ -51,12 +41,6 @@ def write(out_dir, tables, paper):
     if tables["passive"] is not None:
         plots.rms_against_delay(out_dir / "rms_against_delay.png", tables)
     (out_dir / "report.md").write_text(markdown(tables))
-
-
-def _unit(signal):
-    """Unit of ``signal`` as the tables print it (``m/s²``, ``cm``)."""
-    _, scale, _ = _DISPLAY[signal]
-    return (_PREFIX[scale] + SIGNALS[signal].label).replace("^2", "²")
 
 
 def in_band_counts(reading, passive=None):
@@ -132,7 +116,7 @@ def claims(tables):
             out.append({"claim": f"ignoring a {r['delay']:g} s delay makes the active car worse than the passive one "
                                  f"(Tp = {r['preview']:g} s)",
                         "holds": holds,
-                        "evidence": f"RMS body acceleration {r['rms']['body_acceleration']:.3f} {_ACCELERATION} (delay ignored)"
+                        "evidence": f"RMS body acceleration {r['rms']['body_acceleration']:.3f} {ACCELERATION} (delay ignored)"
                                     + (f", {aware['rms']['body_acceleration']:.3f} (delay-aware)" if aware else "")
                                     + f", passive {passive_rms:.3f}"})
     ign = {(t, r["delay"]): r for t in ("table3", "table4") for r in tables[t] if r["design"] == "delay-ignoring"}
@@ -142,13 +126,13 @@ def claims(tables):
             ratio = long_["rms"]["body_acceleration"] / short["rms"]["body_acceleration"]
             out.append({"claim": f"a longer preview does not rescue a design that ignores a {delay:g} s delay",
                         "holds": ratio > 0.95,
-                        "evidence": f"RMS body acceleration {short['rms']['body_acceleration']:.3f} {_ACCELERATION} at Tp = 0.1 s, "
+                        "evidence": f"RMS body acceleration {short['rms']['body_acceleration']:.3f} {ACCELERATION} at Tp = 0.1 s, "
                                     f"{long_['rms']['body_acceleration']:.3f} at Tp = 0.3 s"})
     return out
 
 
 def _cell(entry, signal):
-    _, scale, digits = _DISPLAY[signal]
+    _, scale, digits = DISPLAY[signal]
     paper = entry["paper"]["peak"].get(signal)
     if signal not in entry["peak"]:
         return "–"
@@ -162,13 +146,13 @@ def _cell(entry, signal):
 
 
 def _header(signals):
-    return " | ".join(f"{_DISPLAY[s][0]} ({_unit(s)})" for s in signals)
+    return " | ".join(f"{DISPLAY[s][0]} ({table_unit(s)})" for s in signals)
 
 
 def _band_cell(entry, signal, extra_digits=0):
     """``median [lo, hi]`` of one reading's cell (or Figure 2's peaks over the seeds), with the paper value's
     verdict."""
-    _, scale, digits = _DISPLAY[signal]
+    _, scale, digits = DISPLAY[signal]
     digits += extra_digits
     lo, hi = (scale * v for v in entry["peak_band"][signal])
     mark = "in" if entry["inside_band"][signal] else "**out**"
@@ -216,7 +200,7 @@ def _closeness(t):
         for r in readings:
             c = r["in_band"][table]
             cells.append(" · ".join(_count(c[s]) for s in PERFORMANCE if s in c) or "–")
-        lines.append(f"| {TITLES[table].split(':')[0]}: peaks in band ({' · '.join(_DISPLAY[s][0] for s in PERFORMANCE)})"
+        lines.append(f"| {TITLES[table].split(':')[0]}: peaks in band ({' · '.join(DISPLAY[s][0] for s in PERFORMANCE)})"
                      " | " + " | ".join(cells) + " |")
     force = [sum(r["in_band"][tb].get("control_force", {"inside": 0})["inside"] for tb in ("table1", "table2"))
              for r in readings]
@@ -226,7 +210,7 @@ def _closeness(t):
         k = "body_acceleration"
         banded = "peak_band" in readings[0]["figure2"]
         lines.append(f"| Figure 2: controlled z̈s peak (paper {t['figure2']['paper']['controlled_peak'][k]:.3f} "
-                     f"{_unit(k)})" + (f"; one run, and median [band] over {t['figure2']['seeds']} seeds" if banded
+                     f"{table_unit(k)})" + (f"; one run, and median [band] over {t['figure2']['seeds']} seeds" if banded
                                        else "") + " | "
                      + " | ".join(f"{r['figure2']['controlled_peak'][k]:.3f}"
                                   + (f"; {_band_cell(r['figure2'], k, 1)}" if banded else "") for r in readings) + " |")
@@ -246,7 +230,7 @@ def _side_by_side(t, table):
     if pi:
         head.append("index % paper · " + " · ".join(labels))
     for signal in PERFORMANCE:
-        head += [f"{_DISPLAY[signal][0]} ({_unit(signal)}) paper"] + [f"{label}" for label in labels]
+        head += [f"{DISPLAY[signal][0]} ({table_unit(signal)}) paper"] + [f"{label}" for label in labels]
     lines = [f"## {TITLES[table]}", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for i in range(max(len(r) for r in rows)):
         entries = [r[i] if i < len(r) else None for r in rows]  # a reading cut short has fewer rows
@@ -256,7 +240,7 @@ def _side_by_side(t, table):
             cells.append(f"{ref['paper']['performance_index_percent']:.0f} · "
                          + " · ".join(f"{e['performance_index_percent']:.1f}" if e else "–" for e in entries))
         for signal in PERFORMANCE:
-            _, scale, digits = _DISPLAY[signal]
+            _, scale, digits = DISPLAY[signal]
             cells.append(f"{scale * ref['paper']['peak'][signal]:.{digits}f}")
             cells += [_band_cell(e, signal) if e else "–" for e in entries]
         lines.append("| " + " | ".join(cells) + " |")
@@ -294,8 +278,8 @@ def _figure2(t):
              "", "![Figure 2](figure2.png)", "",
              "| peak | paper | " + " | ".join(r["label"] for r in readings) + " |", "|" + " --- |" * (len(readings) + 2)]
     for k in FIGURE2:
-        symbol, scale, digits = _DISPLAY[k]
-        unit = _unit(k)
+        symbol, scale, digits = DISPLAY[k]
+        unit = table_unit(k)
         lines.append(f"| passive {symbol} ({unit}) | {scale * f['paper']['passive_peak'][k]:.{digits + 1}f} | "
                      + " | ".join(f"{scale * f['passive_peak'][k]:.{digits + 1}f}" for _ in readings) + " |")
         lines.append(f"| controlled {symbol} ({unit}) | {scale * f['paper']['controlled_peak'][k]:.{digits + 1}f} | "
@@ -307,7 +291,7 @@ def _figure2(t):
                          f"{scale * f['paper']['controlled_peak'][k]:.{digits + 1}f} | "
                          + " | ".join(_band_cell(r["figure2"], k, 1) for r in readings) + " |")
     k = "control_force"
-    lines.append(f"| controlled {_DISPLAY[k][0]} ({_unit(k)}) | not given in the text | "
+    lines.append(f"| controlled {DISPLAY[k][0]} ({table_unit(k)}) | not given in the text | "
                  + " | ".join(f"{r['figure2']['controlled_peak'][k]:.0f}" for r in readings) + " |")
     lines += ["", "The paper's text gives no force peak for Figure 2, so ours are shown and not judged."]
     if "peak_band" in readings[0]["figure2"]:
@@ -322,7 +306,7 @@ def _figure2(t):
 def _figure2_percentiles(r):
     """Where the paper's value and the co-simulated run sit among a reading's Figure 2 peaks over the seeds."""
     f = r["figure2"]
-    parts = [f"{_DISPLAY[k][0]}: the paper's value at percentile {f['paper_percentile'][k]:.1f}, our run's at "
+    parts = [f"{DISPLAY[k][0]}: the paper's value at percentile {f['paper_percentile'][k]:.1f}, our run's at "
              f"{f['run_percentile'][k]:.1f}" for k in FIGURE2]
     return f"{r['label']}, " + ", ".join(parts)
 
@@ -349,7 +333,7 @@ def markdown(t):
         lines += _figure2(t)
     lines += ["![relative performance index](performance_index.png)", "",
               "![RMS body acceleration against delay](rms_against_delay.png)", ""]
-    lines += _discussion(t)
+    lines += discussion(t)
     lines += ["## Details per reading", "",
               "Every cell reads: **paper** (whether it lies in our band) ‖ our co-simulated 10 s run · median of the "
               "10 s peak [band] · steady-state RMS.", ""]
@@ -360,146 +344,3 @@ def markdown(t):
 
 #: The peaks Figure 2 compares with the paper (its text gives no force peak).
 FIGURE2 = ("body_acceleration", "tire_deflection")
-
-
-def _discussion(t):
-    names = list(t["readings"])
-    readings = [t["readings"][n] for n in names]
-    lines = ["## Discussion", "", "### The paper's conclusions, and readings of its tables, checked on our numbers",
-             ""]
-    by_claim = {}
-    for r in readings:
-        for c in r["claims"]:
-            by_claim.setdefault(c["claim"], []).append((r["label"], c))
-    for claim, verdicts in by_claim.items():
-        text = "; ".join(f"{label}: {'confirmed' if c['holds'] else '**not confirmed**'} ({c['evidence']})"
-                         for label, c in verdicts)
-        lines.append(f"- {claim[0].upper() + claim[1:]}. {text}.")
-    lines += ["", "### Where the numbers differ, and why", "",
-              "- **Peaks are single realizations.** The paper's peaks come from one 10 s road and noise sample; ours "
-              "from another. The band shows how far a 10 s peak moves between realizations. A 90 % band leaves out "
-              f"{100 - (t['band_percentiles'][1] - t['band_percentiles'][0]):g} % of the realizations of the same "
-              "model by construction, so about one paper value in ten falls outside by luck alone; a count of "
-              "misses is judged against that (" + "; ".join(_misses(t, name) for name in names) + "), and only "
-              "misses well above it point at a difference of model or convention. The paper's cells of one table "
-              "share one road, so their misses are not independent."]
-    lines += _gap_account(t)
-    lines += [_stability_sentence(t, name) for name in names] + [""]
-    return lines
-
-
-def _misses(t, name):
-    """``label: k of n paper peaks outside the band (about m expected by luck)``."""
-    r = t["readings"][name]
-    counts = [r["in_band"][table]["all"] for table in ("passive",) + tuple(TITLES) if table in r["in_band"]]
-    total = sum(c["total"] for c in counts)
-    outside = total - sum(c["inside"] for c in counts)
-    share = (100.0 - (t["band_percentiles"][1] - t["band_percentiles"][0])) / 100.0  # 0.1 for a 90 % band
-    return f"{r['label']}: {outside} of {total} paper peaks outside, about {share * total:.0f} expected by luck"
-
-
-def _gap_account(t):
-    """What the numbers say about the gap between the paper and each reading."""
-    printed, calibrated = (t["readings"].get(n) for n in ("as_printed", "calibrated"))
-    out = []
-    if printed and printed["table1"]:
-        last = sorted(printed["table1"], key=lambda r: r["preview"])[-1]
-        c = printed["in_band"]["table1"].get("performance_index_percent")
-        out.append(
-            f"- **As printed, the relative index** has the paper's shape (it falls with Tp, steps down once Tp "
-            f"reaches the delay, then saturates) but not its level: {last['performance_index_percent']:.1f} % at "
-            f"Tp = {last['preview']:g} s against the paper's {last['paper']['performance_index_percent']:.0f} % "
-            + (f"(largest offset in Table 1: {c['largest_offset']:.1f} points). " if c else ". ")
-            + "Its Tp = 0 design keeps the look-ahead sensor, which reads w1(k) itself: the design then "
-            "reconstructs the road input it would otherwise have to guess, and the sensor noise Rv hardly matters "
-            "(x 1000 moves Table 1 by less than 0.5 points).")
-        out.append(
-            "- **Ruled out** (each tested on the analytic index, tests/test_paper_conventions.py): the per-sample "
-            "variance of the road, sensor and look-ahead noises (R/Ts, R or R·Ts each, 27 combinations: Table 1 "
-            "stays at least 17 points off in its worst cell); a cost sampled at the instants instead of integrated "
-            "over the sample; the q34 of the paper's print (-rho1 cs/ms²); weights read in cm; a delay one sample "
-            "longer (each at least 16 points off). None of them is the gap.")
-    if printed and calibrated and calibrated["table1"]:
-        parts = []
-        for table in ("table1", "table2"):
-            a = printed["in_band"][table].get("performance_index_percent")
-            b = calibrated["in_band"][table].get("performance_index_percent")
-            if a and b:
-                parts.append(f"{TITLES[table].split(':')[0]} from {a['largest_offset']:.1f} to "
-                             f"{b['largest_offset']:.1f} points ({b['within']} of {b['total']} cells with Tp > 0 "
-                             f"within {b['tolerance']:g}, by the fit)")
-        force = [sum(r["in_band"][tb].get("control_force", {"inside": 0})["inside"] for tb in ("table1", "table2"))
-                 for r in (printed, calibrated)]
-        total = sum(printed["in_band"][tb].get("control_force", {"total": 0})["total"] for tb in ("table1", "table2"))
-        table3 = [r["in_band"]["table3"].get("control_force") for r in (printed, calibrated)]
-        ratio = calibrated["control_force_weight"] / printed["control_force_weight"]
-        text = (f"- **The calibrated reading** makes two changes together: the Tp = 0 reference is the LQG without a "
-                f"look-ahead sensor, and rho4 = {calibrated['control_force_weight']:g} 1/N², fitted to the relative "
-                f"index of Tables 1-2. The largest offset of the "
-                f"relative index moves " + "; ".join(parts) + ". Quantities that were not fitted move too: "
-                f"the force peaks of Tables 1-2 inside the band go from {force[0]} to {force[1]} of {total}")
-        if all(table3):
-            text += f", Table 3's from {table3[0]['inside']} to {table3[1]['inside']} of {table3[1]['total']}"
-        fig = t["figure2"]
-        if fig and printed["figure2"] and calibrated["figure2"]:
-            k = "body_acceleration"
-            if "peak_band" in calibrated["figure2"]:
-                a, b = printed["figure2"], calibrated["figure2"]
-                text += (f", and the bump test's controlled acceleration peak (median over {fig['seeds']} noise "
-                         f"seeds) from {a['peak_median'][k]:.3f} to {b['peak_median'][k]:.3f} {_unit(k)}, the "
-                         f"paper's {fig['paper']['controlled_peak'][k]:.3f} "
-                         + ("inside" if b["inside_band"][k] else "outside") + " the calibrated band"
-                         + (", as printed inside" if a["inside_band"][k] else ", as printed outside"))
-            else:
-                text += (f", and the bump test's controlled acceleration peak from "
-                         f"{printed['figure2']['controlled_peak'][k]:.3f} to "
-                         f"{calibrated['figure2']['controlled_peak'][k]:.3f} {_unit(k)} (paper "
-                         f"{fig['paper']['controlled_peak'][k]:.3f}, one run each)")
-        out.append(text + ".")
-        worse = [f"{_DISPLAY[signal][0]} in {TITLES[table].split(':')[0]} ({a[signal]['inside']} to "
-                 f"{b[signal]['inside']} of {b[signal]['total']})"
-                 for table in TITLES for a, b in [(printed["in_band"][table], calibrated["in_band"][table])]
-                 for signal in PERFORMANCE if signal in a and signal in b and b[signal]["inside"] < a[signal]["inside"]]
-        if worse:
-            out.append("- **It is not better everywhere**: fewer paper peaks lie inside the calibrated bands for "
-                       + ", ".join(worse) + ".")
-        out.append("- **Neither change alone is enough** (tests/test_paper_conventions.py): without a look-ahead "
-                   "sensor at Tp = 0 but with the printed rho4, Table 1 stays more than 15 points off; with the "
-                   "effective rho4 but the look-ahead sensor kept at Tp = 0, its Tp = 0.02 s cell is more than "
-                   "3 points above the paper's.")
-        out.append(f"- **It contradicts the printed weight.** The paper's text gives rho4 = "
-                   f"{printed['control_force_weight']:g}; the calibrated weight is {ratio:.1f} times that. No unit "
-                   "reading of the weights gives the factor (weights in cm are ruled out above), so it is an effective "
-                   "weight of the authors' computation, not a recovered convention; the as-printed reading is kept "
-                   "beside it.")
-    return out
-
-
-def _stability_sentence(t, name):
-    r = t["readings"][name]
-    rows = [e for table in TITLES for e in r[table]]
-    unstable = [e for e in rows if not e["stable"]]
-    if not unstable:
-        text = (f"- **Stability ({r['label']})**: the paper warns that a design ignoring a large delay may go "
-                f"unstable; all {len(rows)} closed loops of the tables here are stable (spectral radius below 1), "
-                "and those ignoring a large delay degrade past the passive car instead.")
-    else:
-        where = ", ".join(f"{e['design']} delay {e['delay']:g} s, Tp {e['preview']:g} s" for e in unstable)
-        text = f"- **Stability ({r['label']})**: {len(unstable)} of {len(rows)} closed loops are unstable: {where}."
-    return text + _ignoring_sentence(r.get("delay_ignoring_stability"))
-
-
-def _ignoring_sentence(margins):
-    """Where the delay-ignoring designs of Tables 3-4 (l_d = 0) go unstable, from their delay margins."""
-    if not margins:
-        return ""
-    found = [m for m in margins if m["first_unstable"] is not None]
-    searched = max(m["searched_to"] for m in margins)
-    if not found:
-        return (f" Searched on every whole-sample plant delay from 0 to {searched:g} s, the delay-ignoring designs "
-                f"(l_d = 0, Tp = " + " and ".join(f"{m['preview']:g}" for m in margins) + " s) never go unstable: "
-                "in this model ignoring the delay costs performance, not stability, within that range.")
-    return " The delay-ignoring designs (l_d = 0) go unstable from a plant delay of " + ", ".join(
-        f"{m['first_unstable']:g} s ({m['first_unstable_samples']} samples) at Tp = {m['preview']:g} s"
-        if m["first_unstable"] is not None else f"beyond {m['searched_to']:g} s at Tp = {m['preview']:g} s"
-        for m in margins) + " (whole-sample search from 0)."
