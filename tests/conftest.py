@@ -9,6 +9,19 @@ from suspension_preview.core.scenario import Scenario
 from helpers import assert_metrics_agree, signal_in_exchange, with_steps, without_lookahead  # noqa: F401
 
 
+#: The most pytest-xdist workers ``-n auto`` starts: each builds the session's FMUs and holds its own caches.
+MAX_WORKERS = 4
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto`` (pyproject.toml's addopts): one worker per core this process may run on, at most
+    :data:`MAX_WORKERS`."""
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, MAX_WORKERS))
+
+
 @pytest.fixture(autouse=True, scope="session")
 def one_blas_thread():
     """BLAS on one thread for the whole session.
