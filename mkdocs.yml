@@ -55,6 +55,7 @@ nav:
       - The structured design: design.md
       - Random streams: random_streams.md
       - The paper study: study.md
+      - The reproduction's report: study/report.md
   - Developing:
       - Architecture: architecture.md
       - Tests, benchmarks, parameters: developing.md
