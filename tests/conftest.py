@@ -64,34 +64,25 @@ def paper():
     return Scenario()
 
 
-def shared_dir(tmp_path_factory, name):
-    """Folder ``name`` of the test run's temporary root, which every pytest-xdist worker of the run sees (this
-    process's own root without xdist): what is built there under the builds' lock is built once per run."""
-    import os
-
-    root = tmp_path_factory.getbasetemp()
-    return (root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root) / name
-
-
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    """The three FMUs, built once per test run (and validated by the build); the workers share them."""
+    """The three FMUs, built once per test session (and validated by the build)."""
     from suspension_preview.fmi import exit_guard
-    from suspension_preview.fmi.build import ensure_built
+    from suspension_preview.fmi.build import build_all
 
     exit_guard.install()
-    out = shared_dir(tmp_path_factory, "fmu")
-    ensure_built(out)  # the first worker builds, under the folder's lock; the others find them
+    out = tmp_path_factory.mktemp("fmu")
+    build_all(out)
     return out
 
 
 @pytest.fixture(scope="session")
 def native_dir(tmp_path_factory):
-    """The three native FMUs, built once per test run and validated by fmpy in the build; the workers share them."""
+    """The three native FMUs, built once per session and validated by fmpy in the build."""
     from suspension_preview.fmi import native
 
-    out = shared_dir(tmp_path_factory, "fmu_native")
-    native.ensure_native_built(out)
+    out = tmp_path_factory.mktemp("fmu_native")
+    native.build_all_native(out)
     return out
 
 
