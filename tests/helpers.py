@@ -4,6 +4,7 @@ Tools outside Python: ``need`` skips a test with the reason when a program is no
 (CI=1, set by .ci/run), where a missing tool is a failure.
 """
 
+import contextlib
 import importlib.util
 import math
 import os
@@ -55,6 +56,18 @@ def built_tool(variable, name):
             return folder / name
     pytest.skip(f"needs {name}: set {variable}, or put it (or a link to it) in {' or '.join(map(str, TOOL_FOLDERS))} "
                 f"(docs/toolchains.md)")
+
+
+@contextlib.contextmanager
+def dask_client(workers):
+    """A client of a local Dask cluster of ``workers`` single-threaded worker processes, closed on exit."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        yield client
 
 
 def wait_for(condition, what, timeout=120.0):

@@ -1,13 +1,13 @@
 """The cell engine: the same cells give the same rows on every executor (in-process, process pool, Dask local)."""
 
-import logging
-
 import pytest
 
 from suspension_preview.common.errors import WorkerError
 from suspension_preview.sweeps import engine
 from suspension_preview.sweeps.cells import compute_task
 from suspension_preview.sweeps.sweep_file import sweep_from_dict
+
+import helpers
 
 
 def _cells(mode):
@@ -29,10 +29,7 @@ def _rows(executor, sweep, tasks):
 
 @pytest.fixture(scope="module")
 def dask_client():
-    from distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
+    with helpers.dask_client(2) as c:
         yield c
 
 

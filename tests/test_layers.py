@@ -65,7 +65,7 @@ def imports(name, source, known):
             script |= {id(n) for n in ast.walk(node)}
         elif isinstance(node, (ast.If, ast.Try)):
             top |= {id(n) for n in ast.walk(node)}
-    is_package = name == "__init__" or f"{name}.__init__" in known or any(k.startswith(name + ".") for k in known)
+    is_package = name == "__init__" or any(k.startswith(name + ".") for k in known)
     here = [] if name == "__init__" else name.split(".")
     base_of_level_1 = here if is_package else here[:-1]
     for node in ast.walk(tree):

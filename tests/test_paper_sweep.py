@@ -3,7 +3,6 @@ readings, its cells (mode = "paper") give the same rows on every executor, and `
 numbers."""
 
 import dataclasses
-import logging
 
 import pytest
 from threadpoolctl import threadpool_info
@@ -19,6 +18,8 @@ from suspension_preview.sweeps.cells import columns, compute_task
 from suspension_preview.sweeps.paper_cells import PAYLOAD, shared_for, start_worker
 from suspension_preview.sweeps.sweep import run_sweep
 from suspension_preview.sweeps.sweep_file import load_sweep
+
+from helpers import dask_client
 
 SHIPPED = scenarios_dir() / "sweeps" / "paper_reproduction.toml"
 
@@ -86,10 +87,7 @@ def test_paper_cells_give_the_same_rows_in_this_process_and_in_a_pool(fmu_dir):
 
 @pytest.fixture(scope="module")
 def client():
-    from distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
+    with dask_client(1) as c:
         yield c
 
 

@@ -25,7 +25,7 @@ from suspension_preview.sweeps.cells import montecarlo_seeds, ride_figures
 from suspension_preview.sweeps.sweep import run_sweep
 from suspension_preview.sweeps.sweep_file import load_sweep, sweep_from_dict
 
-from helpers import wait_for
+from helpers import dask_client, wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "scenarios" / "sweeps"
@@ -36,10 +36,7 @@ THREADS = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS
 @pytest.fixture(scope="module")
 def client():
     """A local cluster of two single-threaded worker processes, shared by this module's tests."""
-    from distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
+    with dask_client(2) as c:
         yield c
 
 
